@@ -1,0 +1,161 @@
+// kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
+#include "kx/gpu/contacts.h"
+#include "kx/mesh/check.h"
+#include "kx/mesh/io.h"
+#include "kx/mesh/mesh.h"
+#include "kx/mesh/model.h"
+#include "kx/mesh/synth.h"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <new>
+
+namespace {
+
+// Exit codes, as CLI.md fixes them.
+enum Exit : int { kOk = 0, kBadInput = 1, kBadUsage = 2, kCannotRun = 3 };
+
+void print_warnings(const kx::Assembly& a) {
+  for (const auto& w : a.warnings) std::cerr << "warning: " << w << "\n";
+}
+
+int cmd_info(const std::string& input, const std::string& units) {
+  const kx::Assembly a = kx::read_assembly(input, {units});
+  print_warnings(a);
+  std::printf("%s: %zu parts, units %s, bounding-box diagonal %.6g\n", a.source.c_str(), a.parts.size(), a.units.c_str(),
+              kx::bounds(a).diagonal());
+  std::printf("%-32s %10s %10s %14s %s\n", "part", "triangles", "vertices", "volume", "mesh");
+  for (std::size_t i = 0; i < a.parts.size(); ++i) {
+    const auto& p = a.parts[i];
+    const auto& r = a.reports[i];
+    std::printf("%-32s %10ld %10ld %14.6g %s\n", p.name.c_str(), static_cast<long>(p.F.rows()), static_cast<long>(p.V.rows()),
+                kx::signed_volume(p.V, p.F), r.closed() ? "closed" : "open");
+  }
+  return kOk;
+}
+
+int cmd_contacts(const std::string& input, const std::string& units, double tolerance, const std::string& backend,
+                 const std::string& format) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const kx::Assembly a = kx::read_assembly(input, {units});
+  print_warnings(a);
+  const double tol = tolerance > 0 ? tolerance : kx::gpu::default_tolerance(a);
+  const kx::gpu::ContactEngine engine(a, kx::gpu::parse_backend(backend));
+  const kx::gpu::ContactResult r = engine.contacts(tol);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::vector<char> touched(a.parts.size(), 0);
+  for (const auto& c : r.pairs) touched[static_cast<std::size_t>(c.a)] = touched[static_cast<std::size_t>(c.b)] = 1;
+  if (format == "json") {
+    nlohmann::ordered_json j;
+    j["tolerance"] = tol;
+    j["contacts"] = nlohmann::ordered_json::array();
+    for (const auto& c : r.pairs)
+      j["contacts"].push_back({{"parts", {a.parts[static_cast<std::size_t>(c.a)].name, a.parts[static_cast<std::size_t>(c.b)].name}},
+                               {"triangles", {c.tris_a.size(), c.tris_b.size()}},
+                               {"area", c.area}});
+    j["isolated"] = nlohmann::ordered_json::array();
+    for (std::size_t i = 0; i < a.parts.size(); ++i)
+      if (!touched[i]) j["isolated"].push_back(a.parts[i].name);
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::printf("%zu parts, tolerance %.6g %s, %zu touching pairs\n", a.parts.size(), tol, a.units.c_str(), r.pairs.size());
+    std::printf("%-28s %-28s %10s %10s %12s\n", "part a", "part b", "tris a", "tris b", "area");
+    for (const auto& c : r.pairs)
+      std::printf("%-28s %-28s %10zu %10zu %12.6g\n", a.parts[static_cast<std::size_t>(c.a)].name.c_str(),
+                  a.parts[static_cast<std::size_t>(c.b)].name.c_str(), c.tris_a.size(), c.tris_b.size(), c.area);
+    for (std::size_t i = 0; i < a.parts.size(); ++i)
+      if (!touched[i]) std::printf("isolated: %s touches nothing at tolerance %.6g\n", a.parts[i].name.c_str(), tol);
+  }
+  std::fprintf(stderr, "backend %s, %zu candidate triangle pairs, %.3f s\n", r.backend.c_str(), r.candidate_pairs, secs);
+  return kOk;
+}
+
+int cmd_synth(const std::string& kind, const std::string& out, std::uint64_t seed, double resolution, bool no_pose) {
+  kx::synth::Options o;
+  o.seed = seed;
+  o.resolution = resolution;
+  o.random_pose = !no_pose;
+  const kx::synth::Scene s = kx::synth::make(kind, o);
+  kx::synth::write_scene(s, out);
+  std::size_t tris = 0;
+  for (const auto& p : s.assembly.parts) tris += static_cast<std::size_t>(p.F.rows());
+  std::cerr << "wrote " << s.assembly.parts.size() << " parts (" << tris << " triangles) and truth.json to " << out << "\n";
+  return kOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"kinex: the kinetic model of a CAD assembly (which parts move against which, how, about which axis)"};
+  app.set_version_flag("--version", std::string("kinex ") + KINEX_VERSION);
+  app.require_subcommand(1);
+
+  std::string units = "mm";
+  std::string input;
+
+  auto* info = app.add_subcommand("info", "Read and check an assembly; print its parts");
+  info->add_option("INPUT", input, "a folder of part files or a multi-object OBJ")->required();
+  info->add_option("--units", units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
+
+  double tolerance = 0;
+  std::string backend = "auto", format = "text";
+  auto* contacts = app.add_subcommand("contacts", "Print which parts touch, on how many triangles, over which area");
+  contacts->add_option("INPUT", input, "a folder of part files or a multi-object OBJ")->required();
+  contacts->add_option("--units", units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
+  contacts->add_option("--tolerance", tolerance, "contact tolerance in model units (default 2e-4 x bounding-box diagonal)")
+      ->check(CLI::PositiveNumber);
+  contacts->add_option("--backend", backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  contacts->add_option("--format", format, "text or json")->check(CLI::IsMember({"text", "json"}));
+
+  std::string kind, out;
+  std::uint64_t seed = 1;
+  double resolution = 1.0;
+  bool no_pose = false;
+  auto* synth = app.add_subcommand("synth", "Write a generated mechanism with its true kinetic model (truth.json)");
+  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, scene")->required();
+  synth->add_option("-o,--out", out, "output folder")->required();
+  synth->add_option("--seed", seed, "random seed (pose and dimensions)");
+  synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));
+  synth->add_flag("--no-pose", no_pose, "leave the mechanism in its local frame");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return kBadUsage;
+  }
+
+  try {
+    if (*info) return cmd_info(input, units);
+    if (*contacts) return cmd_contacts(input, units, tolerance, backend, format);
+    if (*synth) return cmd_synth(kind, out, seed, resolution, no_pose);
+  } catch (const kx::InputError& e) {
+    std::cerr << "kinex: error: " << e.what() << "\n";
+    return kBadInput;
+  } catch (const kx::UsageError& e) {
+    std::cerr << "kinex: error: " << e.what() << "\n";
+    return kBadUsage;
+  } catch (const kx::RuntimeFailure& e) {
+    std::cerr << "kinex: cannot run: " << e.what() << "\n";
+    return kCannotRun;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "kinex: cannot run: out of memory\n";
+    return kCannotRun;
+  } catch (const std::exception& e) {
+    std::cerr << "kinex: internal error: " << e.what() << "\n";
+    return kCannotRun;
+  }
+  return kBadUsage;
+}

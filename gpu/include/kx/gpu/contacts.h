@@ -1,0 +1,82 @@
+// Contact detection: which parts touch, on which triangles.
+//
+// Two triangles of different parts are in contact when they face each other (outward normals within
+// `facing_angle_deg` of exactly opposed) and come within `tolerance` of each other; intersecting
+// triangles are at distance 0, so the tiny interpenetrations of independently tessellated mating
+// surfaces count as contact.
+#pragma once
+
+#include "kx/mesh/mesh.h"
+
+#include <Eigen/Core>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace kx::gpu {
+
+/// Backend for the triangle-pair tests: `auto` takes OpenCL where a usable device exists, else CPU.
+enum class Backend { Auto, OpenCL, Cpu };
+/// Parses auto|opencl|cpu; throws UsageError otherwise.
+Backend parse_backend(const std::string& s);
+
+struct ContactOptions {
+  double tolerance = 0;            ///< model units; <= 0 takes default_tolerance() of the assembly
+  double facing_angle_deg = 60;    ///< largest angle between one normal and the other's reverse
+  Backend backend = Backend::Auto;
+};
+
+/// CLI.md's default: 2e-4 times the assembly's bounding-box diagonal.
+double default_tolerance(const Assembly& a);
+
+/// The contact between two parts. Triangle indices refer to the parts' face arrays, sorted.
+struct PairContact {
+  int a = -1, b = -1;                      ///< part indices, a < b
+  std::vector<std::int32_t> tris_a, tris_b;
+  double area_a = 0, area_b = 0;           ///< summed area of each side's contact triangles
+  double area = 0;                         ///< contact area: the smaller of area_a, area_b
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< area-weighted, over the smaller side
+  bool operator==(const PairContact& o) const {
+    return a == o.a && b == o.b && tris_a == o.tris_a && tris_b == o.tris_b;
+  }
+};
+
+struct ContactResult {
+  double tolerance = 0;
+  std::string backend;                 ///< "opencl (<device>)" or "cpu"
+  std::vector<PairContact> pairs;      ///< sorted by (a, b)
+  std::size_t candidate_pairs = 0;     ///< triangle pairs the trees passed to the backend
+};
+
+/// Keeps one OBB tree per part and a backend; built once, queried many times.
+class ContactEngine {
+ public:
+  /// Builds the trees. The assembly must outlive the engine. Throws RuntimeFailure when an explicitly
+  /// requested backend cannot start (the message says why).
+  ContactEngine(const Assembly& a, Backend backend = Backend::Auto);
+  ~ContactEngine();
+  ContactEngine(const ContactEngine&) = delete;
+  ContactEngine& operator=(const ContactEngine&) = delete;
+
+  /// Which backend runs the triangle tests, in words.
+  const std::string& backend_name() const;
+
+  /// All touching part pairs at the given tolerance.
+  ContactResult contacts(double tolerance, double facing_angle_deg = 60) const;
+
+  /// Contact between parts i and j only (empty triangle lists when they do not touch).
+  PairContact contact(int i, int j, double tolerance, double facing_angle_deg = 60) const;
+
+  /// Bytes held by the trees and device buffers.
+  std::size_t memory_bytes() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// One-off call: builds an engine and returns all contacts.
+ContactResult find_contacts(const Assembly& a, const ContactOptions& opt);
+
+}  // namespace kx::gpu

@@ -1,0 +1,111 @@
+#include "obbtree.h"
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+
+namespace kx::gpu {
+
+bool obb_overlap(const Obb& a, const Obb& b, const Rigid& b_in_a, double margin) {
+  // Separating-axis test (Gottschalk et al.), with b's box expressed in a's axes.
+  const Eigen::Matrix3d Rb = b_in_a.R * b.R;            // b's axes in the common frame
+  const Eigen::Vector3d cb = b_in_a.R * b.c + b_in_a.t;  // b's centre in the common frame
+  const Eigen::Matrix3d R = a.R.transpose() * Rb;        // b's axes in a's box frame
+  const Eigen::Vector3d T = a.R.transpose() * (cb - a.c);
+  Eigen::Matrix3d AbsR = R.cwiseAbs().array() + 1e-12;  // guards near-parallel edge axes
+  const Eigen::Vector3d& ea = a.e;
+  const Eigen::Vector3d& eb = b.e;
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(T[i]) > ea[i] + eb.dot(AbsR.row(i)) + margin) return false;
+  for (int j = 0; j < 3; ++j)
+    if (std::abs(T.dot(R.col(j))) > ea.dot(AbsR.col(j)) + eb[j] + margin) return false;
+  for (int i = 0; i < 3; ++i) {
+    const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
+    for (int j = 0; j < 3; ++j) {
+      const int j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+      const double ra = ea[i1] * AbsR(i2, j) + ea[i2] * AbsR(i1, j);
+      const double rb = eb[j1] * AbsR(i, j2) + eb[j2] * AbsR(i, j1);
+      const double d = std::abs(T[i2] * R(i1, j) - T[i1] * R(i2, j));
+      // The axis a_i x b_j is not unit length: scale the margin by its length.
+      const double len = std::sqrt(std::max(0.0, 1.0 - R(i, j) * R(i, j)));
+      if (d > ra + rb + margin * len) return false;
+    }
+  }
+  return true;
+}
+
+ObbTree::ObbTree(const Vertices& V, const Faces& F, int leaf_size) : V_(V), F_(F) {
+  const auto n = static_cast<std::uint32_t>(F.rows());
+  order_.resize(n);
+  std::vector<Eigen::Vector3d> centroids(n);
+  for (std::uint32_t f = 0; f < n; ++f) {
+    order_[f] = f;
+    centroids[f] = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0;
+  }
+  nodes_.reserve(2 * (n / static_cast<std::uint32_t>(std::max(1, leaf_size / 2))) + 1);
+  if (n > 0) build(0, n, std::max(1, leaf_size), centroids);
+}
+
+Obb ObbTree::fit(std::uint32_t first, std::uint32_t count) const {
+  // Axes from the covariance of the triangles' corners; extents from projecting them.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (std::uint32_t i = first; i < first + count; ++i)
+    for (int k = 0; k < 3; ++k) mean += V_.row(F_(order_[i], k)).transpose();
+  mean /= 3.0 * count;
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (std::uint32_t i = first; i < first + count; ++i)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d d = V_.row(F_(order_[i], k)).transpose() - mean;
+      C += d * d.transpose();
+    }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(C);
+  Obb b;
+  b.R = es.eigenvectors();
+  if (!b.R.allFinite() || std::abs(std::abs(b.R.determinant()) - 1.0) > 1e-6) b.R.setIdentity();
+  if (b.R.determinant() < 0) b.R.col(2) = -b.R.col(2);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+  for (std::uint32_t i = first; i < first + count; ++i)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d p = b.R.transpose() * V_.row(F_(order_[i], k)).transpose();
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+  b.c = b.R * (0.5 * (lo + hi));
+  b.e = 0.5 * (hi - lo);
+  return b;
+}
+
+std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3d>& centroids) {
+  const auto id = static_cast<std::int32_t>(nodes_.size());
+  nodes_.emplace_back();
+  nodes_[static_cast<std::size_t>(id)].box = fit(first, count);
+  if (count <= static_cast<std::uint32_t>(leaf_size)) {
+    nodes_[static_cast<std::size_t>(id)].first = first;
+    nodes_[static_cast<std::size_t>(id)].count = count;
+    return id;
+  }
+  const Obb box = nodes_[static_cast<std::size_t>(id)].box;
+  int axis = 0;
+  box.e.maxCoeff(&axis);
+  const Eigen::Vector3d dir = box.R.col(axis);
+  double mean = 0;
+  for (std::uint32_t i = first; i < first + count; ++i) mean += dir.dot(centroids[order_[i]]);
+  mean /= count;
+  auto* b = order_.data() + first;
+  auto* e = b + count;
+  auto* mid = std::partition(b, e, [&](std::uint32_t f) { return dir.dot(centroids[f]) < mean; });
+  if (mid == b || mid == e) {  // all centroids on one side of the mean: split at the median
+    mid = b + count / 2;
+    std::nth_element(b, mid, e, [&](std::uint32_t x, std::uint32_t y) { return dir.dot(centroids[x]) < dir.dot(centroids[y]); });
+  }
+  const auto nleft = static_cast<std::uint32_t>(mid - b);
+  const std::int32_t l = build(first, nleft, leaf_size, centroids);
+  const std::int32_t r = build(first + nleft, count - nleft, leaf_size, centroids);
+  nodes_[static_cast<std::size_t>(id)].left = l;
+  nodes_[static_cast<std::size_t>(id)].right = r;
+  return id;
+}
+
+}  // namespace kx::gpu

@@ -1,0 +1,78 @@
+// Plain-data geometry traded between kinex modules.
+//
+// No OpenMesh type crosses this boundary: a part is vertex and face arrays.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace kx {
+
+/// V  #V by 3 vertex positions, one row per vertex (row-major: rows are contiguous xyz).
+using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+/// F  #F by 3 vertex indices into V, counter-clockwise seen from outside for a closed, outward mesh.
+using Faces = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+/// One rigid part of an assembly: a triangle mesh in the assembly's common frame and unit.
+struct Part {
+  std::string name;    ///< unique within the assembly (file stem or object name)
+  std::string source;  ///< the file it came from (plus "#object" for a multi-object file)
+  Vertices V;
+  Faces F;
+};
+
+/// What the input checks found on a part that is usable but not clean. Counts, not booleans.
+struct MeshReport {
+  std::size_t degenerate_removed = 0;   ///< zero-area or repeated-vertex triangles dropped
+  std::size_t duplicate_faces_removed = 0;
+  std::size_t boundary_edges = 0;       ///< edges used by one face only (open mesh)
+  std::size_t nonmanifold_edges = 0;    ///< edges used by three or more faces
+  std::size_t faces_flipped = 0;        ///< faces re-oriented to agree with their neighbours / face outward
+  std::size_t components = 0;           ///< edge-connected face components
+  bool closed() const { return boundary_edges == 0 && nonmanifold_edges == 0; }
+};
+
+/// A set of named rigid parts in one frame and unit.
+struct Assembly {
+  std::string source;  ///< the folder or file it was read from
+  std::string units = "mm";
+  std::vector<Part> parts;
+  std::vector<MeshReport> reports;     ///< one per part, same order as parts
+  std::vector<std::string> warnings;   ///< human-readable, one line each, naming part and problem
+};
+
+/// Bad input: the message names the file (and part) and says what is wrong. Maps to exit code 1.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Bad usage of the library or CLI (invalid option value). Maps to exit code 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Could not run (no OpenCL device when one was demanded, internal failure). Maps to exit code 3.
+class RuntimeFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Axis-aligned bounds of all vertices of all parts.
+struct Bounds {
+  Eigen::Vector3d lo{0, 0, 0}, hi{0, 0, 0};
+  double diagonal() const { return (hi - lo).norm(); }
+};
+Bounds bounds(const Assembly& a);
+
+/// Signed volume enclosed by a mesh (positive for a closed, outward mesh).
+double signed_volume(const Vertices& V, const Faces& F);
+/// Total surface area.
+double surface_area(const Vertices& V, const Faces& F);
+
+}  // namespace kx

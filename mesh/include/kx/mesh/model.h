@@ -1,0 +1,79 @@
+// The kinetic model (`kinex-model/1`, see MODEL.md): links, roots, joints, and what could not be decided.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace kx {
+
+struct Limits {
+  std::optional<double> lower, upper;  ///< radians (turning) or length units (sliding); nullopt = free
+  bool operator==(const Limits&) const = default;
+};
+
+struct ModelJoint {
+  std::string name;
+  std::string type;    ///< revolute | prismatic | cylindrical | spherical | planar
+  std::string parent;  ///< link name, nearer its root
+  std::string child;   ///< link name
+  Eigen::Vector3d point{0, 0, 0};      ///< a point of the axis (nearest the contact's centroid)
+  Eigen::Vector3d direction{0, 0, 1};  ///< unit axis direction in the input frame
+  std::optional<Limits> limits;        ///< slide (or turn for revolute); nullopt = not measured
+  std::optional<Limits> turn_limits;   ///< cylindrical only
+  // contact
+  std::array<std::string, 2> contact_parts;
+  std::array<long, 2> contact_triangles{0, 0};
+  double contact_area = 0;
+  std::string surface;  ///< cylinder | plane | sphere | mixed
+  // fit
+  std::optional<double> radius;
+  double rms = 0;
+  std::optional<double> direction_sigma_deg;
+  // optional reporting
+  std::string reason;
+  bool needs_check = false;
+  std::string axis_cue;  ///< cylinder | ring | two_rings | planes | sphere, empty when absent
+  std::optional<double> cue_agreement_deg;
+};
+
+struct ModelPart {
+  std::string name, source;
+  long triangles = -1;  ///< mesh parts
+  long points = -1;     ///< cloud parts
+};
+
+struct ModelLink {
+  std::string name;
+  std::vector<std::string> parts;
+};
+
+struct Model {
+  std::string units = "mm";
+  std::string source;
+  double tolerance = 0;  ///< the contact tolerance used (model units); written as an extra field
+  std::vector<ModelPart> parts;
+  std::vector<ModelLink> links;
+  std::vector<std::string> roots;
+  std::vector<ModelJoint> joints;
+  std::vector<std::string> isolated;
+  struct Merged { std::string part, into, reason; };
+  struct PartsReason { std::vector<std::string> parts; std::string reason; };
+  std::vector<Merged> merged;
+  std::vector<PartsReason> stops;
+  std::vector<PartsReason> loops;  ///< parts holds link names here
+  std::vector<PartsReason> unresolved;
+};
+
+/// Serialises as MODEL.md fixes it (2-space indented JSON, trailing newline).
+std::string to_json(const Model& m);
+/// Parses a kinex-model/1 document; throws InputError naming `origin` on malformed input.
+Model model_from_json(const std::string& text, const std::string& origin);
+
+/// Writes `content` to `path` atomically: a temporary file beside it, then rename. Throws InputError.
+void write_file_atomic(const std::string& path, const std::string& content);
+
+}  // namespace kx

@@ -1,0 +1,35 @@
+// Byte-level parsers for the formats kinex reads itself. Pure functions of the file's bytes, so the
+// fuzzers drive them directly. Every malformation throws InputError naming `origin` and the problem.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace kx::detail {
+
+/// Triangle soup: V is 3 doubles per vertex, F 3 indices per triangle (indices valid by construction).
+struct Soup {
+  std::vector<double> V;
+  std::vector<std::int32_t> F;
+};
+
+/// Binary STL when the size matches its triangle count (84 + 50 n bytes), ASCII when it reads as
+/// `solid ... facet ... endsolid`; anything else is reported (truncated, count mismatch, garbage).
+Soup parse_stl(std::string_view bytes, const std::string& origin);
+
+struct ObjObject {
+  std::string name;  ///< from `o` (or `g` when the file has no `o`); empty before the first one
+  Soup soup;
+};
+/// OBJ: `v`, `f` (polygons fan-triangulated, `i/t/n` and negative indices), `o`/`g` groups; other
+/// statements ignored. Objects without faces are left out.
+std::vector<ObjObject> parse_obj(std::string_view bytes, const std::string& origin);
+
+/// Checks a PLY or OFF header before OpenMesh reads the file: the magic word, the format, and element
+/// counts that are integers the file's size can hold (OpenMesh would otherwise try to allocate them).
+void check_ply_header(std::string_view bytes, const std::string& origin);
+void check_off_header(std::string_view bytes, const std::string& origin);
+
+}  // namespace kx::detail

@@ -1,0 +1,31 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Shared test helpers: temporary folders, small mesh builders, file writers.
+add_library(kx_testutil STATIC util/testutil.cpp)
+target_include_directories(kx_testutil PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/util)
+target_link_libraries(kx_testutil PUBLIC kx::mesh GTest::gtest)
+target_compile_definitions(kx_testutil PUBLIC
+  KINEX_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  KINEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  KINEX_BINARY="$<TARGET_FILE:kinex>")
+kx_warnings(kx_testutil)
+
+# PoCL keeps its kernel cache here; without a writable cache folder it shows no device at all.
+set(KINEX_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")
+
+function(kx_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE kx_testutil GTest::gtest_main)
+  kx_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${KINEX_TEST_ENV}")
+endfunction()
+
+kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp)
+target_include_directories(mesh_test PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
+kx_add_test(cli_test cli/cli_test.cpp)
+add_dependencies(cli_test kinex)
+
+kx_add_test(gpu_test gpu/contacts_test.cpp)
+target_link_libraries(gpu_test PRIVATE kx::gpu)
+target_include_directories(gpu_test PRIVATE ${PROJECT_SOURCE_DIR}/gpu/src)

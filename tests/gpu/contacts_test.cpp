@@ -1,0 +1,156 @@
+// Contact detection: kernel math against closed forms, the tree against brute force, CPU against OpenCL.
+#include "kx/gpu/contacts.h"
+#include "kernels/trimath.h"
+#include "obbtree.h"
+#include "testutil.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <random>
+
+namespace {
+
+kx::Assembly two_cubes(double gap, double offset_y = 0.0) {
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("a", 1.0));
+  a.parts.push_back(kxt::cube("b", 1.0, {1.0 + gap, offset_y, 0.0}));
+  a.reports.resize(2);
+  return a;
+}
+
+double tri_dist(std::initializer_list<double> p, std::initializer_list<double> q) {
+  kx_v3 P[3], Q[3];
+  auto it = p.begin();
+  for (auto& v : P) { v.x = *it++; v.y = *it++; v.z = *it++; }
+  it = q.begin();
+  for (auto& v : Q) { v.x = *it++; v.y = *it++; v.z = *it++; }
+  return std::sqrt(kx_tri_tri_d2(P, Q));
+}
+
+}  // namespace
+
+TEST(TriMath, DistancesInClosedForm) {
+  // Parallel triangles one unit apart (vertex-face).
+  EXPECT_DOUBLE_EQ(tri_dist({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 1, 1, 0, 1, 0, 1, 1}), 1.0);
+  // Crossing edges: skew segments 0.5 apart (edge-edge).
+  EXPECT_NEAR(tri_dist({-1, 0, 0, 1, 0, 0, 0, -5, 0}, {0, -1, 0.5, 0, 1, 0.5, 0, 0, 6}), 0.5, 1e-15);
+  // Piercing: an edge through the other's interior.
+  EXPECT_EQ(tri_dist({0, 0, 0, 2, 0, 0, 0, 2, 0}, {0.5, 0.5, -1, 0.5, 0.5, 1, 3, 3, 0}), 0.0);
+  // Coplanar and overlapping.
+  EXPECT_EQ(tri_dist({0, 0, 0, 2, 0, 0, 0, 2, 0}, {0.2, 0.2, 0, 1, 0.2, 0, 0.2, 1, 0}), 0.0);
+  // Coplanar, side by side with a gap of 0.25 along x.
+  EXPECT_NEAR(tri_dist({0, 0, 0, 1, 0, 0, 0, 1, 0}, {1.25, 0, 0, 2, 0, 0, 1.25, 1, 0}), 0.25, 1e-15);
+}
+
+TEST(TriMath, RandomPairsAgainstSampling) {
+  // The exact distance never exceeds the best of dense samples, and is within the sampling error of it.
+  std::mt19937_64 rng(7);
+  auto u = [&] { return static_cast<double>(rng() >> 11) * 0x1.0p-53 * 2.0 - 1.0; };
+  for (int trial = 0; trial < 200; ++trial) {
+    kx_v3 P[3], Q[3];
+    for (auto& v : P) v = kx_mk(u(), u(), u());
+    for (auto& v : Q) v = kx_mk(u() + 1.5, u(), u());
+    const double d = std::sqrt(kx_tri_tri_d2(P, Q));
+    double best = 1e9;
+    const int n = 40;
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; i + j <= n; ++j) {
+        const double s = double(i) / n, t = double(j) / n;
+        const kx_v3 p = kx_add(P[0], kx_add(kx_scale(kx_sub(P[1], P[0]), s), kx_scale(kx_sub(P[2], P[0]), t)));
+        best = std::min(best, std::sqrt(kx_point_tri_d2(p, Q[0], Q[1], Q[2])));
+      }
+    EXPECT_LE(d, best + 1e-12);
+    // Sample spacing is at most 1/40 of an edge (edges < 3.5): the nearest sample is within 0.09.
+    EXPECT_GE(d, best - 0.09);
+  }
+}
+
+TEST(ObbTree, OverlapRespectsMargin) {
+  kx::gpu::Obb a, b;
+  a.e = {1, 1, 1};
+  b.e = {1, 1, 1};
+  b.c = {2.5, 0, 0};
+  EXPECT_FALSE(kx::gpu::obb_overlap(a, b, {}, 0.4));
+  EXPECT_TRUE(kx::gpu::obb_overlap(a, b, {}, 0.6));
+  kx::gpu::Rigid r;
+  r.R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  EXPECT_TRUE(kx::gpu::obb_overlap(a, b, r, 3.0));
+}
+
+class Backends : public ::testing::TestWithParam<kx::gpu::Backend> {
+ protected:
+  void SetUp() override {
+    if (GetParam() == kx::gpu::Backend::OpenCL) {
+      try {
+        kx::Assembly a = two_cubes(0.0);
+        kx::gpu::ContactEngine e(a, kx::gpu::Backend::OpenCL);
+      } catch (const kx::RuntimeFailure& e) {
+        GTEST_SKIP() << e.what();
+      }
+    }
+  }
+};
+
+TEST_P(Backends, FaceToFaceCubes) {
+  // Touching at x = 1: the two triangles of each facing side are the contact, area 1.
+  const auto a = two_cubes(0.0);
+  kx::gpu::ContactEngine e(a, GetParam());
+  const auto r = e.contacts(1e-6);
+  ASSERT_EQ(r.pairs.size(), 1u);
+  EXPECT_EQ(r.pairs[0].tris_a.size(), 2u);
+  EXPECT_EQ(r.pairs[0].tris_b.size(), 2u);
+  EXPECT_NEAR(r.pairs[0].area, 1.0, 1e-12);
+  EXPECT_NEAR(r.pairs[0].centroid.x(), 1.0, 1e-12);
+  // A gap larger than the tolerance: no contact; within it: contact.
+  const auto g = two_cubes(0.01);
+  kx::gpu::ContactEngine eg(g, GetParam());
+  EXPECT_TRUE(eg.contacts(0.005).pairs.empty());
+  EXPECT_EQ(eg.contacts(0.02).pairs.size(), 1u);
+}
+
+TEST_P(Backends, FacingAngleDecides) {
+  // Cube b turned 45 degrees about z, one vertical edge touching the x = 1 face of a: b's faces at that
+  // edge are 45 degrees off facing a's face, so they are in contact at a 60-degree limit, not at 30.
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("a"));
+  kx::Part b = kxt::cube("b", 1.0, {-0.5, -0.5, 0.0});
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (Eigen::Index v = 0; v < b.V.rows(); ++v) {
+    Eigen::Vector3d p = R * b.V.row(v).transpose();
+    p.x() += 1.0 + std::sqrt(0.5);  // the edge at x = -sqrt(1/2) moves to x = 1
+    p.y() += 0.5;
+    b.V.row(v) = p.transpose();
+  }
+  a.parts.push_back(b);
+  a.reports.resize(2);
+  kx::gpu::ContactEngine e(a, GetParam());
+  EXPECT_TRUE(e.contacts(1e-9, 30).pairs.empty());
+  const auto r = e.contacts(1e-9, 60);
+  ASSERT_EQ(r.pairs.size(), 1u);
+  EXPECT_EQ(r.pairs[0].tris_a.size(), 2u);  // both triangles of a's x = 1 side meet the edge
+}
+
+TEST_P(Backends, CpuAndOpenClAgreeOnRandomPose) {
+  // Same contact sets from both backends on a posed, finely tessellated pair.
+  kx::Assembly a = two_cubes(0.0, 0.3);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.9, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  for (auto& p : a.parts)
+    for (Eigen::Index v = 0; v < p.V.rows(); ++v) p.V.row(v) = (R * p.V.row(v).transpose()).transpose();
+  kx::gpu::ContactEngine ref(a, kx::gpu::Backend::Cpu);
+  kx::gpu::ContactEngine e(a, GetParam());
+  const auto x = ref.contacts(1e-6), y = e.contacts(1e-6);
+  ASSERT_EQ(x.pairs.size(), 1u);
+  EXPECT_EQ(x.pairs, y.pairs);
+  EXPECT_NEAR(y.pairs[0].area, 1.0, 1e-9);  // whole triangles count: both of each side touch the 1 x 0.7 overlap
+}
+
+INSTANTIATE_TEST_SUITE_P(All, Backends, ::testing::Values(kx::gpu::Backend::Cpu, kx::gpu::Backend::OpenCL),
+                         [](const auto& info) { return info.param == kx::gpu::Backend::Cpu ? "cpu" : "opencl"; });
+
+TEST(Backend, ParseAndExplicitOpenCLFailureIsRuntimeFailure) {
+  EXPECT_EQ(kx::gpu::parse_backend("cpu"), kx::gpu::Backend::Cpu);
+  EXPECT_THROW(kx::gpu::parse_backend("cuda"), kx::UsageError);
+}

@@ -1,0 +1,45 @@
+// Helpers shared by the test executables.
+#pragma once
+
+#include "kx/mesh/mesh.h"
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace kxt {
+
+/// A fresh folder under the system temp dir, removed with the object.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
+void write_text(const std::string& path, const std::string& content);
+
+/// Unit cube [0,1]^3 (or scaled/offset), closed, outward, 12 triangles.
+kx::Part cube(const std::string& name, double size = 1.0, const Eigen::Vector3d& origin = {0, 0, 0});
+
+/// ASCII STL text of a part.
+std::string ascii_stl(const kx::Part& p);
+
+/// Result of running the kinex binary.
+struct Run {
+  int code = -1;
+  std::string out, err;
+};
+/// Runs the built kinex with the given arguments (each shell-quoted here).
+Run run_kinex(const std::vector<std::string>& args);
+
+/// The shared data folder (../shared), or empty when absent (as on a user's fresh clone).
+std::string shared_dir();
+
+}  // namespace kxt
