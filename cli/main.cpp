@@ -46,9 +46,12 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
   const kx::Assembly a = kx::read_assembly(input, {units});
   print_warnings(a);
   const double tol = tolerance > 0 ? tolerance : kx::gpu::default_tolerance(a);
+  const auto t1 = std::chrono::steady_clock::now();
   const kx::gpu::ContactEngine engine(a, kx::gpu::parse_backend(backend));
+  const auto t2 = std::chrono::steady_clock::now();
   const kx::gpu::ContactResult r = engine.contacts(tol);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto t3 = std::chrono::steady_clock::now();
+  auto secs_between = [](auto x, auto y) { return std::chrono::duration<double>(y - x).count(); };
   std::vector<char> touched(a.parts.size(), 0);
   for (const auto& c : r.pairs) touched[static_cast<std::size_t>(c.a)] = touched[static_cast<std::size_t>(c.b)] = 1;
   if (format == "json") {
@@ -72,7 +75,9 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
     for (std::size_t i = 0; i < a.parts.size(); ++i)
       if (!touched[i]) std::printf("isolated: %s touches nothing at tolerance %.6g\n", a.parts[i].name.c_str(), tol);
   }
-  std::fprintf(stderr, "backend %s, %zu candidate triangle pairs, %.3f s\n", r.backend.c_str(), r.candidate_pairs, secs);
+  std::fprintf(stderr, "backend %s, %zu candidate triangle pairs, %.3f s (read %.3f, trees %.3f, contacts %.3f)\n",
+               r.backend.c_str(), r.candidate_pairs, secs_between(t0, t3), secs_between(t0, t1), secs_between(t1, t2),
+               secs_between(t2, t3));
   return kOk;
 }
 

@@ -5,7 +5,12 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <numeric>
+#include <optional>
+#include <thread>
 #include <numbers>
 
 namespace kx::gpu {
@@ -22,11 +27,33 @@ double default_tolerance(const Assembly& a) { return 2e-4 * bounds(a).diagonal()
 namespace {
 // Candidate triangle pairs are handed to the backend in batches of this many.
 constexpr std::size_t kBatchPairs = 1 << 18;
+// Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
+struct LeafCache {
+  static constexpr int kMax = 64;
+  const Part& p;
+  const std::vector<std::uint32_t>& order;
+  std::uint32_t tri[kMax];
+  Eigen::Vector3d lo[kMax], hi[kMax], n[kMax];
+  LeafCache(const Part& part, const std::vector<std::uint32_t>& ord) : p(part), order(ord) {}
+  void load(const ObbNode& leaf) {
+    for (std::uint32_t k = 0; k < leaf.count; ++k) {
+      const std::uint32_t f = order[leaf.first + k];
+      tri[k] = f;
+      const Eigen::Vector3d a = p.V.row(p.F(f, 0)).transpose(), b = p.V.row(p.F(f, 1)).transpose(), c = p.V.row(p.F(f, 2)).transpose();
+      lo[k] = a.cwiseMin(b).cwiseMin(c);
+      hi[k] = a.cwiseMax(b).cwiseMax(c);
+      const Eigen::Vector3d nn = (b - a).cross(c - a);
+      const double l = nn.norm();
+      n[k] = l > 0 ? Eigen::Vector3d(nn / l) : Eigen::Vector3d::Zero();
+    }
+  }
+};
+
 }  // namespace
 
 struct ContactEngine::Impl {
   const Assembly& a;
-  std::vector<ObbTree> trees;
+  std::vector<std::optional<ObbTree>> trees;
   std::vector<Eigen::AlignedBox3d> boxes;
   std::unique_ptr<PairBackend> backend;
 
@@ -45,8 +72,8 @@ struct ContactEngine::Impl {
     bi.min().array() -= tol;
     bi.max().array() += tol;
     if (!bi.intersects(boxes[static_cast<std::size_t>(j)])) return pc;
-    const ObbTree& A = trees[static_cast<std::size_t>(i)];
-    const ObbTree& B = trees[static_cast<std::size_t>(j)];
+    const ObbTree& A = *trees[static_cast<std::size_t>(i)];
+    const ObbTree& B = *trees[static_cast<std::size_t>(j)];
     static const double kIdentity[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
     backend->begin(view(i), view(j), kIdentity, tol, cos_facing);
     std::vector<std::uint32_t> buf;
@@ -54,11 +81,20 @@ struct ContactEngine::Impl {
     std::size_t total = 0;
     const auto& oa = A.order();
     const auto& ob = B.order();
+    const Part& pa = a.parts[static_cast<std::size_t>(i)];
+    const Part& pb = a.parts[static_cast<std::size_t>(j)];
+    // Leaf pairs are filtered per triangle pair before they reach the backend: bounds within tol and
+    // normals facing. Both are necessary conditions of kx_pair_in_contact, so nothing is lost.
+    LeafCache la_cache(pa, oa), lb_cache(pb, ob);
     traverse(A, B, Rigid{}, tol, [&](const ObbNode& la, const ObbNode& lb) {
-      for (std::uint32_t x = la.first; x < la.first + la.count; ++x)
-        for (std::uint32_t y = lb.first; y < lb.first + lb.count; ++y) {
-          buf.push_back(oa[x]);
-          buf.push_back(ob[y]);
+      la_cache.load(la);
+      lb_cache.load(lb);
+      for (std::uint32_t x = 0; x < la.count; ++x)
+        for (std::uint32_t y = 0; y < lb.count; ++y) {
+          if (la_cache.n[x].dot(lb_cache.n[y]) > cos_facing + 1e-9) continue;
+          if ((la_cache.lo[x].array() > lb_cache.hi[y].array() + tol).any() || (lb_cache.lo[y].array() > la_cache.hi[x].array() + tol).any()) continue;
+          buf.push_back(la_cache.tri[x]);
+          buf.push_back(lb_cache.tri[y]);
         }
       if (buf.size() >= 2 * kBatchPairs) {
         backend->add(buf.data(), buf.size() / 2);
@@ -71,8 +107,6 @@ struct ContactEngine::Impl {
     std::vector<std::uint8_t> fa, fb;
     backend->finish(fa, fb);
     if (candidates) *candidates += total;
-    const Part& pa = a.parts[static_cast<std::size_t>(i)];
-    const Part& pb = a.parts[static_cast<std::size_t>(j)];
     auto collect = [](const Part& p, const std::vector<std::uint8_t>& flags, std::vector<std::int32_t>& out, double& area,
                       Eigen::Vector3d& wsum) {
       wsum.setZero();
@@ -111,11 +145,25 @@ ContactEngine::ContactEngine(const Assembly& a, Backend backend) : impl_(std::ma
     if (!impl_->backend && backend == Backend::OpenCL) throw RuntimeFailure("--backend opencl: " + why);
   }
   if (!impl_->backend) impl_->backend = make_cpu_backend();
-  impl_->trees.reserve(a.parts.size());
-  for (const Part& p : a.parts) {
-    impl_->trees.emplace_back(p.V, p.F);
-    impl_->boxes.emplace_back(p.V.colwise().minCoeff().transpose(), p.V.colwise().maxCoeff().transpose());
-  }
+  // Trees are built in parallel, one part per task, largest first.
+  const std::size_t n = a.parts.size();
+  impl_->trees.resize(n);
+  impl_->boxes.resize(n);
+  std::vector<std::size_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return a.parts[x].F.rows() > a.parts[y].F.rows(); });
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t k; (k = next.fetch_add(1)) < n;) {
+      const Part& p = a.parts[order[k]];
+      impl_->trees[order[k]].emplace(p.V, p.F);
+      impl_->boxes[order[k]] = Eigen::AlignedBox3d(p.V.colwise().minCoeff().transpose(), p.V.colwise().maxCoeff().transpose());
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), static_cast<unsigned>(n)); ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
 }
 
 ContactEngine::~ContactEngine() = default;
@@ -143,7 +191,7 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
 
 std::size_t ContactEngine::memory_bytes() const {
   std::size_t b = impl_->backend->memory_bytes();
-  for (const auto& t : impl_->trees) b += t.memory_bytes();
+  for (const auto& t : impl_->trees) b += t->memory_bytes();
   return b;
 }
 

@@ -28,6 +28,9 @@ class CpuBackend final : public PairBackend {
     auto work = [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) {
         const std::uint32_t a = pairs[2 * i], b = pairs[2 * i + 1];
+        if (std::atomic_ref<std::uint8_t>(fa_[a]).load(std::memory_order_relaxed) &&
+            std::atomic_ref<std::uint8_t>(fb_[b]).load(std::memory_order_relaxed))
+          continue;  // both already known to be in contact
         if (kx_pair_in_contact(A_.V, A_.F, a, Rt_, B_.V, B_.F, b, tol_, cos_facing_)) {
           std::atomic_ref<std::uint8_t>(fa_[a]).store(1, std::memory_order_relaxed);
           std::atomic_ref<std::uint8_t>(fb_[b]).store(1, std::memory_order_relaxed);

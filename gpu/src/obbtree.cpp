@@ -47,18 +47,28 @@ ObbTree::ObbTree(const Vertices& V, const Faces& F, int leaf_size) : V_(V), F_(F
   if (n > 0) build(0, n, std::max(1, leaf_size), centroids);
 }
 
-Obb ObbTree::fit(std::uint32_t first, std::uint32_t count) const {
-  // Axes from the covariance of the triangles' corners; extents from projecting them.
+Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3d>& centroids) const {
+  // Axes from the covariance of the triangles' centroids (corners for a handful of triangles, where
+  // centroids are too few to span the box); extents from projecting every corner.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (std::uint32_t i = first; i < first + count; ++i)
-    for (int k = 0; k < 3; ++k) mean += V_.row(F_(order_[i], k)).transpose();
-  mean /= 3.0 * count;
   Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-  for (std::uint32_t i = first; i < first + count; ++i)
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d d = V_.row(F_(order_[i], k)).transpose() - mean;
+  if (count >= 16) {
+    for (std::uint32_t i = first; i < first + count; ++i) mean += centroids[order_[i]];
+    mean /= count;
+    for (std::uint32_t i = first; i < first + count; ++i) {
+      const Eigen::Vector3d d = centroids[order_[i]] - mean;
       C += d * d.transpose();
     }
+  } else {
+    for (std::uint32_t i = first; i < first + count; ++i)
+      for (int k = 0; k < 3; ++k) mean += V_.row(F_(order_[i], k)).transpose();
+    mean /= 3.0 * count;
+    for (std::uint32_t i = first; i < first + count; ++i)
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector3d d = V_.row(F_(order_[i], k)).transpose() - mean;
+        C += d * d.transpose();
+      }
+  }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(C);
   Obb b;
@@ -66,9 +76,10 @@ Obb ObbTree::fit(std::uint32_t first, std::uint32_t count) const {
   if (!b.R.allFinite() || std::abs(std::abs(b.R.determinant()) - 1.0) > 1e-6) b.R.setIdentity();
   if (b.R.determinant() < 0) b.R.col(2) = -b.R.col(2);
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+  const Eigen::Matrix3d Rt = b.R.transpose();
   for (std::uint32_t i = first; i < first + count; ++i)
     for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d p = b.R.transpose() * V_.row(F_(order_[i], k)).transpose();
+      const Eigen::Vector3d p = Rt * V_.row(F_(order_[i], k)).transpose();
       lo = lo.cwiseMin(p);
       hi = hi.cwiseMax(p);
     }
@@ -80,7 +91,7 @@ Obb ObbTree::fit(std::uint32_t first, std::uint32_t count) const {
 std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3d>& centroids) {
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.emplace_back();
-  nodes_[static_cast<std::size_t>(id)].box = fit(first, count);
+  nodes_[static_cast<std::size_t>(id)].box = fit(first, count, centroids);
   if (count <= static_cast<std::uint32_t>(leaf_size)) {
     nodes_[static_cast<std::size_t>(id)].first = first;
     nodes_[static_cast<std::size_t>(id)].count = count;

@@ -46,7 +46,7 @@ class ObbTree {
 
  private:
   std::int32_t build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3d>& centroids);
-  Obb fit(std::uint32_t first, std::uint32_t count) const;
+  Obb fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3d>& centroids) const;
   const Vertices& V_;
   const Faces& F_;
   std::vector<ObbNode> nodes_;

@@ -1,5 +1,7 @@
 #include "kx/mesh/check.h"
 
+#include "weld.h"
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -18,68 +20,51 @@ std::string where(const Part& p) {
   return p.source.empty() ? "part '" + p.name + "'" : p.source + " (part '" + p.name + "')";
 }
 
-struct VecKey {
-  std::array<std::uint64_t, 3> bits;
-  bool operator==(const VecKey&) const = default;
-};
-struct VecKeyHash {
-  std::size_t operator()(const VecKey& k) const {
-    std::uint64_t h = 1469598103934665603ull;
-    for (std::uint64_t b : k.bits) {
-      h ^= b + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
-    }
-    return static_cast<std::size_t>(h);
-  }
-};
-
-VecKey key_of(const double* p) {
-  VecKey k{};
-  for (int i = 0; i < 3; ++i) {
-    const double v = p[i] == 0.0 ? 0.0 : p[i];  // +0 and -0 are one position
-    std::memcpy(&k.bits[i], &v, sizeof v);
-  }
-  return k;
-}
-
 // Welds vertices at identical positions and drops unreferenced ones.
 void weld(Part& p) {
-  std::unordered_map<VecKey, std::int32_t, VecKeyHash> index;
-  index.reserve(static_cast<std::size_t>(p.V.rows()));
-  std::vector<std::int32_t> remap(static_cast<std::size_t>(p.V.rows()), -1);
-  std::vector<char> used(static_cast<std::size_t>(p.V.rows()), 0);
+  const auto nv = static_cast<std::size_t>(p.V.rows());
+  std::vector<char> used(nv, 0);
   for (Eigen::Index f = 0; f < p.F.rows(); ++f)
     for (int k = 0; k < 3; ++k) used[static_cast<std::size_t>(p.F(f, k))] = 1;
-  Vertices out(p.V.rows(), 3);
-  std::int32_t n = 0;
-  for (Eigen::Index v = 0; v < p.V.rows(); ++v) {
-    if (!used[static_cast<std::size_t>(v)]) continue;
-    auto [it, inserted] = index.try_emplace(key_of(p.V.row(v).data()), n);
-    if (inserted) out.row(n++) = p.V.row(v);
-    remap[static_cast<std::size_t>(v)] = it->second;
+  detail::PointWelder w(nv);
+  std::vector<std::int32_t> remap(nv, -1);
+  for (std::size_t v = 0; v < nv; ++v)
+    if (used[v]) remap[v] = w.insert(p.V(static_cast<Eigen::Index>(v), 0), p.V(static_cast<Eigen::Index>(v), 1), p.V(static_cast<Eigen::Index>(v), 2));
+  const auto& pts = w.points();
+  if (pts.size() / 3 == nv) {
+    bool identity = true;
+    for (std::size_t v = 0; v < nv && identity; ++v) identity = remap[v] == static_cast<std::int32_t>(v);
+    if (identity) return;  // already welded and compact (as the STL reader leaves it)
   }
-  out.conservativeResize(n, 3);
+  p.V.resize(static_cast<Eigen::Index>(pts.size() / 3), 3);
+  std::copy(pts.begin(), pts.end(), p.V.data());
   for (Eigen::Index f = 0; f < p.F.rows(); ++f)
     for (int k = 0; k < 3; ++k) p.F(f, k) = remap[static_cast<std::size_t>(p.F(f, k))];
-  p.V = std::move(out);
 }
 
-std::uint64_t edge_key(std::int32_t a, std::int32_t b) {
-  if (a > b) std::swap(a, b);
-  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
-}
-
-struct DisjointSet {
-  std::vector<std::int32_t> parent;
-  explicit DisjointSet(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
-  std::int32_t find(std::int32_t x) {
-    while (parent[static_cast<std::size_t>(x)] != x) {
-      parent[static_cast<std::size_t>(x)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(x)])];
-      x = parent[static_cast<std::size_t>(x)];
-    }
-    return x;
+// Vertex -> incident faces, compressed rows.
+struct Incidence {
+  std::vector<std::int32_t> offset, faces;
+  Incidence(const std::vector<std::array<std::int32_t, 3>>& tris, std::size_t nv) : offset(nv + 1, 0), faces(tris.size() * 3) {
+    for (const auto& t : tris)
+      for (std::int32_t v : t) ++offset[static_cast<std::size_t>(v) + 1];
+    for (std::size_t v = 0; v < nv; ++v) offset[v + 1] += offset[v];
+    std::vector<std::int32_t> fill(offset.begin(), offset.end() - 1);
+    for (std::size_t f = 0; f < tris.size(); ++f)
+      for (std::int32_t v : tris[f]) faces[static_cast<std::size_t>(fill[static_cast<std::size_t>(v)]++)] = static_cast<std::int32_t>(f);
   }
-  void unite(std::int32_t a, std::int32_t b) { parent[static_cast<std::size_t>(find(a))] = find(b); }
+  template <class Fn>
+  void each(std::int32_t v, Fn&& fn) const {
+    for (std::int32_t i = offset[static_cast<std::size_t>(v)]; i < offset[static_cast<std::size_t>(v) + 1]; ++i) fn(faces[static_cast<std::size_t>(i)]);
+  }
 };
+
+bool has_vertex(const std::array<std::int32_t, 3>& t, std::int32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
+bool has_directed(const std::array<std::int32_t, 3>& t, std::int32_t a, std::int32_t b) {
+  for (int k = 0; k < 3; ++k)
+    if (t[k] == a && t[(k + 1) % 3] == b) return true;
+  return false;
+}
 
 }  // namespace
 
@@ -111,6 +96,7 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
     }
 
   weld(p);
+  const auto nv = static_cast<std::size_t>(p.V.rows());
 
   // Degenerate triangles: repeated vertices or (numerically) zero area relative to the part's size.
   const double scale = (p.V.colwise().maxCoeff() - p.V.colwise().minCoeff()).norm();
@@ -118,7 +104,7 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
   std::vector<std::array<std::int32_t, 3>> kept;
   kept.reserve(static_cast<std::size_t>(p.F.rows()));
   for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
-    std::array<std::int32_t, 3> t{p.F(f, 0), p.F(f, 1), p.F(f, 2)};
+    const std::array<std::int32_t, 3> t{p.F(f, 0), p.F(f, 1), p.F(f, 2)};
     if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) {
       ++r.degenerate_removed;
       continue;
@@ -133,92 +119,93 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
   if (kept.empty())
     throw InputError(where(p) + ": only degenerate (zero-area) triangles, " + std::to_string(p.F.rows()) + " of them");
 
-  // Duplicate faces (same three vertices, either orientation).
+  // Duplicate faces (same three vertices, either orientation): the later copy goes.
   {
-    std::vector<std::size_t> order(kept.size());
-    std::iota(order.begin(), order.end(), 0);
-    auto sorted = [&](std::size_t i) {
-      auto t = kept[i];
-      std::sort(t.begin(), t.end());
-      return t;
-    };
-    std::vector<std::array<std::int32_t, 3>> keys(kept.size());
-    for (std::size_t i = 0; i < kept.size(); ++i) keys[i] = sorted(i);
-    std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return keys[x] < keys[y] || (keys[x] == keys[y] && x < y); });
+    Incidence inc(kept, nv);
     std::vector<char> drop(kept.size(), 0);
-    for (std::size_t i = 1; i < order.size(); ++i)
-      if (keys[order[i]] == keys[order[i - 1]]) drop[order[i]] = 1;
+    for (std::size_t f = 0; f < kept.size(); ++f) {
+      const auto& t = kept[f];
+      inc.each(t[0], [&](std::int32_t g) {
+        if (static_cast<std::size_t>(g) < f && !drop[static_cast<std::size_t>(g)] && has_vertex(kept[static_cast<std::size_t>(g)], t[1]) &&
+            has_vertex(kept[static_cast<std::size_t>(g)], t[2]))
+          drop[f] = 1;
+      });
+    }
     std::size_t w = 0;
-    for (std::size_t i = 0; i < kept.size(); ++i)
-      if (!drop[i]) kept[w++] = kept[i];
-      else ++r.duplicate_faces_removed;
+    for (std::size_t f = 0; f < kept.size(); ++f)
+      if (!drop[f]) kept[w++] = kept[f];
+    r.duplicate_faces_removed = kept.size() - w;
     kept.resize(w);
   }
 
-  // Edge -> faces incidence.
+  // Edges through the incidence lists: the faces on edge (a, b) are those of a's that also hold b.
   const std::size_t nf = kept.size();
-  std::unordered_map<std::uint64_t, std::vector<std::int32_t>> edges;
-  edges.reserve(nf * 2);
-  for (std::size_t f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) edges[edge_key(kept[f][k], kept[f][(k + 1) % 3])].push_back(static_cast<std::int32_t>(f));
-  for (const auto& [e, fs] : edges) {
-    if (fs.size() == 1) ++r.boundary_edges;
-    else if (fs.size() > 2) ++r.nonmanifold_edges;
-  }
-
-  // Orientation: propagate across manifold edges (two faces must traverse the edge in opposite
-  // directions), then per component choose outward where closed, else the majority as given.
-  auto has_directed = [&](std::size_t f, std::int32_t a, std::int32_t b) {
-    for (int k = 0; k < 3; ++k)
-      if (kept[f][k] == a && kept[f][(k + 1) % 3] == b) return true;
-    return false;
+  const Incidence inc(kept, nv);
+  auto faces_on_edge = [&](std::int32_t a, std::int32_t b, std::int32_t* out, int cap) {
+    int n = 0;
+    inc.each(a, [&](std::int32_t g) {
+      if (has_vertex(kept[static_cast<std::size_t>(g)], b)) {
+        if (n < cap) out[n] = g;
+        ++n;
+      }
+    });
+    return n;
   };
+  std::vector<char> comp_closed;
   std::vector<signed char> flip(nf, -1);  // -1 unvisited, 0 keep, 1 flip (relative to the seed face)
   std::vector<std::int32_t> component(nf, -1);
-  DisjointSet comps(nf);
-  for (const auto& [e, fs] : edges)
-    for (std::size_t i = 1; i < fs.size(); ++i) comps.unite(fs[0], fs[i]);
   std::vector<std::int32_t> stack;
   std::int32_t ncomp = 0;
+  for (std::size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      std::int32_t on[3];
+      const int n = faces_on_edge(kept[f][k], kept[f][(k + 1) % 3], on, 3);
+      if (n == 1) ++r.boundary_edges;
+      else if (n > 2 && on[0] == static_cast<std::int32_t>(f)) ++r.nonmanifold_edges;  // counted once, by its first face
+    }
+
+  // Orientation: propagate from a seed face across edges (two faces must traverse a shared edge in
+  // opposite directions), then per component choose outward where closed, else the majority as given.
   for (std::size_t seed = 0; seed < nf; ++seed) {
     if (flip[seed] != -1) continue;
     flip[seed] = 0;
     component[seed] = ncomp;
+    comp_closed.push_back(1);
     stack.assign(1, static_cast<std::int32_t>(seed));
     while (!stack.empty()) {
-      const std::size_t f = static_cast<std::size_t>(stack.back());
+      const auto f = static_cast<std::size_t>(stack.back());
       stack.pop_back();
       for (int k = 0; k < 3; ++k) {
         std::int32_t a = kept[f][k], b = kept[f][(k + 1) % 3];
         if (flip[f]) std::swap(a, b);  // direction of this edge in f's final orientation
-        const auto& fs = edges[edge_key(a, b)];
-        if (fs.size() != 2) continue;
-        const std::size_t g = static_cast<std::size_t>(fs[0] == static_cast<std::int32_t>(f) ? fs[1] : fs[0]);
-        if (flip[g] != -1) continue;
-        // g must traverse b->a in its final orientation.
-        flip[g] = has_directed(g, b, a) ? 0 : 1;
-        component[g] = ncomp;
-        stack.push_back(static_cast<std::int32_t>(g));
+        std::int32_t on[3];
+        const int n = faces_on_edge(a, b, on, 3);
+        if (n != 2) {
+          comp_closed.back() = 0;
+          if (n == 1) continue;
+        }
+        inc.each(a, [&](std::int32_t g) {
+          const auto gu = static_cast<std::size_t>(g);
+          if (gu == f || flip[gu] != -1 || !has_vertex(kept[gu], b)) return;
+          flip[gu] = has_directed(kept[gu], b, a) ? 0 : 1;  // g must traverse b->a in its final orientation
+          component[gu] = ncomp;
+          stack.push_back(g);
+        });
       }
     }
     ++ncomp;
   }
   r.components = static_cast<std::size_t>(ncomp);
 
-  // Per component: closed? signed volume; flips relative to input.
-  std::vector<char> comp_closed(static_cast<std::size_t>(ncomp), 1);
-  for (const auto& [e, fs] : edges)
-    if (fs.size() != 2)
-      for (std::int32_t f : fs) comp_closed[static_cast<std::size_t>(component[static_cast<std::size_t>(f)])] = 0;
   std::vector<double> comp_vol(static_cast<std::size_t>(ncomp), 0.0);
   std::vector<std::size_t> comp_size(static_cast<std::size_t>(ncomp), 0), comp_flips(static_cast<std::size_t>(ncomp), 0);
   const Eigen::Vector3d o = p.V.row(kept[0][0]).transpose();
   for (std::size_t f = 0; f < nf; ++f) {
-    const std::size_t c = static_cast<std::size_t>(component[f]);
+    const auto c = static_cast<std::size_t>(component[f]);
     ++comp_size[c];
     comp_flips[c] += flip[f] ? 1 : 0;
-    Eigen::Vector3d a = p.V.row(kept[f][0]).transpose() - o, b = p.V.row(kept[f][1]).transpose() - o,
-                    cc = p.V.row(kept[f][2]).transpose() - o;
+    const Eigen::Vector3d a = p.V.row(kept[f][0]).transpose() - o, b = p.V.row(kept[f][1]).transpose() - o,
+                          cc = p.V.row(kept[f][2]).transpose() - o;
     const double v = a.dot(b.cross(cc));
     comp_vol[c] += flip[f] ? -v : v;
   }
@@ -234,6 +221,8 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
     const auto& t = kept[f];
     p.F.row(static_cast<Eigen::Index>(f)) << t[0], fl ? t[2] : t[1], fl ? t[1] : t[2];
   }
+  // Vertices no longer referenced (only in dropped triangles) are kept: indices stay stable and the
+  // arrays stay plain; they cost nothing downstream, which walks faces.
 
   const std::string w = where(p);
   if (r.degenerate_removed) warnings.push_back(w + ": dropped " + std::to_string(r.degenerate_removed) + " degenerate triangles");

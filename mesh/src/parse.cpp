@@ -1,6 +1,7 @@
 #include "parse.h"
 
 #include "kx/mesh/mesh.h"
+#include "weld.h"
 
 #include <charconv>
 #include <cmath>
@@ -118,16 +119,17 @@ Soup parse_stl_ascii(std::string_view b, const std::string& origin) {
 }
 
 Soup parse_stl_binary(std::string_view b, std::uint64_t n) {
+  // Welded while reading: a soup of 9 doubles per triangle would cost more memory than the file.
   Soup s;
-  s.V.resize(static_cast<std::size_t>(n) * 9);
   s.F.resize(static_cast<std::size_t>(n) * 3);
+  PointWelder weld(static_cast<std::size_t>(n / 2 + 16));  // closed meshes have about n/2 vertices
   const char* r = b.data() + 84;
-  for (std::uint64_t i = 0; i < n; ++i, r += kStlRecord) {
-    float vals[9];
-    std::memcpy(vals, r + 12, sizeof vals);
-    for (int k = 0; k < 9; ++k) s.V[static_cast<std::size_t>(i) * 9 + static_cast<std::size_t>(k)] = vals[k];
-    for (int k = 0; k < 3; ++k) s.F[static_cast<std::size_t>(i) * 3 + static_cast<std::size_t>(k)] = static_cast<std::int32_t>(i * 3 + static_cast<std::uint64_t>(k));
+  for (std::size_t i = 0; i < n; ++i, r += kStlRecord) {
+    float v[9];
+    std::memcpy(v, r + 12, sizeof v);
+    for (std::size_t k = 0; k < 3; ++k) s.F[i * 3 + k] = weld.insert(v[3 * k], v[3 * k + 1], v[3 * k + 2]);
   }
+  s.V.swap(weld.points());
   return s;
 }
 

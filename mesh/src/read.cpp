@@ -14,7 +14,12 @@
 #include <OpenMesh/Core/IO/importer/BaseImporter.hh>
 
 #include <algorithm>
+#include <atomic>
+#include <exception>
+#include <thread>
 #include <cctype>
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -35,12 +40,17 @@ std::string read_bytes(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a mesh file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw InputError(path + ": read error");
-  return ss.str();
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
+  std::string s;
+  char chunk[1 << 16];
+  const auto size = fs::file_size(path, ec);
+  if (!ec) s.reserve(static_cast<std::size_t>(size));
+  for (std::size_t got; (got = std::fread(chunk, 1, sizeof chunk, f)) > 0;) s.append(chunk, got);
+  const bool bad = std::ferror(f) != 0;
+  std::fclose(f);
+  if (bad) throw InputError(path + ": read error (" + std::strerror(errno) + ")");
+  return s;
 }
 
 // Triangle soup importer for OpenMesh's readers: stores points and fan-triangulated faces.
@@ -184,7 +194,32 @@ Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
     if (ec) throw InputError(path + ": cannot list folder (" + ec.message() + ")");
     std::sort(files.begin(), files.end());
     if (files.empty()) throw InputError(path + ": folder holds no mesh files (.stl, .obj, .ply, .off)");
-    for (const auto& f : files) a.parts.push_back(read_mesh_file(f));
+    // Files are read and checked in parallel, one per task; results and warnings keep file order.
+    a.parts.resize(files.size());
+    a.reports.resize(files.size());
+    std::vector<std::vector<std::string>> warn(files.size());
+    std::vector<std::exception_ptr> errors(files.size());
+    std::atomic<std::size_t> next{0};
+    auto work = [&] {
+      for (std::size_t k; (k = next.fetch_add(1)) < files.size();) {
+        try {
+          a.parts[k] = read_mesh_file(files[k]);
+          a.reports[k] = check_part(a.parts[k], warn[k]);
+        } catch (...) {
+          errors[k] = std::current_exception();
+        }
+      }
+    };
+    const unsigned nt = std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), static_cast<unsigned>(files.size()));
+    std::vector<std::thread> pool;
+    for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+    for (auto& e : errors)
+      if (e) std::rethrow_exception(e);  // the first file in sorted order that failed
+    check_unique_names(a.parts);
+    for (auto& w : warn) a.warnings.insert(a.warnings.end(), w.begin(), w.end());
+    return a;
   } else if (lower_ext(path) == ".obj") {
     auto objects = detail::parse_obj(read_bytes(path), path);
     const std::string stem = fs::path(path).stem().string();

@@ -63,6 +63,9 @@ TEST(TriMath, RandomPairsAgainstSampling) {
         best = std::min(best, std::sqrt(kx_point_tri_d2(p, Q[0], Q[1], Q[2])));
       }
     EXPECT_LE(d, best + 1e-12);
+    // The early-exit test agrees with the exact distance on both sides of the threshold.
+    EXPECT_EQ(kx_tri_tri_within(P, Q, (d * 1.001) * (d * 1.001)), 1);
+    EXPECT_EQ(kx_tri_tri_within(P, Q, (d * 0.999) * (d * 0.999)), d == 0.0 ? 1 : 0);
     // Sample spacing is at most 1/40 of an edge (edges < 3.5): the nearest sample is within 0.09.
     EXPECT_GE(d, best - 0.09);
   }

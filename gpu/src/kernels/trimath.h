@@ -114,6 +114,22 @@ KX_INLINE double kx_tri_tri_d2(const kx_v3* P, const kx_v3* Q) {
   return best;
 }
 
+/* Are triangles P and Q within sqrt(tol2) of each other? The terms of kx_tri_tri_d2, cheapest and
+ * likeliest first (vertex-face is the closest feature of coincident surfaces), stopping at the first hit. */
+KX_INLINE int kx_tri_tri_within(const kx_v3* P, const kx_v3* Q, double tol2) {
+  for (int i = 0; i < 3; ++i) {
+    if (kx_point_tri_d2(P[i], Q[0], Q[1], Q[2]) <= tol2) return 1;
+    if (kx_point_tri_d2(Q[i], P[0], P[1], P[2]) <= tol2) return 1;
+  }
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (kx_seg_seg_d2(P[i], P[(i + 1) % 3], Q[j], Q[(j + 1) % 3]) <= tol2) return 1;
+  for (int i = 0; i < 3; ++i)
+    if (kx_seg_crosses_tri(P[i], P[(i + 1) % 3], Q[0], Q[1], Q[2]) || kx_seg_crosses_tri(Q[i], Q[(i + 1) % 3], P[0], P[1], P[2]))
+      return 1;
+  return 0;
+}
+
 /* Unit normal of a triangle (zero vector when degenerate). */
 KX_INLINE kx_v3 kx_tri_normal(const kx_v3* T) {
   const kx_v3 n = kx_cross(kx_sub(T[1], T[0]), kx_sub(T[2], T[0]));
@@ -146,7 +162,7 @@ KX_INLINE int kx_pair_in_contact(KX_GLOBAL const double* VA, KX_GLOBAL const int
   for (int k = 0; k < 3; ++k) P[k] = kx_xform(Rt, P[k]);
   kx_load_tri(VB, FB, b, Q);
   if (kx_dot(kx_tri_normal(P), kx_tri_normal(Q)) > cos_facing) return 0;
-  return kx_tri_tri_d2(P, Q) <= tol * tol;
+  return kx_tri_tri_within(P, Q, tol * tol);
 }
 
 #endif /* KX_TRIMATH_H */
