@@ -2,12 +2,14 @@
 
 #include "backend.h"
 #include "obbtree.h"
+#include "penetration.h"
 
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <map>
 #include <numeric>
 #include <optional>
 #include <thread>
@@ -56,8 +58,70 @@ struct ContactEngine::Impl {
   std::vector<std::optional<ObbTree>> trees;
   std::vector<Eigen::AlignedBox3d> boxes;
   std::unique_ptr<PairBackend> backend;
+  double reach = 0;  // how far from another part samples are tracked for penetration
+
+  // Penetration baselines: the samples of part p within reach of part q, with their distance to q's
+  // surface and their depth inside q in the pose as given, ordered by distance.
+  struct Baseline {
+    std::vector<Eigen::Vector3d> pts;
+    std::vector<double> dist0, depth0;
+  };
+  mutable std::vector<std::optional<std::vector<Eigen::Vector3d>>> samples;
+  mutable std::map<std::pair<int, int>, Baseline> baselines;
 
   explicit Impl(const Assembly& as) : a(as) {}
+
+  const Baseline& baseline(int p, int q) const {
+    auto it = baselines.find({p, q});
+    if (it != baselines.end()) return it->second;
+    auto& sp = samples[static_cast<std::size_t>(p)];
+    if (!sp) sp = surface_samples(a.parts[static_cast<std::size_t>(p)].V, a.parts[static_cast<std::size_t>(p)].F);
+    Eigen::AlignedBox3d box = boxes[static_cast<std::size_t>(q)];
+    box.min().array() -= reach;
+    box.max().array() += reach;
+    const Part& pq = a.parts[static_cast<std::size_t>(q)];
+    std::vector<std::pair<double, std::size_t>> near;
+    std::vector<Nearest> info(sp->size());
+    for (std::size_t i = 0; i < sp->size(); ++i) {
+      if (!box.contains((*sp)[i])) continue;
+      info[i] = closest(pq.V, pq.F, *trees[static_cast<std::size_t>(q)], (*sp)[i], reach);
+      if (info[i].found) near.emplace_back(info[i].inside ? 0.0 : info[i].dist, i);
+    }
+    std::sort(near.begin(), near.end());
+    Baseline b;
+    for (const auto& [d, i] : near) {
+      b.pts.push_back((*sp)[i]);
+      b.dist0.push_back(d);
+      b.depth0.push_back(info[i].inside ? info[i].dist : 0.0);
+    }
+    return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
+  }
+
+  // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q.
+  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) const {
+    const Baseline& b = baseline(p, q);
+    if (b.pts.empty()) return 0.0;
+    // A rigid motion's displacement is convex in x: its largest over p's box is at a corner.
+    const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];
+    double disp = 0;
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d x = box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c));
+      disp = std::max(disp, (R * x + t - x).norm());
+    }
+    const Part& pq = a.parts[static_cast<std::size_t>(q)];
+    const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
+    double worst = 0;
+    for (std::size_t i = 0; i < b.pts.size(); ++i) {
+      // Samples farther than the motion's reach cannot end up inside (the list is sorted by distance).
+      if (b.dist0[i] > disp) break;
+      const Eigen::Vector3d x = R * b.pts[i] + t;
+      const double radius = b.depth0[i] + (x - b.pts[i]).norm() + 1e-12;
+      const Nearest n = closest(pq.V, pq.F, tq, x, radius);
+      const double depth = n.found && n.inside ? n.dist : 0.0;
+      worst = std::max(worst, depth - b.depth0[i]);
+    }
+    return worst;
+  }
 
   MeshView view(int i) const {
     const Part& p = a.parts[static_cast<std::size_t>(i)];
@@ -145,6 +209,7 @@ ContactEngine::ContactEngine(const Assembly& a, Backend backend) : impl_(std::ma
     if (!impl_->backend && backend == Backend::OpenCL) throw RuntimeFailure("--backend opencl: " + why);
   }
   if (!impl_->backend) impl_->backend = make_cpu_backend();
+  impl_->reach = 0.02 * bounds(a).diagonal();
   // Trees are built in parallel, one part per task, largest first.
   const std::size_t n = a.parts.size();
   impl_->trees.resize(n);
@@ -187,6 +252,23 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
       if (!pc.tris_a.empty()) r.pairs.push_back(std::move(pc));
     }
   return r;
+}
+
+double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                           const std::vector<int>& obstacles) const {
+  const int n = static_cast<int>(impl_->a.parts.size());
+  if (moving < 0 || moving >= n) throw UsageError("penetration_increase: no part " + std::to_string(moving));
+  if (impl_->samples.empty()) impl_->samples.resize(static_cast<std::size_t>(n));
+  // The inverse motion places the obstacles' samples in the moving part's given frame.
+  const Eigen::Matrix3d Ri = R.transpose();
+  const Eigen::Vector3d ti = -(Ri * t);
+  double worst = 0;
+  for (int q : obstacles) {
+    if (q == moving || q < 0 || q >= n) continue;
+    worst = std::max(worst, impl_->deepen(moving, q, R, t));
+    worst = std::max(worst, impl_->deepen(q, moving, Ri, ti));
+  }
+  return worst;
 }
 
 std::size_t ContactEngine::memory_bytes() const {

@@ -157,3 +157,95 @@ TEST(Backend, ParseAndExplicitOpenCLFailureIsRuntimeFailure) {
   EXPECT_EQ(kx::gpu::parse_backend("cpu"), kx::gpu::Backend::Cpu);
   EXPECT_THROW(kx::gpu::parse_backend("cuda"), kx::UsageError);
 }
+
+// ---- the collision query on generated mechanisms -------------------------------------------------
+
+#include "kx/mesh/synth.h"
+
+namespace {
+
+int part_index(const kx::Assembly& a, const std::string& name) {
+  for (std::size_t i = 0; i < a.parts.size(); ++i)
+    if (a.parts[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+struct Trial {
+  bool slide_blocked, turn_blocked;
+};
+
+// Moves the child of the mechanism's one joint by 4 tolerances along and about the true axis, both
+// ways, and reports which motions penetrate deeper than the tolerance.
+Trial trial_motion(const std::string& kind, std::uint64_t seed) {
+  kx::synth::Options o;
+  o.seed = seed;
+  const auto s = kx::synth::make(kind, o);
+  const auto& j = s.truth.joints.at(0);
+  const int parent = part_index(s.assembly, j.parent), child = part_index(s.assembly, j.child);
+  EXPECT_GE(parent, 0);
+  EXPECT_GE(child, 0);
+  const double tol = kx::gpu::default_tolerance(s.assembly);
+  kx::gpu::ContactEngine e(s.assembly, kx::gpu::Backend::Cpu);
+  const double step = 4 * tol;
+  // The turn that moves the child's farthest contact point by one step.
+  const auto& cv = s.assembly.parts[static_cast<std::size_t>(child)].V;
+  double rmax = 0;
+  for (Eigen::Index v = 0; v < cv.rows(); ++v) {
+    const Eigen::Vector3d d = cv.row(v).transpose() - j.point;
+    rmax = std::max(rmax, (d - d.dot(j.direction) * j.direction).norm());
+  }
+  const double angle = step / rmax;
+  Trial t{true, true};
+  bool slide_any = false, turn_any = false;
+  for (double sign : {1.0, -1.0}) {
+    const Eigen::Vector3d shift = sign * step * j.direction;
+    slide_any |= e.collides(child, Eigen::Matrix3d::Identity(), shift, {parent}, tol);
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(sign * angle, j.direction).toRotationMatrix();
+    turn_any |= e.collides(child, R, j.point - R * j.point, {parent}, tol);
+  }
+  t.slide_blocked = slide_any;
+  t.turn_blocked = turn_any;
+  return t;
+}
+
+}  // namespace
+
+TEST(Collision, GivenPoseIsBaseline) {
+  kx::synth::Options o;
+  const auto s = kx::synth::make("revolute", o);
+  kx::gpu::ContactEngine e(s.assembly, kx::gpu::Backend::Cpu);
+  // Mating chords cut into each other by their sagitta in the given pose; none of it counts.
+  EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), {0}), 0.0);
+}
+
+TEST(Collision, TrialMotionsMatchTheTruth) {
+  // The joint type follows from which trial motions penetrate (the paper's rule, extended).
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto r = trial_motion("revolute", seed);
+    EXPECT_TRUE(r.slide_blocked);
+    EXPECT_FALSE(r.turn_blocked);
+    r = trial_motion("clearance", seed);
+    EXPECT_TRUE(r.slide_blocked);
+    EXPECT_FALSE(r.turn_blocked);
+    r = trial_motion("cylindrical", seed);
+    EXPECT_FALSE(r.slide_blocked);
+    EXPECT_FALSE(r.turn_blocked);
+    r = trial_motion("dshaft", seed);
+    EXPECT_FALSE(r.slide_blocked);
+    EXPECT_TRUE(r.turn_blocked);
+    r = trial_motion("channel", seed);
+    EXPECT_FALSE(r.slide_blocked);
+    EXPECT_TRUE(r.turn_blocked);
+  }
+}
+
+TEST(Collision, DepthOfAPushMatchesTheStep) {
+  // Two unit cubes face to face: pushing b 0.3 into a penetrates by 0.3 (sampled at vertices,
+  // edge midpoints and centroids, all of which lie on the pushed face's plane).
+  const auto a = two_cubes(0.0);
+  kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
+  EXPECT_NEAR(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {-0.3, 0, 0}, {0}), 0.3, 1e-12);
+  EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0.3, 0, 0}, {0}), 0.0);   // lift-off
+  EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0, 0.2, 0}, {0}), 0.0);   // sliding
+}

@@ -68,6 +68,21 @@ class ContactEngine {
   /// Contact between parts i and j only (empty triangle lists when they do not touch).
   PairContact contact(int i, int j, double tolerance, double facing_angle_deg = 60) const;
 
+  /// How much deeper than in the pose as given part `moving`, moved rigidly by x -> R x + t (input
+  /// frame), penetrates the parts `obstacles` (and they it): the largest increase of penetration depth
+  /// over surface samples of both sides (vertices, edge midpoints, face centroids), in model units; 0 when
+  /// nothing goes deeper. Depth is read against the other part's surface through its tree; overlap
+  /// already present in the given pose is the baseline. Samples are considered within `reach` of the
+  /// other part (default 2 % of the assembly's diagonal), so motions should move no point farther.
+  /// Not thread-safe: caches samples and baselines per part pair.
+  double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                              const std::vector<int>& obstacles) const;
+  /// penetration_increase(...) > tolerance.
+  bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                double tolerance) const {
+    return penetration_increase(moving, R, t, obstacles) > tolerance;
+  }
+
   /// Bytes held by the trees and device buffers.
   std::size_t memory_bytes() const;
 

@@ -1,0 +1,93 @@
+#include "penetration.h"
+
+#include "kernels/trimath.h"
+
+#include <cmath>
+#include <unordered_set>
+
+namespace kx::gpu {
+namespace {
+
+double point_obb_d2(const Obb& b, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d q = b.R.transpose() * (p - b.c);
+  const Eigen::Vector3d excess = (q.cwiseAbs() - b.e).cwiseMax(0.0);
+  return excess.squaredNorm();
+}
+
+kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
+
+}  // namespace
+
+Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius) {
+  Nearest out;
+  double best_facing = -1;  // |cos| between (p - c) and the face normal, to break ties at edges and vertices
+  const auto& nodes = tree.nodes();
+  const auto& order = tree.order();
+  std::vector<std::int32_t> stack{0};
+  stack.reserve(64);
+  const kx_v3 P = v3(p);
+  // Distances equal within rounding (an edge or a vertex nearest, met through several faces) are ties;
+  // rounding grows with the coordinates' magnitude.
+  const double tie_eps = 1e-10 * (1.0 + p.cwiseAbs().maxCoeff());
+  double best = radius;
+  while (!stack.empty()) {
+    const ObbNode& n = nodes[static_cast<std::size_t>(stack.back())];
+    stack.pop_back();
+    if (point_obb_d2(n.box, p) > (best + tie_eps) * (best + tie_eps)) continue;
+    if (!n.leaf()) {
+      // Nearer child last, so it is searched first.
+      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left)].box, p);
+      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right)].box, p);
+      if (dl < dr) {
+        stack.push_back(n.right);
+        stack.push_back(n.left);
+      } else {
+        stack.push_back(n.left);
+        stack.push_back(n.right);
+      }
+      continue;
+    }
+    for (std::uint32_t k = n.first; k < n.first + n.count; ++k) {
+      const std::uint32_t f = order[k];
+      kx_v3 T[3];
+      for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
+      const kx_v3 c = kx_closest_on_tri(P, T[0], T[1], T[2]);
+      const kx_v3 d = kx_sub(P, c);
+      const double d2 = kx_dot(d, d);
+      const kx_v3 nrm = kx_tri_normal(T);
+      const double len = std::sqrt(d2);
+      const double side = len > 0 ? kx_dot(d, nrm) / len : 0.0;
+      // Same distance within rounding: keep the face that sees p most squarely (at a convex edge or
+      // vertex every nearest face sees an outside point from its front).
+      const bool tie = out.found && std::abs(len - best) <= tie_eps;
+      if ((len < best && !tie) || (tie && std::abs(side) > best_facing)) {
+        if (!tie || len < best) best = len;
+        best_facing = std::abs(side);
+        out.found = true;
+        out.dist = best;
+        // A point in the nearest face's plane (|side| ~ 0) is on the boundary, not inside.
+        out.inside = side < -1e-6;
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3d> surface_samples(const Vertices& V, const Faces& F) {
+  std::vector<Eigen::Vector3d> s;
+  s.reserve(static_cast<std::size_t>(V.rows() + F.rows() * 3));
+  for (Eigen::Index v = 0; v < V.rows(); ++v) s.emplace_back(V.row(v).transpose());
+  std::unordered_set<std::uint64_t> edges;
+  edges.reserve(static_cast<std::size_t>(F.rows()) * 2);
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    s.emplace_back((V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0);
+    for (int k = 0; k < 3; ++k) {
+      std::uint32_t a = static_cast<std::uint32_t>(F(f, k)), b = static_cast<std::uint32_t>(F(f, (k + 1) % 3));
+      if (a > b) std::swap(a, b);
+      if (edges.insert((static_cast<std::uint64_t>(a) << 32) | b).second) s.emplace_back(0.5 * (V.row(a) + V.row(b)).transpose());
+    }
+  }
+  return s;
+}
+
+}  // namespace kx::gpu
