@@ -249,3 +249,33 @@ TEST(Collision, DepthOfAPushMatchesTheStep) {
   EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0.3, 0, 0}, {0}), 0.0);   // lift-off
   EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0, 0.2, 0}, {0}), 0.0);   // sliding
 }
+
+TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
+  // The CPU implementation is the reference: OpenCL must find the same triangles on each side.
+  try {
+    kx::Assembly probe = two_cubes(0.0);
+    kx::gpu::ContactEngine e(probe, kx::gpu::Backend::OpenCL);
+  } catch (const kx::RuntimeFailure& e) {
+    GTEST_SKIP() << e.what();
+  }
+  for (const auto& kind : kx::synth::kinds()) {
+    SCOPED_TRACE(kind);
+    kx::synth::Options o;
+    o.seed = 5;
+    const auto s = kx::synth::make(kind, o);
+    const double tol = kx::gpu::default_tolerance(s.assembly);
+    const auto cpu = kx::gpu::ContactEngine(s.assembly, kx::gpu::Backend::Cpu).contacts(tol);
+    const auto ocl = kx::gpu::ContactEngine(s.assembly, kx::gpu::Backend::OpenCL).contacts(tol);
+    ASSERT_EQ(cpu.pairs.size(), ocl.pairs.size());
+    for (std::size_t k = 0; k < cpu.pairs.size(); ++k) {
+      EXPECT_EQ(cpu.pairs[k].a, ocl.pairs[k].a);
+      EXPECT_EQ(cpu.pairs[k].b, ocl.pairs[k].b);
+      EXPECT_EQ(cpu.pairs[k].tris_a, ocl.pairs[k].tris_a) << "side a differs";
+      EXPECT_EQ(cpu.pairs[k].tris_b, ocl.pairs[k].tris_b) << "side b differs";
+    }
+    // Every mechanism's true joint is between touching parts, and nothing else touches.
+    std::size_t joints_or_fixed = s.truth.joints.size();
+    for (const auto& l : s.truth.links) joints_or_fixed += l.parts.size() - 1;
+    EXPECT_EQ(cpu.pairs.size(), joints_or_fixed);
+  }
+}
