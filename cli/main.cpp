@@ -43,6 +43,7 @@ int cmd_info(const std::string& input, const std::string& units) {
 int cmd_contacts(const std::string& input, const std::string& units, double tolerance, const std::string& backend,
                  const std::string& format) {
   const auto t0 = std::chrono::steady_clock::now();
+  kx::gpu::prepare_backend(kx::gpu::parse_backend(backend));
   const kx::Assembly a = kx::read_assembly(input, {units});
   print_warnings(a);
   const double tol = tolerance > 0 ? tolerance : kx::gpu::default_tolerance(a);

@@ -34,6 +34,8 @@ class PairBackend {
 };
 
 std::unique_ptr<PairBackend> make_cpu_backend();
+/// Starts finding the device and building the program in the background (make_opencl_backend waits).
+void start_opencl();
 /// Returns nullptr and sets why when no usable OpenCL device is there.
 std::unique_ptr<PairBackend> make_opencl_backend(std::string& why);
 

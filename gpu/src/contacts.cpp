@@ -24,11 +24,15 @@ Backend parse_backend(const std::string& s) {
   throw UsageError("--backend must be auto, opencl or cpu, not '" + s + "'");
 }
 
+void prepare_backend(Backend b) {
+  if (b != Backend::Cpu) start_opencl();
+}
+
 double default_tolerance(const Assembly& a) { return 2e-4 * bounds(a).diagonal(); }
 
 namespace {
 // Candidate triangle pairs are handed to the backend in batches of this many.
-constexpr std::size_t kBatchPairs = 1 << 18;
+constexpr std::size_t kBatchPairs = 1 << 16;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;

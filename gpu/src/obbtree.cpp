@@ -35,28 +35,51 @@ bool obb_overlap(const Obb& a, const Obb& b, const Rigid& b_in_a, double margin)
   return true;
 }
 
+ObbF ObbF::pack(const Obb& b) {
+  ObbF f;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) f.R[3 * i + j] = static_cast<float>(b.R(i, j));
+    f.c[i] = static_cast<float>(b.c[i]);
+  }
+  // Float rounding of the centre, the axes (not quite orthonormal) and the extents moves a corner by
+  // at most a few float epsilons (1.2e-7) of |c| + |e|: grow the extents by 1e-6 of that.
+  const double slack = 1e-6 * (b.c.cwiseAbs().maxCoeff() + b.e.sum()) + 1e-30;
+  for (int i = 0; i < 3; ++i) f.e[i] = static_cast<float>(b.e[i] + slack);
+  return f;
+}
+
+Obb ObbF::unpack() const {
+  Obb b;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) b.R(i, j) = R[3 * i + j];
+    b.c[i] = c[i];
+    b.e[i] = e[i];
+  }
+  return b;
+}
+
 ObbTree::ObbTree(const Vertices& V, const Faces& F, int leaf_size) : V_(V), F_(F) {
   const auto n = static_cast<std::uint32_t>(F.rows());
   order_.resize(n);
-  std::vector<Eigen::Vector3d> centroids(n);
+  std::vector<Eigen::Vector3f> centroids(n);  // only orders the split: single precision is enough
   for (std::uint32_t f = 0; f < n; ++f) {
     order_[f] = f;
-    centroids[f] = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0;
+    centroids[f] = ((V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0).cast<float>();
   }
   nodes_.reserve(2 * (n / static_cast<std::uint32_t>(std::max(1, leaf_size / 2))) + 1);
   if (n > 0) build(0, n, std::max(1, leaf_size), centroids);
 }
 
-Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3d>& centroids) const {
+Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3f>& centroids) const {
   // Axes from the covariance of the triangles' centroids (corners for a handful of triangles, where
   // centroids are too few to span the box); extents from projecting every corner.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
   if (count >= 16) {
-    for (std::uint32_t i = first; i < first + count; ++i) mean += centroids[order_[i]];
+    for (std::uint32_t i = first; i < first + count; ++i) mean += centroids[order_[i]].cast<double>();
     mean /= count;
     for (std::uint32_t i = first; i < first + count; ++i) {
-      const Eigen::Vector3d d = centroids[order_[i]] - mean;
+      const Eigen::Vector3d d = centroids[order_[i]].cast<double>() - mean;
       C += d * d.transpose();
     }
   } else {
@@ -88,28 +111,31 @@ Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eig
   return b;
 }
 
-std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3d>& centroids) {
+std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids) {
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.emplace_back();
-  nodes_[static_cast<std::size_t>(id)].box = fit(first, count, centroids);
+  const Obb box = fit(first, count, centroids);
+  nodes_[static_cast<std::size_t>(id)].box = ObbF::pack(box);
   if (count <= static_cast<std::uint32_t>(leaf_size)) {
     nodes_[static_cast<std::size_t>(id)].first = first;
     nodes_[static_cast<std::size_t>(id)].count = count;
     return id;
   }
-  const Obb box = nodes_[static_cast<std::size_t>(id)].box;
   int axis = 0;
   box.e.maxCoeff(&axis);
   const Eigen::Vector3d dir = box.R.col(axis);
   double mean = 0;
-  for (std::uint32_t i = first; i < first + count; ++i) mean += dir.dot(centroids[order_[i]]);
+  for (std::uint32_t i = first; i < first + count; ++i) mean += dir.dot(centroids[order_[i]].cast<double>());
   mean /= count;
   auto* b = order_.data() + first;
   auto* e = b + count;
-  auto* mid = std::partition(b, e, [&](std::uint32_t f) { return dir.dot(centroids[f]) < mean; });
-  if (mid == b || mid == e) {  // all centroids on one side of the mean: split at the median
+  auto* mid = std::partition(b, e, [&](std::uint32_t f) { return dir.dot(centroids[f].cast<double>()) < mean; });
+  // The mean splits space well, but a side smaller than a leaf makes the tree deep in nodes and
+  // memory for nothing: then split at the median.
+  const auto small = static_cast<long>(leaf_size) / 2;
+  if (mid - b < small || e - mid < small) {
     mid = b + count / 2;
-    std::nth_element(b, mid, e, [&](std::uint32_t x, std::uint32_t y) { return dir.dot(centroids[x]) < dir.dot(centroids[y]); });
+    std::nth_element(b, mid, e, [&](std::uint32_t x, std::uint32_t y) { return dir.dot(centroids[x].cast<double>()) < dir.dot(centroids[y].cast<double>()); });
   }
   const auto nleft = static_cast<std::uint32_t>(mid - b);
   const std::int32_t l = build(first, nleft, leaf_size, centroids);

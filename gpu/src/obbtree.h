@@ -28,8 +28,16 @@ struct Rigid {
 /// a's. Conservative: may say "overlap" for boxes slightly farther apart than margin, never the reverse.
 bool obb_overlap(const Obb& a, const Obb& b, const Rigid& b_in_a, double margin);
 
+/// An Obb stored in single precision, its extents grown to cover the rounding: a tree node costs 76
+/// bytes instead of 136, and tests on it stay conservative.
+struct ObbF {
+  float R[9], c[3], e[3];
+  static ObbF pack(const Obb& b);
+  Obb unpack() const;
+};
+
 struct ObbNode {
-  Obb box;
+  ObbF box;
   std::int32_t left = -1, right = -1;  ///< children; -1 in a leaf
   std::uint32_t first = 0, count = 0;  ///< a leaf's triangles: order()[first .. first+count)
   bool leaf() const { return left < 0; }
@@ -38,15 +46,15 @@ struct ObbNode {
 class ObbTree {
  public:
   /// V, F: the part's mesh (kept by reference: it must outlive the tree). leaf_size: triangles per leaf.
-  ObbTree(const Vertices& V, const Faces& F, int leaf_size = 8);
+  ObbTree(const Vertices& V, const Faces& F, int leaf_size = 16);
   const std::vector<ObbNode>& nodes() const { return nodes_; }
   const std::vector<std::uint32_t>& order() const { return order_; }
-  const Obb& root() const { return nodes_.front().box; }
+  Obb root() const { return nodes_.front().box.unpack(); }
   std::size_t memory_bytes() const { return nodes_.capacity() * sizeof(ObbNode) + order_.capacity() * 4; }
 
  private:
-  std::int32_t build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3d>& centroids);
-  Obb fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3d>& centroids) const;
+  std::int32_t build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids);
+  Obb fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3f>& centroids) const;
   const Vertices& V_;
   const Faces& F_;
   std::vector<ObbNode> nodes_;

@@ -17,13 +17,14 @@ void traverse(const ObbTree& A, const ObbTree& B, const Rigid& b_in_a, double ma
     stack.pop_back();
     const ObbNode& a = na[static_cast<std::size_t>(ia)];
     const ObbNode& b = nb[static_cast<std::size_t>(ib)];
-    if (!obb_overlap(a.box, b.box, b_in_a, margin)) continue;
+    const Obb ba = a.box.unpack(), bb = b.box.unpack();
+    if (!obb_overlap(ba, bb, b_in_a, margin)) continue;
     if (a.leaf() && b.leaf()) {
       emit(a, b);
       continue;
     }
     // Descend the bigger box (by its largest extent); a leaf is never split.
-    const bool split_a = !a.leaf() && (b.leaf() || a.box.e.maxCoeff() >= b.box.e.maxCoeff());
+    const bool split_a = !a.leaf() && (b.leaf() || ba.e.maxCoeff() >= bb.e.maxCoeff());
     if (split_a) {
       stack.emplace_back(a.left, ib);
       stack.emplace_back(a.right, ib);

@@ -7,6 +7,7 @@
 #include "kernels/program_source.h"
 
 #include <cstdlib>
+#include <thread>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -29,11 +30,12 @@ struct ClState {
   cl_context context = nullptr;
   cl_program program = nullptr;
   std::string name;
+  bool host_memory = false;  // a CPU device works on host memory: buffers wrap the arrays, no copies
   std::string error;  // why no device could be used, when that is so
 };
 
 ClState& state() {
-  static ClState s;
+  static ClState& s = *new ClState;  // never destroyed: a background start may still be running at exit
   static std::once_flag once;
   std::call_once(once, [] {
     cl_uint np = 0;
@@ -94,6 +96,9 @@ ClState& state() {
       return;
     }
     s.device = best;
+    cl_device_type type = 0;
+    clGetDeviceInfo(best, CL_DEVICE_TYPE, sizeof type, &type, nullptr);
+    s.host_memory = (type & CL_DEVICE_TYPE_CPU) != 0;
     s.name = "opencl (" + device_info(best, CL_DEVICE_NAME) + ")";
   });
   return s;
@@ -200,6 +205,9 @@ class ClBackend final : public PairBackend {
         clReleaseEvent(sl.done);
         sl.done = nullptr;
       }
+    // On a CPU device a buffer costs a host copy where the arrays miss the driver's alignment, and
+    // making one is a memcpy: keep none between part pairs. A GPU keeps every part it has seen.
+    if (s_.host_memory) meshes_.clear();
   }
 
   std::size_t memory_bytes() const override { return device_bytes_; }
@@ -219,13 +227,14 @@ class ClBackend final : public PairBackend {
     if (it != meshes_.end()) return it->second;
     cl_int err = CL_SUCCESS;
     DevMesh d;
-    d.V = Buf(clCreateBuffer(s_.context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<size_t>(1, m.nv) * 3 * sizeof(double),
-                             const_cast<double*>(m.V), &err));
+    // The arrays outlive the engine's buffers (the assembly outlives the engine), so a CPU device may
+    // use them in place; a GPU gets a copy.
+    const cl_mem_flags how = CL_MEM_READ_ONLY | (s_.host_memory ? CL_MEM_USE_HOST_PTR : CL_MEM_COPY_HOST_PTR);
+    d.V = Buf(clCreateBuffer(s_.context, how, std::max<size_t>(1, m.nv) * 3 * sizeof(double), const_cast<double*>(m.V), &err));
     check(err, "upload vertices");
-    d.F = Buf(clCreateBuffer(s_.context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<size_t>(1, m.nf) * 3 * sizeof(std::int32_t),
-                             const_cast<std::int32_t*>(m.F), &err));
+    d.F = Buf(clCreateBuffer(s_.context, how, std::max<size_t>(1, m.nf) * 3 * sizeof(std::int32_t), const_cast<std::int32_t*>(m.F), &err));
     check(err, "upload faces");
-    device_bytes_ += m.nv * 24 + m.nf * 12;
+    if (!s_.host_memory) device_bytes_ += m.nv * 24 + m.nf * 12;
     return meshes_.emplace(m.id, std::move(d)).first->second;
   }
 
@@ -243,6 +252,17 @@ class ClBackend final : public PairBackend {
 };
 
 }  // namespace
+
+void start_opencl() {
+  // Joined at exit, so the process never ends while the driver is being loaded.
+  struct Starter {
+    std::thread t{[] { state(); }};
+    ~Starter() {
+      if (t.joinable()) t.join();
+    }
+  };
+  static Starter starter;
+}
 
 std::unique_ptr<PairBackend> make_opencl_backend(std::string& why) {
   ClState& s = state();

@@ -33,11 +33,11 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   while (!stack.empty()) {
     const ObbNode& n = nodes[static_cast<std::size_t>(stack.back())];
     stack.pop_back();
-    if (point_obb_d2(n.box, p) > (best + tie_eps) * (best + tie_eps)) continue;
+    if (point_obb_d2(n.box.unpack(), p) > (best + tie_eps) * (best + tie_eps)) continue;
     if (!n.leaf()) {
       // Nearer child last, so it is searched first.
-      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left)].box, p);
-      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right)].box, p);
+      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left)].box.unpack(), p);
+      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right)].box.unpack(), p);
       if (dl < dr) {
         stack.push_back(n.right);
         stack.push_back(n.left);

@@ -3,7 +3,10 @@
 #include "kx/mesh/mesh.h"
 #include "weld.h"
 
+#include <algorithm>
+#include <cerrno>
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -118,19 +121,34 @@ Soup parse_stl_ascii(std::string_view b, const std::string& origin) {
   return s;
 }
 
-Soup parse_stl_binary(std::string_view b, std::uint64_t n) {
-  // Welded while reading: a soup of 9 doubles per triangle would cost more memory than the file.
-  Soup s;
-  s.F.resize(static_cast<std::size_t>(n) * 3);
-  PointWelder weld(static_cast<std::size_t>(n / 2 + 16));  // closed meshes have about n/2 vertices
-  const char* r = b.data() + 84;
-  for (std::size_t i = 0; i < n; ++i, r += kStlRecord) {
-    float v[9];
-    std::memcpy(v, r + 12, sizeof v);
-    for (std::size_t k = 0; k < 3; ++k) s.F[i * 3 + k] = weld.insert(v[3 * k], v[3 * k + 1], v[3 * k + 2]);
+// Binary STL records welded as they come: a soup of 9 doubles per triangle would cost more memory
+// than the file itself.
+class BinaryStl {
+ public:
+  explicit BinaryStl(std::uint64_t n) : weld_(static_cast<std::size_t>(n / 2 + 16)) {  // closed meshes: ~n/2 vertices
+    s_.F.reserve(static_cast<std::size_t>(n) * 3);
   }
-  s.V.swap(weld.points());
-  return s;
+  void add(const char* records, std::size_t count) {
+    for (std::size_t i = 0; i < count; ++i, records += kStlRecord) {
+      float v[9];
+      std::memcpy(v, records + 12, sizeof v);
+      for (std::size_t k = 0; k < 3; ++k) s_.F.push_back(weld_.insert(v[3 * k], v[3 * k + 1], v[3 * k + 2]));
+    }
+  }
+  Soup take() {
+    s_.V.swap(weld_.points());
+    return std::move(s_);
+  }
+
+ private:
+  PointWelder weld_;
+  Soup s_;
+};
+
+Soup parse_stl_binary(std::string_view b, std::uint64_t n) {
+  BinaryStl st(n);
+  st.add(b.data() + 84, static_cast<std::size_t>(n));
+  return st.take();
 }
 
 }  // namespace
@@ -157,6 +175,46 @@ Soup parse_stl(std::string_view b, const std::string& origin) {
   if (b.size() < need) m << " (truncated)";
   else m << " (triangle count does not match the size)";
   throw InputError(m.str());
+}
+
+Soup read_stl_file(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
+  struct Closer {
+    std::FILE* f;
+    ~Closer() { std::fclose(f); }
+  } closer{f};
+  std::string head(84, '\0');
+  head.resize(std::fread(head.data(), 1, 84, f));
+  std::fseek(f, 0, SEEK_END);
+  const long size = std::ftell(f);
+  if (head.size() == 84 && size > 0) {
+    std::uint32_t n32;
+    std::memcpy(&n32, head.data() + 80, 4);
+    const std::uint64_t n = n32;
+    if (84 + kStlRecord * n == static_cast<std::uint64_t>(size) && n <= static_cast<std::uint64_t>(INT32_MAX / 3)) {
+      // Binary: streamed in chunks, so the file is never held whole.
+      std::fseek(f, 84, SEEK_SET);
+      BinaryStl st(n);
+      constexpr std::size_t kChunk = 1 << 16;  // records per read
+      std::vector<char> buf(kChunk * kStlRecord);
+      for (std::uint64_t done = 0; done < n;) {
+        const std::size_t want = static_cast<std::size_t>(std::min<std::uint64_t>(kChunk, n - done));
+        if (std::fread(buf.data(), kStlRecord, want, f) != want) throw InputError(path + ": read error or file truncated while reading");
+        st.add(buf.data(), want);
+        done += want;
+      }
+      return st.take();
+    }
+  }
+  // Anything else (ASCII, or malformed) goes through the byte parser, which names the problem.
+  std::string bytes;
+  if (size > 0) {
+    bytes.resize(static_cast<std::size_t>(size));
+    std::fseek(f, 0, SEEK_SET);
+    bytes.resize(std::fread(bytes.data(), 1, bytes.size(), f));
+  }
+  return parse_stl(bytes, path);
 }
 
 std::vector<ObjObject> parse_obj(std::string_view b, const std::string& origin) {

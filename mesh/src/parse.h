@@ -19,6 +19,9 @@ struct Soup {
 /// `solid ... facet ... endsolid`; anything else is reported (truncated, count mismatch, garbage).
 Soup parse_stl(std::string_view bytes, const std::string& origin);
 
+/// The same, read from a file: binary STL is streamed (the file is never held whole).
+Soup read_stl_file(const std::string& path);
+
 struct ObjObject {
   std::string name;  ///< from `o` (or `g` when the file has no `o`); empty before the first one
   Soup soup;

@@ -143,6 +143,7 @@ Part to_part(detail::Soup&& s) {
   Part p;
   p.V.resize(static_cast<Eigen::Index>(s.V.size() / 3), 3);
   std::copy(s.V.begin(), s.V.end(), p.V.data());
+  std::vector<double>().swap(s.V);  // released before the faces are copied: a lower peak
   p.F.resize(static_cast<Eigen::Index>(s.F.size() / 3), 3);
   std::copy(s.F.begin(), s.F.end(), p.F.data());
   return p;
@@ -159,7 +160,10 @@ Part read_mesh_file(const std::string& path) {
   const std::string e = lower_ext(path);
   Part p;
   if (e == ".stl") {
-    p = to_part(detail::parse_stl(read_bytes(path), path));
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
+    if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a mesh file");
+    p = to_part(detail::read_stl_file(path));
   } else if (e == ".obj") {
     auto objects = detail::parse_obj(read_bytes(path), path);
     detail::Soup all;

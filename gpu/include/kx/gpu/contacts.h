@@ -21,6 +21,10 @@ enum class Backend { Auto, OpenCL, Cpu };
 /// Parses auto|opencl|cpu; throws UsageError otherwise.
 Backend parse_backend(const std::string& s);
 
+/// Starts the OpenCL device and program in the background, so that their start-up overlaps reading the
+/// input; a later engine with backend auto or opencl uses them. Does nothing for Backend::Cpu.
+void prepare_backend(Backend b);
+
 struct ContactOptions {
   double tolerance = 0;            ///< model units; <= 0 takes default_tolerance() of the assembly
   double facing_angle_deg = 60;    ///< largest angle between one normal and the other's reverse
