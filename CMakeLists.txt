@@ -42,7 +42,11 @@ endfunction()
 
 add_subdirectory(mesh)
 add_subdirectory(gpu)
+add_subdirectory(fit)
 add_subdirectory(cli)
+if(KINEX_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
 
 if(KINEX_BUILD_TESTS)
   enable_testing()

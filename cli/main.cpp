@@ -1,10 +1,12 @@
 // kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
+#include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
 #include "kx/mesh/mesh.h"
 #include "kx/mesh/model.h"
 #include "kx/mesh/synth.h"
+#include "kx/mesh/urdf.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -82,6 +84,49 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
   return kOk;
 }
 
+struct ExtractArgs {
+  std::string input, units = "mm", out, format, backend = "auto";
+  double tolerance = 0;
+  std::vector<std::string> base;
+};
+
+int cmd_extract(const ExtractArgs& x) {
+  // Output format: --format, else the -o file's extension, else the table (JSON with --format json).
+  std::string format = x.format;
+  if (format.empty() && !x.out.empty()) {
+    const std::string ext = std::filesystem::path(x.out).extension().string();
+    if (ext == ".json") format = "json";
+    else if (ext == ".urdf") format = "urdf";
+    else throw kx::UsageError("-o " + x.out + ": say --format json or urdf (the extension '" + ext + "' names neither)");
+  }
+  if (format == "urdf" && x.out.empty()) throw kx::UsageError("--format urdf needs -o FILE (its meshes are written beside it)");
+  const auto t0 = std::chrono::steady_clock::now();
+  const kx::gpu::Backend backend = kx::gpu::parse_backend(x.backend);
+  kx::gpu::prepare_backend(backend);
+  const kx::Assembly a = kx::read_assembly(x.input, {x.units});
+  print_warnings(a);
+  kx::fit::ExtractOptions opt;
+  opt.tolerance = x.tolerance;
+  opt.base = x.base;
+  opt.backend = backend;
+  const kx::fit::ExtractResult r = kx::fit::extract(a, opt);
+  for (const auto& w : r.warnings) std::cerr << "warning: " << w << "\n";
+  if (format == "urdf") {
+    const kx::UrdfResult u = kx::write_urdf(r.model, a, x.out);
+    for (const auto& w : u.warnings) std::cerr << "warning: " << w << "\n";
+  } else if (format == "json") {
+    const std::string text = kx::to_json(r.model);
+    if (x.out.empty()) std::cout << text;
+    else kx::write_file_atomic(x.out, text);
+  } else {
+    std::cout << kx::fit::joint_table(r.model);
+  }
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s\n", r.model.joints.size(), r.model.links.size(),
+               r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs);
+  return kOk;
+}
+
 int cmd_synth(const std::string& kind, const std::string& out, std::uint64_t seed, double resolution, bool no_pose) {
   kx::synth::Options o;
   o.seed = seed;
@@ -119,6 +164,17 @@ int main(int argc, char** argv) {
   contacts->add_option("--backend", backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
   contacts->add_option("--format", format, "text or json")->check(CLI::IsMember({"text", "json"}));
 
+  ExtractArgs ex;
+  auto* extract = app.add_subcommand("extract", "Write the kinetic model: links, joints, axes (JSON, URDF or a table)");
+  extract->add_option("INPUT", ex.input, "a folder of part files or a multi-object OBJ")->required();
+  extract->add_option("-o,--out", ex.out, "output file (format from --format or the extension .json / .urdf)");
+  extract->add_option("--format", ex.format, "json or urdf; without -o and --format a table is printed")->check(CLI::IsMember({"json", "urdf"}));
+  extract->add_option("--units", ex.units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
+  extract->add_option("--tolerance", ex.tolerance, "contact tolerance in model units (default 2e-4 x bounding-box diagonal)")
+      ->check(CLI::PositiveNumber);
+  extract->add_option("--base", ex.base, "parts that stay put (comma-separated)")->delimiter(',');
+  extract->add_option("--backend", ex.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+
   std::string kind, out;
   std::uint64_t seed = 1;
   double resolution = 1.0;
@@ -145,6 +201,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*info) return cmd_info(input, units);
+    if (*extract) return cmd_extract(ex);
     if (*contacts) return cmd_contacts(input, units, tolerance, backend, format);
     if (*synth) return cmd_synth(kind, out, seed, resolution, no_pose);
   } catch (const kx::InputError& e) {

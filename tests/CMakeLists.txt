@@ -21,7 +21,7 @@ function(kx_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${KINEX_TEST_ENV}")
 endfunction()
 
-kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp)
+kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp mesh/urdf_test.cpp)
 target_include_directories(mesh_test PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
 kx_add_test(cli_test cli/cli_test.cpp)
 add_dependencies(cli_test kinex)
@@ -29,3 +29,10 @@ add_dependencies(cli_test kinex)
 kx_add_test(gpu_test gpu/contacts_test.cpp)
 target_link_libraries(gpu_test PRIVATE kx::gpu)
 target_include_directories(gpu_test PRIVATE ${PROJECT_SOURCE_DIR}/gpu/src)
+
+kx_add_test(fit_test fit/axis_test.cpp)
+target_link_libraries(fit_test PRIVATE kx::fit)
+
+# Extraction end to end (generated mechanisms, and the real assemblies where ../shared is present).
+kx_add_test(extract_test fit/extract_test.cpp)
+target_link_libraries(extract_test PRIVATE kx::fit)

@@ -258,6 +258,12 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
   return r;
 }
 
+double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius) const {
+  const Part& q = impl_->a.parts.at(static_cast<std::size_t>(part));
+  const Nearest n = closest(q.V, q.F, *impl_->trees[static_cast<std::size_t>(part)], p, radius);
+  return n.found ? n.dist : radius;
+}
+
 double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                                            const std::vector<int>& obstacles) const {
   const int n = static_cast<int>(impl_->a.parts.size());

@@ -38,7 +38,8 @@ bool obb_overlap(const Obb& a, const Obb& b, const Rigid& b_in_a, double margin)
 ObbF ObbF::pack(const Obb& b) {
   ObbF f;
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) f.R[3 * i + j] = static_cast<float>(b.R(i, j));
+    f.r0[i] = static_cast<float>(b.R(i, 0));
+    f.r1[i] = static_cast<float>(b.R(i, 1));
     f.c[i] = static_cast<float>(b.c[i]);
   }
   // Float rounding of the centre, the axes (not quite orthonormal) and the extents moves a corner by
@@ -51,10 +52,12 @@ ObbF ObbF::pack(const Obb& b) {
 Obb ObbF::unpack() const {
   Obb b;
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) b.R(i, j) = R[3 * i + j];
+    b.R(i, 0) = r0[i];
+    b.R(i, 1) = r1[i];
     b.c[i] = c[i];
     b.e[i] = e[i];
   }
+  b.R.col(2) = b.R.col(0).cross(b.R.col(1));
   return b;
 }
 
@@ -66,8 +69,12 @@ ObbTree::ObbTree(const Vertices& V, const Faces& F, int leaf_size) : V_(V), F_(F
     order_[f] = f;
     centroids[f] = ((V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0).cast<float>();
   }
-  nodes_.reserve(2 * (n / static_cast<std::uint32_t>(std::max(1, leaf_size / 2))) + 1);
-  if (n > 0) build(0, n, std::max(1, leaf_size), centroids);
+  // Leaves hold at least half a leaf (see build), so there are at most 2 n / (leaf / 2) + 1 nodes.
+  nodes_.reserve(2 * (n / static_cast<std::uint32_t>(std::max(1, leaf_size / 2)) + 1) + 1);
+  if (n > 0) {
+    nodes_.emplace_back();
+    build(0, 0, n, std::max(1, leaf_size), centroids);
+  }
 }
 
 Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3f>& centroids) const {
@@ -111,15 +118,13 @@ Obb ObbTree::fit(std::uint32_t first, std::uint32_t count, const std::vector<Eig
   return b;
 }
 
-std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids) {
-  const auto id = static_cast<std::int32_t>(nodes_.size());
-  nodes_.emplace_back();
+void ObbTree::build(std::uint32_t id, std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids) {
   const Obb box = fit(first, count, centroids);
-  nodes_[static_cast<std::size_t>(id)].box = ObbF::pack(box);
+  nodes_[id].box = ObbF::pack(box);
   if (count <= static_cast<std::uint32_t>(leaf_size)) {
-    nodes_[static_cast<std::size_t>(id)].first = first;
-    nodes_[static_cast<std::size_t>(id)].count = count;
-    return id;
+    nodes_[id].first = first;
+    nodes_[id].count = count;
+    return;
   }
   int axis = 0;
   box.e.maxCoeff(&axis);
@@ -130,7 +135,7 @@ std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_s
   auto* b = order_.data() + first;
   auto* e = b + count;
   auto* mid = std::partition(b, e, [&](std::uint32_t f) { return dir.dot(centroids[f].cast<double>()) < mean; });
-  // The mean splits space well, but a side smaller than a leaf makes the tree deep in nodes and
+  // The mean splits space well, but a side smaller than half a leaf makes the tree deep in nodes and
   // memory for nothing: then split at the median.
   const auto small = static_cast<long>(leaf_size) / 2;
   if (mid - b < small || e - mid < small) {
@@ -138,11 +143,13 @@ std::int32_t ObbTree::build(std::uint32_t first, std::uint32_t count, int leaf_s
     std::nth_element(b, mid, e, [&](std::uint32_t x, std::uint32_t y) { return dir.dot(centroids[x].cast<double>()) < dir.dot(centroids[y].cast<double>()); });
   }
   const auto nleft = static_cast<std::uint32_t>(mid - b);
-  const std::int32_t l = build(first, nleft, leaf_size, centroids);
-  const std::int32_t r = build(first + nleft, count - nleft, leaf_size, centroids);
-  nodes_[static_cast<std::size_t>(id)].left = l;
-  nodes_[static_cast<std::size_t>(id)].right = r;
-  return id;
+  const auto l = static_cast<std::uint32_t>(nodes_.size());
+  nodes_.emplace_back();
+  nodes_.emplace_back();
+  nodes_[id].first = l;  // children adjacent: right = l + 1
+  nodes_[id].count = 0;
+  build(l, first, nleft, leaf_size, centroids);
+  build(l + 1, first + nleft, count - nleft, leaf_size, centroids);
 }
 
 }  // namespace kx::gpu

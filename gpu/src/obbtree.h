@@ -28,19 +28,21 @@ struct Rigid {
 /// a's. Conservative: may say "overlap" for boxes slightly farther apart than margin, never the reverse.
 bool obb_overlap(const Obb& a, const Obb& b, const Rigid& b_in_a, double margin);
 
-/// An Obb stored in single precision, its extents grown to cover the rounding: a tree node costs 76
-/// bytes instead of 136, and tests on it stay conservative.
+/// An Obb stored in single precision (two axes; the third is their cross product), its extents grown to
+/// cover the rounding: a tree node costs 56 bytes instead of 136, and tests on it stay conservative.
 struct ObbF {
-  float R[9], c[3], e[3];
+  float r0[3], r1[3], c[3], e[3];
   static ObbF pack(const Obb& b);
   Obb unpack() const;
 };
 
 struct ObbNode {
   ObbF box;
-  std::int32_t left = -1, right = -1;  ///< children; -1 in a leaf
-  std::uint32_t first = 0, count = 0;  ///< a leaf's triangles: order()[first .. first+count)
-  bool leaf() const { return left < 0; }
+  std::uint32_t first = 0;  ///< a leaf: its first triangle in order(); an inner node: its left child
+  std::uint32_t count = 0;  ///< a leaf: its number of triangles (> 0); an inner node: 0
+  bool leaf() const { return count > 0; }
+  std::int32_t left() const { return static_cast<std::int32_t>(first); }
+  std::int32_t right() const { return static_cast<std::int32_t>(first) + 1; }  ///< children are adjacent
 };
 
 class ObbTree {
@@ -53,7 +55,7 @@ class ObbTree {
   std::size_t memory_bytes() const { return nodes_.capacity() * sizeof(ObbNode) + order_.capacity() * 4; }
 
  private:
-  std::int32_t build(std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids);
+  void build(std::uint32_t id, std::uint32_t first, std::uint32_t count, int leaf_size, std::vector<Eigen::Vector3f>& centroids);
   Obb fit(std::uint32_t first, std::uint32_t count, const std::vector<Eigen::Vector3f>& centroids) const;
   const Vertices& V_;
   const Faces& F_;

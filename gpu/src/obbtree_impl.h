@@ -26,11 +26,11 @@ void traverse(const ObbTree& A, const ObbTree& B, const Rigid& b_in_a, double ma
     // Descend the bigger box (by its largest extent); a leaf is never split.
     const bool split_a = !a.leaf() && (b.leaf() || ba.e.maxCoeff() >= bb.e.maxCoeff());
     if (split_a) {
-      stack.emplace_back(a.left, ib);
-      stack.emplace_back(a.right, ib);
+      stack.emplace_back(a.left(), ib);
+      stack.emplace_back(a.right(), ib);
     } else {
-      stack.emplace_back(ia, b.left);
-      stack.emplace_back(ia, b.right);
+      stack.emplace_back(ia, b.left());
+      stack.emplace_back(ia, b.right());
     }
   }
 }

@@ -36,14 +36,14 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
     if (point_obb_d2(n.box.unpack(), p) > (best + tie_eps) * (best + tie_eps)) continue;
     if (!n.leaf()) {
       // Nearer child last, so it is searched first.
-      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left)].box.unpack(), p);
-      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right)].box.unpack(), p);
+      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left())].box.unpack(), p);
+      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right())].box.unpack(), p);
       if (dl < dr) {
-        stack.push_back(n.right);
-        stack.push_back(n.left);
+        stack.push_back(n.right());
+        stack.push_back(n.left());
       } else {
-        stack.push_back(n.left);
-        stack.push_back(n.right);
+        stack.push_back(n.left());
+        stack.push_back(n.right());
       }
       continue;
     }

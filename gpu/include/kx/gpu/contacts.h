@@ -81,6 +81,9 @@ class ContactEngine {
   /// Not thread-safe: caches samples and baselines per part pair.
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                               const std::vector<int>& obstacles) const;
+  /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
+  double distance(int part, const Eigen::Vector3d& p, double radius) const;
+
   /// penetration_increase(...) > tolerance.
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
                 double tolerance) const {

@@ -1,0 +1,15 @@
+# Benchmarks, run on demand (not part of ctest). See README.md in this folder.
+find_package(fcl 0.7 REQUIRED)
+
+add_executable(kx_fcl_peer fcl_peer.cpp)
+target_link_libraries(kx_fcl_peer PRIVATE fcl)
+kx_warnings(kx_fcl_peer)
+
+add_executable(kx_bench_contacts contacts_bench.cpp)
+target_link_libraries(kx_bench_contacts PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(kx_bench_contacts PRIVATE
+  KX_BENCH_KINEX="$<TARGET_FILE:kinex>"
+  KX_BENCH_PEER="$<TARGET_FILE:kx_fcl_peer>"
+  KX_BENCH_POCL_CACHE="${CMAKE_BINARY_DIR}/pocl-cache")
+add_dependencies(kx_bench_contacts kinex kx_fcl_peer)
+kx_warnings(kx_bench_contacts)

@@ -1,0 +1,40 @@
+// Joint extraction: assembly in, kinetic model out.
+//
+// Contacts (gpu/) are split into smooth patches and read on the Gauss map; cylinder patches give an
+// axis refined by a least-squares cylinder fit, plane patches a sliding direction. Each candidate axis
+// is then tried by motion: the child link is moved along and about it, a few tolerances each way,
+// against the parts of the link it joins, and the motions that do not penetrate deeper than in the
+// given pose decide the type (MODEL.md, "Reading the geometry").
+#pragma once
+
+#include "kx/gpu/contacts.h"
+#include "kx/mesh/mesh.h"
+#include "kx/mesh/model.h"
+
+#include <string>
+#include <vector>
+
+namespace kx::fit {
+
+struct ExtractOptions {
+  double tolerance = 0;                 ///< contact tolerance, model units; <= 0: CLI.md's default
+  std::vector<std::string> base;        ///< parts that stay put (fixed to the ground and to each other)
+  gpu::Backend backend = gpu::Backend::Auto;
+  double step_tolerances = 4;           ///< trial-motion step, in tolerances (must exceed 1)
+  double patch_angle_deg = 25;          ///< adjacent contact triangles further apart than this start a new patch
+  double coaxial_deg = 3;               ///< cylinder patches within this angle are one axis (one shaft, two lugs)
+};
+
+struct ExtractResult {
+  Model model;
+  std::string backend;                  ///< which backend ran the contact tests
+  std::vector<std::string> warnings;    ///< one line each, for stderr
+};
+
+/// The kinetic model of an assembly. Throws InputError when a --base part does not exist.
+ExtractResult extract(const Assembly& a, const ExtractOptions& opt = {});
+
+/// The human-readable table: joint, type, parts, axis, radius, residual (and what was not decided).
+std::string joint_table(const Model& m);
+
+}  // namespace kx::fit

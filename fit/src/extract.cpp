@@ -1,0 +1,624 @@
+#include "kx/fit/extract.h"
+
+#include "kx/fit/axis.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <optional>
+#include <set>
+#include <sstream>
+
+namespace kx::fit {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+// Contact triangles of one side of one part pair, split into smooth patches.
+struct Patch {
+  int part = -1;
+  std::vector<std::int32_t> tris;
+  OrientedPoints samples;
+  GaussMap gauss;
+  double area = 0;
+};
+
+// What one pair of links' contact says, before and after trial motion.
+struct PairReading {
+  enum Kind { Axis, Slide, Locked, Stop, Unclear } kind = Unclear;
+  std::string cue;  // cylinder | planes
+  std::string surface;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+  std::optional<double> radius;
+  double rms = 0;
+  double gap = 0;  // how closely the sides sit: median distance of contact vertices from the other surface
+  std::optional<double> sigma_deg;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double area = 0;
+  long tris_a = 0, tris_b = 0;        // contact triangles on each link's side
+  int part_a = -1, part_b = -1;       // the part pair with the largest contact area
+  // trial motion: does the motion of link a (in +/- direction) penetrate link b?
+  bool slide_pos = false, slide_neg = false, turn_pos = false, turn_neg = false;
+  std::string type;                   // revolute | prismatic | cylindrical | fixed | stop | unresolved
+  std::string reason;
+};
+
+class UnionFind {
+ public:
+  explicit UnionFind(std::size_t n) : p_(n) { std::iota(p_.begin(), p_.end(), 0); }
+  int find(int x) {
+    while (p_[static_cast<std::size_t>(x)] != x) x = p_[static_cast<std::size_t>(x)] = p_[static_cast<std::size_t>(p_[static_cast<std::size_t>(x)])];
+    return x;
+  }
+  bool unite(int a, int b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return false;
+    p_[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+    return true;
+  }
+
+ private:
+  std::vector<int> p_;
+};
+
+Eigen::Vector3d canonical(Eigen::Vector3d d) {
+  // A direction and its reverse are one axis: make the largest component positive.
+  int k = 0;
+  d.cwiseAbs().maxCoeff(&k);
+  return d[k] < 0 ? Eigen::Vector3d(-d) : d;
+}
+
+double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) / kDeg;
+}
+
+// Distance of point q from the line (p, d).
+double line_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& d, const Eigen::Vector3d& q) {
+  const Eigen::Vector3d v = q - p;
+  return (v - v.dot(d) * d).norm();
+}
+
+class Extractor {
+ public:
+  Extractor(const Assembly& a, const ExtractOptions& opt)
+      : a_(a), opt_(opt), engine_(a, opt.backend), uf_(a.parts.size()) {
+    tol_ = opt.tolerance > 0 ? opt.tolerance : gpu::default_tolerance(a);
+    for (std::size_t i = 0; i < a.parts.size(); ++i) {
+      by_name_[a.parts[i].name] = static_cast<int>(i);
+      volume_.push_back(std::abs(signed_volume(a.parts[i].V, a.parts[i].F)));
+    }
+  }
+
+  ExtractResult run() {
+    ExtractResult out;
+    out.backend = engine_.backend_name();
+    const gpu::ContactResult cr = engine_.contacts(tol_);
+    for (const auto& c : cr.pairs) contacts_[{c.a, c.b}] = c;
+    Model& m = out.model;
+    m.units = a_.units;
+    m.source = a_.source;
+    m.tolerance = tol_;
+    for (const Part& p : a_.parts) m.parts.push_back({p.name, p.source, static_cast<long>(p.F.rows()), -1});
+
+    // Base parts are one rigid group.
+    for (const auto& b : opt_.base) {
+      auto it = by_name_.find(b);
+      if (it == by_name_.end()) throw InputError("--base: no part named '" + b + "' in " + a_.source);
+      base_.insert(it->second);
+    }
+    for (int b : base_) uf_.unite(b, *base_.begin());
+
+    // Merge fixed pairs and pins until nothing changes.
+    for (int round = 0; round < 64; ++round) {
+      bool changed = false;
+      for (auto& [key, r] : readings())
+        if (r.type == "fixed") changed |= uf_.unite(key.first, key.second);
+      if (changed) continue;
+      if (merge_pins(m)) continue;
+      break;
+    }
+    build_model(m, out.warnings);
+    return out;
+  }
+
+ private:
+  // ---- links -------------------------------------------------------------------------------------
+  std::vector<int> parts_of(int link) {
+    std::vector<int> ps;
+    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
+      if (uf_.find(i) == link) ps.push_back(i);
+    return ps;
+  }
+  double link_volume(int link) {
+    double v = 0;
+    for (int p : parts_of(link)) v += volume_[static_cast<std::size_t>(p)];
+    return v;
+  }
+  std::string link_name(int link) {
+    // The largest part names the link (ties by name).
+    int best = -1;
+    for (int p : parts_of(link))
+      if (best < 0 || volume_[static_cast<std::size_t>(p)] > volume_[static_cast<std::size_t>(best)] ||
+          (volume_[static_cast<std::size_t>(p)] == volume_[static_cast<std::size_t>(best)] && a_.parts[static_cast<std::size_t>(p)].name < a_.parts[static_cast<std::size_t>(best)].name))
+        best = p;
+    return a_.parts[static_cast<std::size_t>(best)].name;
+  }
+
+  // Readings for every pair of links in contact, keyed by (link a, link b), a < b (representatives).
+  std::map<std::pair<int, int>, PairReading>& readings() {
+    current_.clear();
+    std::map<std::pair<int, int>, std::vector<const gpu::PairContact*>> by_links;
+    for (const auto& [k, c] : contacts_) {
+      int la = uf_.find(k.first), lb = uf_.find(k.second);
+      if (la == lb) continue;
+      if (la > lb) std::swap(la, lb);
+      by_links[{la, lb}].push_back(&c);
+    }
+    for (const auto& [key, cs] : by_links) {
+      const std::string sig = signature(key.first, key.second);
+      auto it = cache_.find(sig);
+      if (it == cache_.end()) it = cache_.emplace(sig, read_pair(key.first, key.second, cs)).first;
+      current_[key] = it->second;
+    }
+    return current_;
+  }
+  std::string signature(int la, int lb) {
+    std::ostringstream s;
+    for (int p : parts_of(la)) s << p << ',';
+    s << '|';
+    for (int p : parts_of(lb)) s << p << ',';
+    return s.str();
+  }
+
+  // ---- reading one link pair ---------------------------------------------------------------------
+  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& tris) {
+    // Region growing over triangles sharing a vertex, while their normals stay within patch_angle.
+    const Part& p = a_.parts[static_cast<std::size_t>(part)];
+    const double cos_limit = std::cos(opt_.patch_angle_deg * kDeg);
+    std::map<std::int32_t, std::vector<std::size_t>> at_vertex;
+    std::vector<Eigen::Vector3d> nrm(tris.size());
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+      const auto f = tris[i];
+      for (int k = 0; k < 3; ++k) at_vertex[p.F(f, k)].push_back(i);
+      const Eigen::Vector3d a = p.V.row(p.F(f, 0)), b = p.V.row(p.F(f, 1)), c = p.V.row(p.F(f, 2));
+      nrm[i] = (b - a).cross(c - a).normalized();
+    }
+    std::vector<int> label(tris.size(), -1);
+    std::vector<Patch> out;
+    for (std::size_t s = 0; s < tris.size(); ++s) {
+      if (label[s] >= 0) continue;
+      Patch pt;
+      pt.part = part;
+      std::vector<std::size_t> stack{s};
+      label[s] = static_cast<int>(out.size());
+      while (!stack.empty()) {
+        const std::size_t i = stack.back();
+        stack.pop_back();
+        pt.tris.push_back(tris[i]);
+        for (int k = 0; k < 3; ++k)
+          for (std::size_t j : at_vertex[p.F(tris[i], k)])
+            if (label[j] < 0 && nrm[i].dot(nrm[j]) >= cos_limit) {
+              label[j] = label[s];
+              stack.push_back(j);
+            }
+      }
+      pt.samples = samples_from_triangles(p.V, p.F, pt.tris);
+      for (double w : pt.samples.w) pt.area += w;
+      pt.area /= 2.0;  // centroid and corners each carry the triangle's area once
+      pt.gauss = gauss_map(pt.samples);
+      out.push_back(std::move(pt));
+    }
+    return out;
+  }
+
+  // How closely the two sides of a contact sit: the median distance of each side's contact vertices from
+  // the other part's surface (faceting and clearance both show in it).
+  double surface_gap(const std::vector<const gpu::PairContact*>& cs) {
+    std::vector<double> d;
+    for (const gpu::PairContact* c : cs)
+      for (int side = 0; side < 2; ++side) {
+        const int from = side ? c->b : c->a, to = side ? c->a : c->b;
+        const Part& p = a_.parts[static_cast<std::size_t>(from)];
+        for (std::int32_t f : side ? c->tris_b : c->tris_a)
+          for (int k = 0; k < 3; ++k) d.push_back(engine_.distance(to, p.V.row(p.F(f, k)).transpose(), 2 * tol_));
+      }
+    if (d.empty()) return 0;
+    std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
+    return d[d.size() / 2];
+  }
+
+  double penetration(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R,
+                     const Eigen::Vector3d& t) {
+    double worst = 0;
+    for (int p : moving) worst = std::max(worst, engine_.penetration_increase(p, R, t, obstacles));
+    return worst;
+  }
+
+  PairReading read_pair(int la, int lb, const std::vector<const gpu::PairContact*>& cs) {
+    PairReading r;
+    const std::vector<int> A = parts_of(la), B = parts_of(lb);
+    std::vector<Patch> all;
+    double best_area = -1;
+    Eigen::Vector3d wc = Eigen::Vector3d::Zero();
+    for (const gpu::PairContact* c : cs) {
+      // Orient each part pair so that side "a" is in link la.
+      const bool a_in_la = uf_.find(c->a) == la;
+      const int pa = a_in_la ? c->a : c->b, pb = a_in_la ? c->b : c->a;
+      const auto& ta = a_in_la ? c->tris_a : c->tris_b;
+      const auto& tb = a_in_la ? c->tris_b : c->tris_a;
+      r.tris_a += static_cast<long>(ta.size());
+      r.tris_b += static_cast<long>(tb.size());
+      r.area += c->area;
+      wc += c->area * c->centroid;
+      if (c->area > best_area) {
+        best_area = c->area;
+        r.part_a = pa;
+        r.part_b = pb;
+      }
+      for (auto& p : patches(pa, ta)) all.push_back(std::move(p));
+      for (auto& p : patches(pb, tb)) all.push_back(std::move(p));
+    }
+    r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
+
+    // Surface kind of the contact: what its significant patches are.
+    const double significant = 0.02 * r.area;
+    std::set<std::string> kinds;
+    std::vector<const Patch*> cyl, planes;
+    for (const auto& p : all) {
+      if (p.area < significant) continue;
+      kinds.insert(to_string(p.gauss.kind));
+      if (p.gauss.kind == SurfaceKind::Cylinder) cyl.push_back(&p);
+      if (p.gauss.kind == SurfaceKind::Plane) planes.push_back(&p);
+    }
+    r.surface = kinds.size() == 1 ? *kinds.begin() : (kinds.empty() ? "mixed" : "mixed");
+    if (kinds.size() == 2 && kinds.count("cylinder") && kinds.count("plane")) r.surface = "cylinder";  // thrust faces beside a bearing
+
+    if (!cyl.empty()) {
+      // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
+      const Patch* ref = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+      std::optional<CylinderFit> best;
+      for (int side = 0; side < 2; ++side) {
+        OrientedPoints s;
+        for (const Patch* p : cyl) {
+          const bool in_a = uf_.find(p->part) == la;
+          if (in_a != (side == 0) || angle_deg(p->gauss.direction, ref->gauss.direction) > opt_.coaxial_deg) continue;
+          s.p.insert(s.p.end(), p->samples.p.begin(), p->samples.p.end());
+          s.n.insert(s.n.end(), p->samples.n.begin(), p->samples.n.end());
+          s.w.insert(s.w.end(), p->samples.w.begin(), p->samples.w.end());
+        }
+        if (s.p.size() < 6) continue;
+        CylinderFit f = fit_cylinder(s, ref->gauss.direction);
+        if (f.ok && (!best || f.rms < best->rms)) best = f;
+      }
+      if (best) {
+        r.kind = PairReading::Axis;
+        r.cue = "cylinder";
+        r.direction = canonical(best->direction);
+        r.point = best->point + (r.centroid - best->point).dot(r.direction) * r.direction;
+        r.radius = best->radius;
+        r.rms = best->rms;
+        r.gap = surface_gap(cs);
+        if (std::isfinite(best->direction_sigma_deg)) r.sigma_deg = best->direction_sigma_deg;
+      }
+    }
+    if (r.kind == PairReading::Unclear && !planes.empty()) {
+      OrientedPoints ns;
+      for (const Patch* p : planes) {
+        ns.p.push_back(p->samples.p.front());
+        ns.n.push_back(p->gauss.direction);
+        ns.w.push_back(p->area);
+      }
+      const SlideDirection sd = slide_direction(ns);
+      bool one_plane = true;
+      for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
+      if (one_plane) {
+        r.kind = PairReading::Stop;
+      } else if (sd.ok) {
+        r.kind = PairReading::Slide;
+        r.cue = "planes";
+        r.direction = canonical(sd.direction);
+        r.point = r.centroid;
+        r.surface = "plane";
+      } else {
+        r.kind = PairReading::Locked;
+        r.surface = "plane";
+      }
+    }
+
+    const double step = opt_.step_tolerances * tol_;
+    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+    auto blocked = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) { return penetration(A, B, R, t) > tol_; };
+    switch (r.kind) {
+      case PairReading::Axis: {
+        double rmax = 0;
+        for (const auto& p : all)
+          for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+        const double angle = step / std::max(rmax, step);
+        r.slide_pos = blocked(I, step * r.direction);
+        r.slide_neg = blocked(I, -step * r.direction);
+        const Eigen::Matrix3d Rp = Eigen::AngleAxisd(angle, r.direction).toRotationMatrix();
+        const Eigen::Matrix3d Rn = Rp.transpose();
+        r.turn_pos = blocked(Rp, r.point - Rp * r.point);
+        r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+        const bool slide = r.slide_pos && r.slide_neg, turn = r.turn_pos && r.turn_neg;
+        r.type = slide ? (turn ? "fixed" : "revolute") : (turn ? "prismatic" : "cylindrical");
+        r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
+                   ", turn " + (turn ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
+        break;
+      }
+      case PairReading::Slide: {
+        r.slide_pos = blocked(I, step * r.direction);
+        r.slide_neg = blocked(I, -step * r.direction);
+        r.turn_pos = r.turn_neg = true;  // plane pairs across the direction hold the turn
+        r.type = (r.slide_pos && r.slide_neg) ? "fixed" : "prismatic";
+        r.reason = std::string("planes meet along a common direction; slide ") +
+                   (r.slide_pos && r.slide_neg ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free"));
+        break;
+      }
+      case PairReading::Locked: {
+        // Planes facing every way: rigid only if no principal translation or turn gets free.
+        Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+        for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+        bool all_blocked = true;
+        for (int k = 0; k < 3 && all_blocked; ++k) {
+          const Eigen::Vector3d d = es.eigenvectors().col(k);
+          const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / 10.0, d).toRotationMatrix();
+          all_blocked = blocked(I, step * d) && blocked(I, -step * d) && blocked(Rp, r.centroid - Rp * r.centroid) &&
+                        blocked(Rp.transpose(), r.centroid - Rp.transpose() * r.centroid);
+        }
+        r.type = all_blocked ? "fixed" : "unresolved";
+        r.reason = all_blocked ? "planes facing every way hold every motion" : "planar contact in several directions with no common axis";
+        break;
+      }
+      case PairReading::Stop:
+        r.type = "stop";
+        r.reason = "one plane: blocks one direction and defines no axis";
+        break;
+      case PairReading::Unclear:
+        r.type = "unresolved";
+        r.reason = "contact has no cylinder or plane patch large enough to read an axis";
+        break;
+    }
+    return r;
+  }
+
+  // ---- pins --------------------------------------------------------------------------------------
+  bool merge_pins(Model& m) {
+    auto& rs = readings();
+    std::map<int, std::vector<std::pair<int, const PairReading*>>> by_link;
+    for (const auto& [k, r] : rs) {
+      by_link[k.first].push_back({k.second, &r});
+      by_link[k.second].push_back({k.first, &r});
+    }
+    for (const auto& [link, nb] : by_link) {
+      if (parts_of(link).size() != 1 || nb.size() < 2 || base_.count(link)) continue;
+      bool coaxial = true;
+      const PairReading* first = nb.front().second;
+      for (const auto& [other, r] : nb) {
+        coaxial &= r->kind == PairReading::Axis && (r->type == "cylindrical" || r->type == "revolute" || r->type == "prismatic");
+        if (!coaxial) break;
+        coaxial &= angle_deg(r->direction, first->direction) <= opt_.coaxial_deg &&
+                   line_distance(first->point, first->direction, r->point) <= std::max(10 * tol_, 0.05 * first->radius.value_or(0));
+      }
+      if (!coaxial) continue;
+      // Into the link it fits tightest (smallest surface gap), else the larger (nearer the root). Gaps
+      // within half again of the smallest (plus 2 % of the tolerance) are a tie.
+      double min_gap = nb.front().second->gap;
+      for (const auto& e : nb) min_gap = std::min(min_gap, e.second->gap);
+      const auto tight = [&](const PairReading* r) { return r->gap <= 1.5 * min_gap + 0.02 * tol_; };
+      const std::pair<int, const PairReading*>* best = nullptr;
+      for (const auto& e : nb)
+        if (tight(e.second) && (!best || link_volume(e.first) > link_volume(best->first) ||
+                                (link_volume(e.first) == link_volume(best->first) && link_name(e.first) < link_name(best->first))))
+          best = &e;
+      const std::string pin = a_.parts[static_cast<std::size_t>(link)].name;
+      const std::string into = link_name(best->first);
+      std::ostringstream why;
+      why << "all its contacts are coaxial and reach " << nb.size() << " links; it fits " << into << " tightest (median surface gap "
+          << best->second->gap << ")";
+      m.merged.push_back({pin, into, why.str()});
+      for (const auto& e : nb)
+        if (e.first != best->first && tight(e.second)) clamp_links_.insert(e.first);
+      uf_.unite(link, best->first);
+      return true;
+    }
+    return false;
+  }
+
+  // ---- the model ---------------------------------------------------------------------------------
+  void build_model(Model& m, std::vector<std::string>& warnings) {
+    auto& rs = readings();
+    std::vector<int> links;
+    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
+      if (uf_.find(i) == i) links.push_back(i);
+    std::map<int, std::string> names;
+    for (int l : links) names[l] = link_name(l);
+    std::set<int> touched;
+    for (const auto& [k, c] : contacts_) touched.insert(k.first), touched.insert(k.second);
+    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
+      if (!touched.count(i)) m.isolated.push_back(a_.parts[static_cast<std::size_t>(i)].name);
+
+    // Groups of touching links, each with its root.
+    UnionFind groups(a_.parts.size());
+    for (const auto& [k, r] : rs) groups.unite(k.first, k.second);
+    std::map<int, std::vector<int>> members;
+    for (int l : links) members[groups.find(l)].push_back(l);
+    struct Group { int root; double volume; std::vector<int> links; };
+    std::vector<Group> gs;
+    for (auto& [g, ls] : members) {
+      int root = -1;
+      for (int l : ls)
+        if (base_.count(l)) root = l;
+      if (root < 0)
+        for (int l : ls) {
+          const double v = link_volume(l);
+          if (root < 0 || v > link_volume(root) || (v == link_volume(root) && names[l] < names[root])) root = l;
+        }
+      gs.push_back({root, link_volume(root), ls});
+    }
+    std::sort(gs.begin(), gs.end(), [&](const Group& x, const Group& y) {
+      return x.volume > y.volume || (x.volume == y.volume && names[x.root] < names[y.root]);
+    });
+
+    for (const auto& g : gs) {
+      m.roots.push_back(names[g.root]);
+      // Spanning tree over joints, breadth first from the root.
+      std::set<int> seen{g.root};
+      std::vector<int> queue{g.root};
+      for (std::size_t qi = 0; qi < queue.size(); ++qi) {
+        const int here = queue[qi];
+        for (const auto& [k, r] : rs) {
+          if (k.first != here && k.second != here) continue;
+          const int other = k.first == here ? k.second : k.first;
+          const bool joint = r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical";
+          if (!joint) continue;
+          if (seen.count(other)) {
+            if (std::find(queue.begin(), queue.begin() + static_cast<long>(qi), other) == queue.begin() + static_cast<long>(qi)) continue;
+            continue;
+          }
+          seen.insert(other);
+          queue.push_back(other);
+          m.joints.push_back(joint_of(here, other, r, k.first == here, names));
+        }
+      }
+      // Joint edges not in the tree close loops.
+      for (const auto& [k, r] : rs) {
+        if (!seen.count(k.first) || !seen.count(k.second)) continue;
+        const bool joint = r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical";
+        if (!joint) continue;
+        const std::string pa = names[k.first], pb = names[k.second];
+        bool in_tree = false;
+        for (const auto& j : m.joints) in_tree |= (j.parent == pa && j.child == pb) || (j.parent == pb && j.child == pa);
+        if (!in_tree) m.loops.push_back({{pa, pb}, "a " + r.type + " contact between links already joined through others: closed loop"});
+      }
+      for (int l : g.links)
+        if (!seen.count(l)) {
+          m.unresolved.push_back({{names[l]}, "no joint reaches this link from its root; it touches its group only through stops or unreadable contacts"});
+          warnings.push_back("link " + names[l] + " is not joined to its root " + names[g.root]);
+        }
+    }
+    for (int l : links) {
+      ModelLink ml{names[l], {}};
+      for (int p : parts_of(l)) ml.parts.push_back(a_.parts[static_cast<std::size_t>(p)].name);
+      m.links.push_back(ml);
+    }
+    for (const auto& [k, r] : rs) {
+      const std::vector<std::string> parts{a_.parts[static_cast<std::size_t>(r.part_a)].name, a_.parts[static_cast<std::size_t>(r.part_b)].name};
+      if (r.type == "stop") m.stops.push_back({parts, r.reason});
+      if (r.type == "unresolved") {
+        m.unresolved.push_back({parts, r.reason});
+        warnings.push_back("contact " + parts[0] + " / " + parts[1] + ": " + r.reason);
+      }
+    }
+  }
+
+  ModelJoint joint_of(int parent, int child, const PairReading& r, bool parent_is_a, std::map<int, std::string>& names) {
+    ModelJoint j;
+    j.parent = names[parent];
+    j.child = names[child];
+    j.name = j.parent + "__" + j.child;
+    j.type = r.type;
+    j.point = r.point;
+    j.direction = r.direction;
+    // Trial motions moved link a; seen from the child moving, the signs flip when the child is b.
+    const bool sp = parent_is_a ? r.slide_neg : r.slide_pos, sn = parent_is_a ? r.slide_pos : r.slide_neg;
+    const bool tp = parent_is_a ? r.turn_neg : r.turn_pos, tn = parent_is_a ? r.turn_pos : r.turn_neg;
+    auto one_way = [](bool pos_blocked, bool neg_blocked) -> std::optional<Limits> {
+      if (pos_blocked == neg_blocked) return std::nullopt;
+      Limits l;
+      if (pos_blocked) l.upper = 0.0;
+      else l.lower = 0.0;
+      return l;
+    };
+    if (r.type == "revolute") j.limits = one_way(tp, tn);
+    if (r.type == "prismatic") j.limits = one_way(sp, sn);
+    if (r.type == "cylindrical") {
+      j.limits = one_way(sp, sn);
+      j.turn_limits = one_way(tp, tn);
+    }
+    const int pc = parent_is_a ? r.part_a : r.part_b, cc = parent_is_a ? r.part_b : r.part_a;
+    j.contact_parts = {a_.parts[static_cast<std::size_t>(pc)].name, a_.parts[static_cast<std::size_t>(cc)].name};
+    j.contact_triangles = parent_is_a ? std::array<long, 2>{r.tris_a, r.tris_b} : std::array<long, 2>{r.tris_b, r.tris_a};
+    j.contact_area = r.area;
+    j.surface = r.surface;
+    j.radius = r.radius;
+    j.rms = r.rms;
+    j.direction_sigma_deg = r.sigma_deg;
+    j.reason = r.reason;
+    j.axis_cue = r.cue;
+    if (clamp_links_.count(parent) || clamp_links_.count(child)) {
+      j.needs_check = true;
+      j.reason += "; read through a merged pin that fits this link as tightly as its own (a clamp or press fit?)";
+    }
+    return j;
+  }
+
+  const Assembly& a_;
+  ExtractOptions opt_;
+  gpu::ContactEngine engine_;
+  UnionFind uf_;
+  double tol_ = 0;
+  std::map<std::string, int> by_name_;
+  std::vector<double> volume_;
+  std::set<int> base_;
+  std::set<int> clamp_links_;
+  std::map<std::pair<int, int>, gpu::PairContact> contacts_;
+  std::map<std::string, PairReading> cache_;
+  std::map<std::pair<int, int>, PairReading> current_;
+};
+
+}  // namespace
+
+ExtractResult extract(const Assembly& a, const ExtractOptions& opt) {
+  if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
+  return Extractor(a, opt).run();
+}
+
+std::string joint_table(const Model& m) {
+  std::ostringstream s;
+  char line[512];
+  std::snprintf(line, sizeof line, "%zu parts, %zu links, %zu joints, tolerance %.6g %s\n", m.parts.size(), m.links.size(), m.joints.size(),
+                m.tolerance, m.units.c_str());
+  s << line;
+  std::snprintf(line, sizeof line, "%-30s %-12s %-20s %-20s %-30s %-26s %10s %10s\n", "joint", "type", "parent", "child", "axis point",
+                "axis direction", "radius", "rms");
+  s << line;
+  for (const auto& j : m.joints) {
+    char pt[64], dir[64], rad[32];
+    // + 0.0 prints a negative zero as 0.
+    std::snprintf(pt, sizeof pt, "(%.4f, %.4f, %.4f)", j.point.x() + 0.0, j.point.y() + 0.0, j.point.z() + 0.0);
+    std::snprintf(dir, sizeof dir, "(%.5f, %.5f, %.5f)", j.direction.x() + 0.0, j.direction.y() + 0.0, j.direction.z() + 0.0);
+    if (j.radius) std::snprintf(rad, sizeof rad, "%.4f", *j.radius);
+    else std::snprintf(rad, sizeof rad, "-");
+    std::snprintf(line, sizeof line, "%-30s %-12s %-20s %-20s %-30s %-26s %10s %10.2g%s\n", j.name.c_str(), j.type.c_str(), j.parent.c_str(),
+                  j.child.c_str(), pt, dir, rad, j.rms, j.needs_check ? "  needs check" : "");
+    s << line;
+  }
+  for (const auto& l : m.links)
+    if (l.parts.size() > 1) {
+      s << "link " << l.name << ":";
+      for (const auto& p : l.parts) s << " " << p;
+      s << "\n";
+    }
+  for (const auto& e : m.merged) s << "merged " << e.part << " into " << e.into << ": " << e.reason << "\n";
+  for (const auto& e : m.stops) s << "stop " << e.parts[0] << " / " << e.parts[1] << ": " << e.reason << "\n";
+  for (const auto& e : m.loops) s << "loop " << e.parts[0] << " / " << e.parts[1] << ": " << e.reason << "\n";
+  for (const auto& e : m.unresolved) {
+    s << "unresolved";
+    for (const auto& p : e.parts) s << " " << p;
+    s << ": " << e.reason << "\n";
+  }
+  for (const auto& p : m.isolated) s << "isolated: " << p << " touches nothing at tolerance " << m.tolerance << "\n";
+  return s.str();
+}
+
+}  // namespace kx::fit

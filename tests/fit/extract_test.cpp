@@ -1,0 +1,194 @@
+// Joint extraction end to end: generated mechanisms against their truth, real assemblies against theirs.
+#include "kx/fit/extract.h"
+#include "kx/mesh/io.h"
+#include "kx/mesh/synth.h"
+#include "testutil.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <set>
+
+namespace {
+
+double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * 180.0 / std::numbers::pi;
+}
+double line_offset(const kx::ModelJoint& j, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d d = j.direction.normalized(), v = p - j.point;
+  return (v - v.dot(d) * d).norm();
+}
+std::set<std::string> link_parts(const kx::Model& m, const std::string& link) {
+  for (const auto& l : m.links)
+    if (l.name == link) return {l.parts.begin(), l.parts.end()};
+  return {};
+}
+// The reported joint whose two sides hold exactly the true joint's two sides' parts (either way round).
+const kx::ModelJoint* matching(const kx::Model& got, const kx::Model& truth, const kx::ModelJoint& tj) {
+  const auto tp = link_parts(truth, tj.parent), tc = link_parts(truth, tj.child);
+  for (const auto& j : got.joints) {
+    const auto p = link_parts(got, j.parent), c = link_parts(got, j.child);
+    if ((p == tp && c == tc) || (p == tc && c == tp)) return &j;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+// Acceptance on clean generated meshes: axis within 0.01 degrees and 0.01 mm. The meshes are exact
+// polygons of the true surfaces in double precision, so the fit's error is far below that; the bound is
+// the product's promise, not a measured margin.
+TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
+  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"})
+    for (std::uint64_t seed : {1, 2, 3}) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      kx::synth::Options o;
+      o.seed = seed;
+      const auto s = kx::synth::make(kind, o);
+      kx::fit::ExtractOptions opt;
+      opt.backend = kx::gpu::Backend::Cpu;
+      const auto r = kx::fit::extract(s.assembly, opt);
+      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+      EXPECT_EQ(r.model.links.size(), s.truth.links.size());
+      EXPECT_EQ(r.model.roots, s.truth.roots);
+      for (const auto& tj : s.truth.joints) {
+        const kx::ModelJoint* j = matching(r.model, s.truth, tj);
+        ASSERT_NE(j, nullptr) << kx::fit::joint_table(r.model);
+        EXPECT_EQ(j->type, tj.type) << j->reason;
+        EXPECT_LT(angle_deg(j->direction, tj.direction), 0.01);
+        if (tj.type != "prismatic") {
+          EXPECT_LT(line_offset(*j, tj.point), 0.01);
+          ASSERT_TRUE(j->radius.has_value());
+          EXPECT_NEAR(*j->radius, *tj.radius, 0.011);  // the clearance kind's two sides differ by 0.01 mm
+        }
+      }
+    }
+}
+
+TEST(Extract, SceneOfSeveralMechanisms) {
+  kx::synth::Options o;
+  o.seed = 4;
+  const auto s = kx::synth::make("scene", o);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(s.assembly, opt);
+  EXPECT_EQ(r.model.roots, s.truth.roots);
+  ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+  for (const auto& tj : s.truth.joints) {
+    const kx::ModelJoint* j = matching(r.model, s.truth, tj);
+    ASSERT_NE(j, nullptr) << tj.name;
+    EXPECT_EQ(j->type, tj.type) << tj.name << ": " << j->reason;
+  }
+  EXPECT_TRUE(r.model.isolated.empty());
+}
+
+TEST(Extract, IsolatedAndBaseErrors) {
+  kx::Assembly a;
+  a.source = "two cubes";
+  a.parts.push_back(kxt::cube("a"));
+  a.parts.push_back(kxt::cube("b", 1.0, {5, 0, 0}));
+  a.reports.resize(2);
+  const auto r = kx::fit::extract(a, {});
+  EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"a", "b"}));
+  EXPECT_TRUE(r.model.joints.empty());
+  EXPECT_EQ(r.model.links.size(), 2u);
+  kx::fit::ExtractOptions bad;
+  bad.base = {"nosuch"};
+  EXPECT_THROW(kx::fit::extract(a, bad), kx::InputError);
+}
+
+// ---- real assemblies in ../shared/data/real (skipped where absent) -----------------------------------
+
+namespace {
+std::string real(const std::string& rel) {
+  const std::string d = kxt::shared_dir();
+  return d.empty() ? std::string() : d + "/data/real/" + rel;
+}
+}  // namespace
+
+TEST(ExtractReal, FlatHingeZeroClearance) {
+  const std::string dir = real("nop_flat_hinge/clearance_0mm");
+  if (dir.empty()) GTEST_SKIP() << "../shared absent";
+  const auto a = kx::read_assembly(dir);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(a, opt);
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
+  const auto& j = r.model.joints[0];
+  EXPECT_EQ(j.type, "revolute") << j.reason;
+  const std::set<std::string> sides{*link_parts(r.model, j.parent).begin(), *link_parts(r.model, j.child).begin()};
+  EXPECT_TRUE(link_parts(r.model, j.parent).count("hinge_male") || link_parts(r.model, j.child).count("hinge_male"));
+  EXPECT_TRUE(link_parts(r.model, j.parent).count("hinge_female") || link_parts(r.model, j.child).count("hinge_female"));
+  // Truth: (1,0,0) through (0,-3.5,3.5); the bound is 0.05 degrees and 0.05 mm.
+  EXPECT_LT(angle_deg(j.direction, {1, 0, 0}), 0.05);
+  EXPECT_LT(line_offset(j, {0, -3.5, 3.5}), 0.05);
+  // The pin sits closer in the male knuckles (median gap 0.003 mm against 0.018 mm): it joins the male leaf.
+  ASSERT_EQ(r.model.merged.size(), 1u);
+  EXPECT_EQ(r.model.merged[0].part, "hinge_pin");
+  EXPECT_EQ(r.model.merged[0].into, "hinge_male");
+}
+
+TEST(ExtractReal, FlatHingeWithClearanceReportsIsolatedLeaf) {
+  const std::string dir = real("nop_flat_hinge/clearance_0p2mm");
+  if (dir.empty()) GTEST_SKIP() << "../shared absent";
+  const auto a = kx::read_assembly(dir);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(a, opt);
+  EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"hinge_female"}));
+  // The pin touches only the male leaf: never merged; the bare geometry lets it slide and turn.
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
+  EXPECT_EQ(r.model.joints[0].type, "cylindrical");
+  // Past the 0.2 mm clearance the female leaf joins: one revolute joint between the leaves.
+  opt.tolerance = 0.25;
+  const auto wide = kx::fit::extract(a, opt);
+  ASSERT_EQ(wide.model.joints.size(), 1u) << kx::fit::joint_table(wide.model);
+  EXPECT_EQ(wide.model.joints[0].type, "revolute");
+  EXPECT_LT(angle_deg(wide.model.joints[0].direction, {1, 0, 0}), 0.05);
+  EXPECT_LT(line_offset(wide.model.joints[0], {0, -3.5, 3.5}), 0.05);
+}
+
+TEST(ExtractReal, LinearBearingIsCylindricalOnTheRod) {
+  const std::string dir = real("nop_lm8uu_rod_sk8");
+  if (dir.empty()) GTEST_SKIP() << "../shared absent";
+  const auto a = kx::read_assembly(dir);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(a, opt);
+  const kx::ModelJoint* bearing = nullptr;
+  for (const auto& j : r.model.joints)
+    if (link_parts(r.model, j.child).count("lm8uu_bearing") || link_parts(r.model, j.parent).count("lm8uu_bearing")) bearing = &j;
+  ASSERT_NE(bearing, nullptr) << kx::fit::joint_table(r.model);
+  EXPECT_EQ(bearing->type, "cylindrical") << bearing->reason;
+  EXPECT_LT(angle_deg(bearing->direction, {0, 0, 1}), 0.05);
+  EXPECT_LT(line_offset(*bearing, {0, 0, 0}), 0.05);
+  EXPECT_FALSE(bearing->needs_check);  // 0.008 mm bearing gap against 0.003 mm in the supports
+  ASSERT_EQ(r.model.merged.size(), 1u);
+  EXPECT_EQ(r.model.merged[0].part, "rod_8x120");
+  // The other support reads as cylindrical on the rod: right for the bare geometry, flagged (a clamp).
+  ASSERT_EQ(r.model.joints.size(), 2u);
+  for (const auto& j : r.model.joints)
+    if (&j != bearing) {
+      EXPECT_EQ(j.type, "cylindrical");
+      EXPECT_TRUE(j.needs_check);
+    }
+  // Both supports as base: the rod is fixed to them and only the bearing moves.
+  opt.base = {"sk8_bracket_zminus", "sk8_bracket_zplus"};
+  const auto based = kx::fit::extract(a, opt);
+  ASSERT_EQ(based.model.joints.size(), 1u) << kx::fit::joint_table(based.model);
+  EXPECT_EQ(based.model.joints[0].type, "cylindrical");
+  EXPECT_EQ(link_parts(based.model, based.model.roots[0]),
+            (std::set<std::string>{"rod_8x120", "sk8_bracket_zminus", "sk8_bracket_zplus"}));
+}
+
+TEST(ExtractReal, RailAndCarriageDoNotTouch) {
+  const std::string dir = real("nop_mgn12_rail_carriage");
+  if (dir.empty()) GTEST_SKIP() << "../shared absent";
+  const auto a = kx::read_assembly(dir);
+  const auto r = kx::fit::extract(a, {});
+  EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"carriage", "rail"}));
+  EXPECT_TRUE(r.model.joints.empty());
+}
