@@ -290,11 +290,9 @@ class Extractor {
         for (const Patch* p : cyl) {
           const bool in_a = uf_.find(p->part) == la;
           if (in_a != (side == 0) || angle_deg(p->gauss.direction, ref->gauss.direction) > opt_.coaxial_deg) continue;
-          s.p.insert(s.p.end(), p->samples.p.begin(), p->samples.p.end());
-          s.n.insert(s.n.end(), p->samples.n.begin(), p->samples.n.end());
-          s.w.insert(s.w.end(), p->samples.w.begin(), p->samples.w.end());
+          append(s, p->samples);
         }
-        if (s.p.size() < 6) continue;
+        if (s.size() < 6) continue;
         CylinderFit f = fit_cylinder(s, ref->gauss.direction);
         if (f.ok && (!best || f.rms < best->rms)) best = f;
       }
