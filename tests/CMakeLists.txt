@@ -4,7 +4,7 @@ include(GoogleTest)
 # Shared test helpers: temporary folders, small mesh builders, file writers.
 add_library(kx_testutil STATIC util/testutil.cpp)
 target_include_directories(kx_testutil PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/util)
-target_link_libraries(kx_testutil PUBLIC kx::mesh GTest::gtest)
+target_link_libraries(kx_testutil PUBLIC kx::mesh GTest::gtest nlohmann_json::nlohmann_json)
 target_compile_definitions(kx_testutil PUBLIC
   KINEX_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   KINEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

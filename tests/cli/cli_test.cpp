@@ -56,3 +56,103 @@ TEST(Cli, InfoPrintsPartsAndWarnsOnStderr) {
   EXPECT_NE(r.err.find("warning:"), std::string::npos);
   EXPECT_EQ(r.out.find("warning"), std::string::npos);
 }
+
+// ---- contacts and extract ---------------------------------------------------------------------------
+
+#include "kx/mesh/model.h"
+#include "kx/mesh/synth.h"
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+namespace {
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void write_revolute(const kxt::TempDir& d) {
+  kx::synth::Options o;
+  o.seed = 7;
+  kx::synth::write_scene(kx::synth::make("revolute", o), d.file("mech"));
+}
+}  // namespace
+
+TEST(Cli, ContactsJson) {
+  kxt::TempDir d;
+  write_revolute(d);
+  auto r = run_kinex({"contacts", d.file("mech"), "--format", "json", "--backend", "cpu"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["contacts"].size(), 1u);
+  EXPECT_EQ(j["contacts"][0]["parts"], nlohmann::json::array({"bracket", "shaft"}));
+  EXPECT_GT(j["contacts"][0]["area"].get<double>(), 0.0);
+  EXPECT_NE(r.err.find("backend cpu"), std::string::npos);
+  EXPECT_EQ(run_kinex({"contacts", d.file("mech"), "--backend", "cuda"}).code, 2);
+  EXPECT_EQ(run_kinex({"contacts", d.file("mech"), "--tolerance", "-1"}).code, 2);
+}
+
+TEST(Cli, ExtractTableJsonAndTruth) {
+  kxt::TempDir d;
+  write_revolute(d);
+  auto table = run_kinex({"extract", d.file("mech"), "--backend", "cpu"});
+  ASSERT_EQ(table.code, 0) << table.err;
+  EXPECT_NE(table.out.find("bracket__shaft"), std::string::npos);
+  EXPECT_NE(table.out.find("revolute"), std::string::npos);
+  auto js = run_kinex({"extract", d.file("mech"), "--format", "json", "--backend", "cpu"});
+  ASSERT_EQ(js.code, 0) << js.err;
+  const kx::Model m = kx::model_from_json(js.out, "stdout");
+  ASSERT_EQ(m.joints.size(), 1u);
+  EXPECT_EQ(m.joints[0].type, "revolute");
+  EXPECT_GT(m.tolerance, 0.0);
+  // -o with the format from the extension; the file equals what stdout carried.
+  auto o = run_kinex({"extract", d.file("mech"), "-o", d.file("model.json"), "--backend", "cpu"});
+  ASSERT_EQ(o.code, 0) << o.err;
+  EXPECT_TRUE(o.out.empty());
+  EXPECT_EQ(slurp(d.file("model.json")), js.out);
+}
+
+TEST(Cli, ExtractJsonMatchesTheSchema) {
+  const std::string shared = kxt::shared_dir();
+  if (shared.empty()) GTEST_SKIP() << "../shared absent";
+  if (std::system("python3 -c 'import jsonschema' >/dev/null 2>&1") != 0) GTEST_SKIP() << "python3-jsonschema absent";
+  kxt::TempDir d;
+  const std::string model = d.file("fixture.json");
+  auto r = run_kinex({"extract", std::string(KINEX_SOURCE_DIR) + "/examples/fixture", "-o", model});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string cmd = "python3 -c 'import json,sys,jsonschema; jsonschema.validate(json.load(open(sys.argv[1])), "
+                          "json.load(open(sys.argv[2])))' '" + model + "' '" + shared + "/spec/kinex-model.schema.json'";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+}
+
+TEST(Cli, ExtractUrdfLoadsInCheckUrdf) {
+  kxt::TempDir d;
+  write_revolute(d);
+  auto r = run_kinex({"extract", d.file("mech"), "-o", d.file("robot.urdf"), "--backend", "cpu"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(d.file("robot_meshes")));
+  const std::string urdf = slurp(d.file("robot.urdf"));
+  EXPECT_NE(urdf.find("type=\"continuous\""), std::string::npos);  // revolute without measured limits
+  if (std::system("command -v check_urdf >/dev/null 2>&1") != 0) GTEST_SKIP() << "check_urdf absent";
+  EXPECT_EQ(std::system(("check_urdf '" + d.file("robot.urdf") + "' >/dev/null 2>&1").c_str()), 0);
+}
+
+TEST(Cli, ExtractErrorsWriteNothing) {
+  kxt::TempDir d;
+  kxt::write_text(d.file("empty.stl"), "");
+  auto bad = run_kinex({"extract", d.file("empty.stl"), "-o", d.file("m.json")});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("empty.stl"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(d.file("m.json")));
+  write_revolute(d);
+  EXPECT_EQ(run_kinex({"extract", d.file("mech"), "-o", d.file("m.txt")}).code, 2);
+  EXPECT_EQ(run_kinex({"extract", d.file("mech"), "--format", "urdf"}).code, 2);
+  EXPECT_EQ(run_kinex({"extract", d.file("mech"), "--format", "yaml"}).code, 2);
+  auto base = run_kinex({"extract", d.file("mech"), "--base", "nosuch"});
+  EXPECT_EQ(base.code, 1);
+  EXPECT_NE(base.err.find("nosuch"), std::string::npos);
+  EXPECT_EQ(run_kinex({"extract", d.file("mech"), "-o", d.file("no/such/dir/m.json")}).code, 1);
+  // Nothing but the inputs was left in the folder: no temporary files.
+  for (const auto& e : std::filesystem::directory_iterator(d.path()))
+    EXPECT_TRUE(e.path().filename() == "empty.stl" || e.path().filename() == "mech") << e.path();
+}
