@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <numbers>
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
@@ -209,9 +210,45 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
     const double v = a.dot(b.cross(cc));
     comp_vol[c] += flip[f] ? -v : v;
   }
+  // A closed shell inside another closed shell bounds a cavity (facing inward) or is a body embedded in
+  // it (facing outward, as CAD exports of screws in a housing): the file's own orientation, by majority,
+  // decides those. Shells inside no other are turned outward. Nesting depth is the number of other
+  // closed shells whose winding number at one of its vertices is (about) one.
+  std::vector<int> depth(static_cast<std::size_t>(ncomp), 0);
+  {
+    std::vector<std::vector<std::size_t>> faces_of(static_cast<std::size_t>(ncomp));
+    std::size_t closed_faces = 0, closed_comps = 0;
+    for (std::size_t f = 0; f < nf; ++f)
+      if (comp_closed[static_cast<std::size_t>(component[f])]) {
+        faces_of[static_cast<std::size_t>(component[f])].push_back(f);
+        ++closed_faces;
+      }
+    for (std::size_t c = 0; c < static_cast<std::size_t>(ncomp); ++c) closed_comps += comp_closed[c] ? 1 : 0;
+    // Quadratic in the shells: only where that stays cheap (CAD parts have a handful of shells).
+    if (closed_comps > 1 && static_cast<double>(closed_comps) * static_cast<double>(closed_faces) < 5e7) {
+      for (std::size_t c = 0; c < static_cast<std::size_t>(ncomp); ++c) {
+        if (!comp_closed[c]) continue;
+        const Eigen::Vector3d q = p.V.row(kept[faces_of[c].front()][0]).transpose();
+        for (std::size_t d = 0; d < static_cast<std::size_t>(ncomp); ++d) {
+          if (d == c || !comp_closed[d]) continue;
+          double solid = 0;  // sum of signed solid angles (Van Oosterom and Strackee), orientation as found
+          for (std::size_t f : faces_of[d]) {
+            Eigen::Vector3d a = p.V.row(kept[f][0]).transpose() - q, b = p.V.row(kept[f][1]).transpose() - q,
+                            cc = p.V.row(kept[f][2]).transpose() - q;
+            if (flip[f]) std::swap(b, cc);
+            const double la = a.norm(), lb = b.norm(), lc = cc.norm();
+            const double num = a.dot(b.cross(cc));
+            const double den = la * lb * lc + a.dot(b) * lc + a.dot(cc) * lb + b.dot(cc) * la;
+            solid += 2.0 * std::atan2(num, den);
+          }
+          if (std::abs(solid) / (4.0 * std::numbers::pi) > 0.5) ++depth[c];
+        }
+      }
+    }
+  }
   std::vector<char> invert(static_cast<std::size_t>(ncomp), 0);
   for (std::size_t c = 0; c < static_cast<std::size_t>(ncomp); ++c) {
-    if (comp_closed[c]) invert[c] = comp_vol[c] < 0;
+    if (comp_closed[c] && depth[c] == 0) invert[c] = comp_vol[c] < 0;
     else invert[c] = comp_flips[c] * 2 > comp_size[c];  // keep the majority's orientation
   }
   p.F.resize(static_cast<Eigen::Index>(nf), 3);

@@ -127,3 +127,24 @@ TEST(Check, Errors) {
   std::vector<kx::Part> parts{kxt::cube("a"), kxt::cube("a")};
   EXPECT_THROW(kx::check_unique_names(parts), kx::InputError);
 }
+
+TEST(Check, NestedShellsKeepTheirOrientation) {
+  // A cube with a cube-shaped cavity: the inner shell faces inward, as written, and stays so; a body
+  // embedded in another (written outward) stays outward too. Only shells inside no other are turned.
+  for (bool cavity : {true, false}) {
+    auto outer = kxt::cube("o", 4.0);
+    outer.F.col(1).swap(outer.F.col(2));  // the outer shell inside out: it is turned
+    auto inner = kxt::cube("i", 1.0, {1.5, 1.5, 1.5});
+    if (cavity) inner.F.col(1).swap(inner.F.col(2));
+    kx::Part p;
+    p.name = "nested";
+    p.V.resize(16, 3);
+    p.V << outer.V, inner.V;
+    p.F.resize(24, 3);
+    p.F << outer.F, (inner.F.array() + 8).matrix();
+    const auto r = check(p);
+    EXPECT_EQ(r.components, 2u);
+    EXPECT_EQ(r.faces_flipped, 12u);
+    EXPECT_NEAR(kx::signed_volume(p.V, p.F), cavity ? 63.0 : 65.0, 1e-9);
+  }
+}
