@@ -32,7 +32,7 @@ struct Patch {
 
 // What one pair of links' contact says, before and after trial motion.
 struct PairReading {
-  enum Kind { Axis, Slide, Locked, Stop, Unclear } kind = Unclear;
+  enum Kind { Axis, Ring, Slide, Locked, Stop, Unclear } kind = Unclear;
   std::string cue;  // cylinder | planes
   std::string surface;
   Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
@@ -40,6 +40,8 @@ struct PairReading {
   double rms = 0;
   double gap = 0;  // how closely the sides sit: median distance of contact vertices from the other surface
   std::optional<double> sigma_deg;
+  std::optional<double> cue_agreement_deg;
+  bool needs_check = false;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double area = 0;
   long tris_a = 0, tris_b = 0;        // contact triangles on each link's side
@@ -235,6 +237,83 @@ class Extractor {
     return d[d.size() / 2];
   }
 
+  // The outline loops of a plane patch (outer rim and holes), as their vertices (which lie on the CAD
+  // curve; chord midpoints do not).
+  std::vector<std::vector<Eigen::Vector3d>> outline(const Patch& pt) {
+    const Part& p = a_.parts[static_cast<std::size_t>(pt.part)];
+    std::map<std::pair<std::int32_t, std::int32_t>, int> edges;
+    for (std::int32_t f : pt.tris)
+      for (int k = 0; k < 3; ++k) {
+        std::int32_t a = p.F(f, k), b = p.F(f, (k + 1) % 3);
+        if (a > b) std::swap(a, b);
+        ++edges[{a, b}];
+      }
+    std::map<std::int32_t, std::vector<std::int32_t>> next;
+    for (const auto& [e, n] : edges)
+      if (n == 1) {
+        next[e.first].push_back(e.second);
+        next[e.second].push_back(e.first);
+      }
+    std::set<std::pair<std::int32_t, std::int32_t>> used;
+    std::vector<std::vector<Eigen::Vector3d>> loops;
+    for (const auto& [start, nb] : next) {
+      for (std::int32_t first : nb) {
+        if (used.count({std::min(start, first), std::max(start, first)})) continue;
+        std::vector<Eigen::Vector3d> pts;
+        double len = 0;
+        std::int32_t prev = start, cur = first;
+        used.insert({std::min(start, first), std::max(start, first)});
+        pts.push_back(p.V.row(start).transpose());
+        for (std::size_t guard = 0; guard < edges.size() && cur != start; ++guard) {
+          const Eigen::Vector3d a = p.V.row(prev).transpose(), b = p.V.row(cur).transpose();
+          len += (b - a).norm();
+          pts.push_back(b);
+          std::int32_t nx = -1;
+          for (std::int32_t c : next[cur])
+            if (c != prev && !used.count({std::min(cur, c), std::max(cur, c)})) {
+              nx = c;
+              break;
+            }
+          if (nx < 0) break;
+          used.insert({std::min(cur, nx), std::max(cur, nx)});
+          prev = cur;
+          cur = nx;
+        }
+        if (len > 0) loops.push_back(std::move(pts));
+      }
+    }
+    return loops;
+  }
+
+  struct RingFit {
+    Eigen::Vector3d centre, normal;
+    double radius, rms;
+  };
+  // Circular rims of the plane patches (either side), one per distinct centre, best fit first.
+  std::vector<RingFit> rings(const std::vector<const Patch*>& planes) {
+    std::vector<RingFit> found;
+    for (const Patch* p : planes)
+      for (const auto& pts : outline(*p)) {
+      if (pts.size() < 12) continue;
+      const CircleFit c = fit_circle(pts, p->gauss.direction);
+      // A rim: most of the outline on one circle, most of the way round (a slot or a flat may break it;
+      // the rounded end of a bar, half a circle, is not a rim).
+      if (!c.ok || c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 240 ||
+          c.inliers < 0.6 * static_cast<double>(pts.size()))
+        continue;
+      found.push_back({c.centre, canonical(p->gauss.direction), c.radius, c.rms});
+      }
+    // The largest circle first: a rim or a bore, not a screw hole.
+    std::sort(found.begin(), found.end(), [](const RingFit& x, const RingFit& y) { return x.radius > y.radius; });
+    std::vector<RingFit> distinct;
+    for (const auto& f : found) {
+      bool dup = false;
+      for (const auto& d : distinct) dup |= (f.centre - d.centre).norm() < std::max(0.2 * d.radius, 10 * tol_);
+      if (!dup) distinct.push_back(f);
+    }
+    return distinct;
+  }
+
   double penetration(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R,
                      const Eigen::Vector3d& t) {
     double worst = 0;
@@ -317,7 +396,30 @@ class Extractor {
       const SlideDirection sd = slide_direction(ns);
       bool one_plane = true;
       for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
-      if (one_plane) {
+      const auto rs = one_plane ? rings(planes) : std::vector<RingFit>{};
+      if (one_plane && !rs.empty()) {
+        // A flat ring is a bearing: the axis is the plane's normal through the rim's centre; a second
+        // ring beside it gives the axis as the line through both centres.
+        r.kind = PairReading::Ring;
+        r.surface = "plane";
+        r.cue = "ring";
+        r.direction = rs[0].normal;
+        r.point = rs[0].centre;
+        r.radius = rs[0].radius;
+        r.rms = rs[0].rms;
+        r.needs_check = true;
+        if (rs.size() >= 2) {
+          const Eigen::Vector3d d = rs[1].centre - rs[0].centre;
+          const double agree = angle_deg(d, rs[0].normal);
+          if (d.norm() > 2 * rs[0].radius && agree < 2.0) {
+            r.cue = "two_rings";
+            r.direction = canonical(d.normalized());
+            r.cue_agreement_deg = agree;
+            r.needs_check = false;
+          }
+        }
+        r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
+      } else if (one_plane) {
         r.kind = PairReading::Stop;
       } else if (sd.ok) {
         r.kind = PairReading::Slide;
@@ -350,6 +452,22 @@ class Extractor {
         r.type = slide ? (turn ? "fixed" : "revolute") : (turn ? "prismatic" : "cylindrical");
         r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
                    ", turn " + (turn ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
+        break;
+      }
+      case PairReading::Ring: {
+        // Lift-off and in-plane slip do not count (the holding shaft is seldom modelled): the turn decides.
+        double rmax = 0;
+        for (const auto& p : all)
+          for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+        const double angle = step / std::max(rmax, step);
+        const Eigen::Matrix3d Rp = Eigen::AngleAxisd(angle, r.direction).toRotationMatrix();
+        const Eigen::Matrix3d Rn = Rp.transpose();
+        r.turn_pos = blocked(Rp, r.point - Rp * r.point);
+        r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+        r.slide_pos = r.slide_neg = true;
+        r.type = (r.turn_pos && r.turn_neg) ? "fixed" : "revolute";
+        r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " +
+                   (r.turn_pos && r.turn_neg ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
         break;
       }
       case PairReading::Slide: {
@@ -553,6 +671,11 @@ class Extractor {
     j.direction_sigma_deg = r.sigma_deg;
     j.reason = r.reason;
     j.axis_cue = r.cue;
+    j.cue_agreement_deg = r.cue_agreement_deg;
+    if (r.needs_check) {
+      j.needs_check = true;
+      j.reason += " (read from one ring alone)";
+    }
     if (clamp_links_.count(parent) || clamp_links_.count(child)) {
       j.needs_check = true;
       j.reason += "; read through a merged pin that fits this link as tightly as its own (a clamp or press fit?)";
