@@ -436,18 +436,21 @@ class Extractor {
     const double step = opt_.step_tolerances * tol_;
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
     auto blocked = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) { return penetration(A, B, R, t) > tol_; };
+    // Turns both ways about the axis, by the angle that moves the farthest contact point one step.
+    auto try_turn = [&] {
+      double rmax = 0;
+      for (const auto& p : all)
+        for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+      const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / std::max(rmax, step), r.direction).toRotationMatrix();
+      const Eigen::Matrix3d Rn = Rp.transpose();
+      r.turn_pos = blocked(Rp, r.point - Rp * r.point);
+      r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+    };
     switch (r.kind) {
       case PairReading::Axis: {
-        double rmax = 0;
-        for (const auto& p : all)
-          for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
-        const double angle = step / std::max(rmax, step);
         r.slide_pos = blocked(I, step * r.direction);
         r.slide_neg = blocked(I, -step * r.direction);
-        const Eigen::Matrix3d Rp = Eigen::AngleAxisd(angle, r.direction).toRotationMatrix();
-        const Eigen::Matrix3d Rn = Rp.transpose();
-        r.turn_pos = blocked(Rp, r.point - Rp * r.point);
-        r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+        try_turn();
         const bool slide = r.slide_pos && r.slide_neg, turn = r.turn_pos && r.turn_neg;
         r.type = slide ? (turn ? "fixed" : "revolute") : (turn ? "prismatic" : "cylindrical");
         r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
@@ -456,14 +459,7 @@ class Extractor {
       }
       case PairReading::Ring: {
         // Lift-off and in-plane slip do not count (the holding shaft is seldom modelled): the turn decides.
-        double rmax = 0;
-        for (const auto& p : all)
-          for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
-        const double angle = step / std::max(rmax, step);
-        const Eigen::Matrix3d Rp = Eigen::AngleAxisd(angle, r.direction).toRotationMatrix();
-        const Eigen::Matrix3d Rn = Rp.transpose();
-        r.turn_pos = blocked(Rp, r.point - Rp * r.point);
-        r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+        try_turn();
         r.slide_pos = r.slide_neg = true;
         r.type = (r.turn_pos && r.turn_neg) ? "fixed" : "revolute";
         r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " +
