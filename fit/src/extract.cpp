@@ -357,7 +357,7 @@ class Extractor {
       if (p.gauss.kind == SurfaceKind::Cylinder) cyl.push_back(&p);
       if (p.gauss.kind == SurfaceKind::Plane) planes.push_back(&p);
     }
-    r.surface = kinds.size() == 1 ? *kinds.begin() : (kinds.empty() ? "mixed" : "mixed");
+    r.surface = kinds.size() == 1 ? *kinds.begin() : "mixed";
     if (kinds.size() == 2 && kinds.count("cylinder") && kinds.count("plane")) r.surface = "cylinder";  // thrust faces beside a bearing
 
     if (!cyl.empty()) {
@@ -593,10 +593,7 @@ class Extractor {
           const int other = k.first == here ? k.second : k.first;
           const bool joint = r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical";
           if (!joint) continue;
-          if (seen.count(other)) {
-            if (std::find(queue.begin(), queue.begin() + static_cast<long>(qi), other) == queue.begin() + static_cast<long>(qi)) continue;
-            continue;
-          }
+          if (seen.count(other)) continue;  // a second path to a link: reported as a loop below
           seen.insert(other);
           queue.push_back(other);
           m.joints.push_back(joint_of(here, other, r, k.first == here, names));
