@@ -1,4 +1,5 @@
 // kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
+#include "batch.h"
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
@@ -186,6 +187,11 @@ int main(int argc, char** argv) {
   synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));
   synth->add_flag("--no-pose", no_pose, "leave the mechanism in its local frame");
 
+  kx::cli::BatchArgs batch_args;
+  auto* batch = kx::cli::add_batch_subcommand(app, batch_args);
+  kx::cli::WorkerArgs worker_args;
+  auto* batch_worker = kx::cli::add_worker_subcommand(app, worker_args);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -204,6 +210,8 @@ int main(int argc, char** argv) {
     if (*extract) return cmd_extract(ex);
     if (*contacts) return cmd_contacts(input, units, tolerance, backend, format);
     if (*synth) return cmd_synth(kind, out, seed, resolution, no_pose);
+    if (*batch) return kx::cli::run_batch(batch_args);
+    if (*batch_worker) return kx::cli::run_worker(worker_args);
   } catch (const kx::InputError& e) {
     std::cerr << "kinex: error: " << e.what() << "\n";
     return kBadInput;

@@ -1,0 +1,47 @@
+// kinex batch: many assemblies, one worker process each, resumable, with summaries (CLI.md, "kinex batch").
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <string>
+#include <vector>
+
+namespace kx::cli {
+
+/// The extract options every assembly of a batch is read with.
+struct ExtractOptionsArgs {
+  std::string units = "mm", backend = "auto";
+  double tolerance = 0;
+  std::vector<std::string> base;
+};
+
+struct BatchArgs {
+  std::vector<std::string> inputs;
+  std::string out, each, shard;
+  std::vector<std::string> formats{"json"};
+  int jobs = 0;          ///< 0: the number of cores
+  double timeout = 600;  ///< seconds per assembly; 0: no limit
+  bool force = false, quiet = false;
+  ExtractOptionsArgs extract;
+};
+
+/// One assembly, as the batch runs it in a child process: writes DIR/model.<format> for each format and
+/// prints one JSON line of counts on stdout.
+struct WorkerArgs {
+  std::string input, dir;
+  std::vector<std::string> formats{"json"};
+  ExtractOptionsArgs extract;
+};
+
+/// Adds `batch` and the hidden worker subcommand to app.
+CLI::App* add_batch_subcommand(CLI::App& app, BatchArgs& args);
+CLI::App* add_worker_subcommand(CLI::App& app, WorkerArgs& args);
+
+/// Runs a batch. Returns 0 (all ok or skipped) or 4 (some failed or timed out); throws UsageError on
+/// a bad value (exit 2) and InputError when --each or --out cannot be used (exit 1).
+int run_batch(const BatchArgs& args);
+
+/// Runs one assembly in the worker process; errors propagate as in extract.
+int run_worker(const WorkerArgs& args);
+
+}  // namespace kx::cli
