@@ -93,6 +93,8 @@ class Extractor {
   Extractor(const Assembly& a, const ExtractOptions& opt)
       : a_(a), opt_(opt), engine_(a, opt.backend), uf_(a.parts.size()) {
     tol_ = opt.tolerance > 0 ? opt.tolerance : gpu::default_tolerance(a);
+    // Trial motions move contact points one step; points four steps from the other part are tracked.
+    engine_.set_reach(4 * opt.step_tolerances * tol_);
     for (std::size_t i = 0; i < a.parts.size(); ++i) {
       by_name_[a.parts[i].name] = static_cast<int>(i);
       volume_.push_back(std::abs(signed_volume(a.parts[i].V, a.parts[i].F)));

@@ -116,10 +116,13 @@ struct ContactEngine::Impl {
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
     double worst = 0;
     for (std::size_t i = 0; i < b.pts.size(); ++i) {
-      // Samples farther than the motion's reach cannot end up inside (the list is sorted by distance).
+      // Samples farther than the motion's reach cannot end up inside (the list is sorted by distance),
+      // nor can one farther from the other part than it moves.
       if (b.dist0[i] > disp) break;
       const Eigen::Vector3d x = R * b.pts[i] + t;
-      const double radius = b.depth0[i] + (x - b.pts[i]).norm() + 1e-12;
+      const double moved = (x - b.pts[i]).norm();
+      if (b.dist0[i] > moved) continue;
+      const double radius = b.depth0[i] + moved + 1e-12;
       const Nearest n = closest(pq.V, pq.F, tq, x, radius);
       const double depth = n.found && n.inside ? n.dist : 0.0;
       worst = std::max(worst, depth - b.depth0[i]);
@@ -256,6 +259,12 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
       if (!pc.tris_a.empty()) r.pairs.push_back(std::move(pc));
     }
   return r;
+}
+
+void ContactEngine::set_reach(double reach) {
+  if (!(reach > 0)) throw UsageError("set_reach: reach must be positive");
+  impl_->reach = reach;
+  impl_->baselines.clear();
 }
 
 double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius) const {

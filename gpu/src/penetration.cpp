@@ -8,10 +8,20 @@
 namespace kx::gpu {
 namespace {
 
-double point_obb_d2(const Obb& b, const Eigen::Vector3d& p) {
-  const Eigen::Vector3d q = b.R.transpose() * (p - b.c);
-  const Eigen::Vector3d excess = (q.cwiseAbs() - b.e).cwiseMax(0.0);
-  return excess.squaredNorm();
+// Squared distance from p to a stored box, straight from its single-precision fields.
+double point_obb_d2(const ObbF& b, const Eigen::Vector3d& p) {
+  const double d[3] = {p.x() - b.c[0], p.y() - b.c[1], p.z() - b.c[2]};
+  const double r2[3] = {static_cast<double>(b.r0[1]) * b.r1[2] - static_cast<double>(b.r0[2]) * b.r1[1],
+                        static_cast<double>(b.r0[2]) * b.r1[0] - static_cast<double>(b.r0[0]) * b.r1[2],
+                        static_cast<double>(b.r0[0]) * b.r1[1] - static_cast<double>(b.r0[1]) * b.r1[0]};
+  const double q[3] = {d[0] * b.r0[0] + d[1] * b.r0[1] + d[2] * b.r0[2], d[0] * b.r1[0] + d[1] * b.r1[1] + d[2] * b.r1[2],
+                       d[0] * r2[0] + d[1] * r2[1] + d[2] * r2[2]};
+  double s = 0;
+  for (int i = 0; i < 3; ++i) {
+    const double x = std::abs(q[i]) - b.e[i];
+    if (x > 0) s += x * x;
+  }
+  return s;
 }
 
 kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
@@ -23,28 +33,30 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   double best_facing = -1;  // |cos| between (p - c) and the face normal, to break ties at edges and vertices
   const auto& nodes = tree.nodes();
   const auto& order = tree.order();
-  std::vector<std::int32_t> stack{0};
-  stack.reserve(64);
+  // (node, its squared distance), reused across calls on this thread.
+  thread_local std::vector<std::pair<std::int32_t, double>> stack;
+  stack.clear();
+  stack.emplace_back(0, point_obb_d2(nodes[0].box, p));
   const kx_v3 P = v3(p);
   // Distances equal within rounding (an edge or a vertex nearest, met through several faces) are ties;
   // rounding grows with the coordinates' magnitude.
   const double tie_eps = 1e-10 * (1.0 + p.cwiseAbs().maxCoeff());
   double best = radius;
   while (!stack.empty()) {
-    const ObbNode& n = nodes[static_cast<std::size_t>(stack.back())];
+    const auto [id, d2n] = stack.back();
     stack.pop_back();
-    if (point_obb_d2(n.box.unpack(), p) > (best + tie_eps) * (best + tie_eps)) continue;
+    const double reach2 = (best + tie_eps) * (best + tie_eps);
+    if (d2n > reach2) continue;
+    const ObbNode& n = nodes[static_cast<std::size_t>(id)];
     if (!n.leaf()) {
-      // Nearer child last, so it is searched first.
-      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left())].box.unpack(), p);
-      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right())].box.unpack(), p);
-      if (dl < dr) {
-        stack.push_back(n.right());
-        stack.push_back(n.left());
-      } else {
-        stack.push_back(n.left());
-        stack.push_back(n.right());
-      }
+      // Nearer child last, so it is searched first; children beyond the best so far are not pushed.
+      const double dl = point_obb_d2(nodes[static_cast<std::size_t>(n.left())].box, p);
+      const double dr = point_obb_d2(nodes[static_cast<std::size_t>(n.right())].box, p);
+      const bool left_first = dl < dr;
+      const std::pair<std::int32_t, double> a{left_first ? n.right() : n.left(), left_first ? dr : dl};
+      const std::pair<std::int32_t, double> b{left_first ? n.left() : n.right(), left_first ? dl : dr};
+      if (a.second <= reach2) stack.push_back(a);
+      if (b.second <= reach2) stack.push_back(b);
       continue;
     }
     for (std::uint32_t k = n.first; k < n.first + n.count; ++k) {

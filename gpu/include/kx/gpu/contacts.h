@@ -77,12 +77,16 @@ class ContactEngine {
   /// over surface samples of both sides (vertices, edge midpoints, face centroids), in model units; 0 when
   /// nothing goes deeper. Depth is read against the other part's surface through its tree; overlap
   /// already present in the given pose is the baseline. Samples are considered within `reach` of the
-  /// other part (default 2 % of the assembly's diagonal), so motions should move no point farther.
+  /// other part (set_reach; default 2 % of the assembly's diagonal), so motions should move no point
+  /// farther.
   /// Not thread-safe: caches samples and baselines per part pair.
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                               const std::vector<int>& obstacles) const;
   /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
   double distance(int part, const Eigen::Vector3d& p, double radius) const;
+
+  /// How far from another part samples are tracked (model units); clears the cached baselines.
+  void set_reach(double reach);
 
   /// penetration_increase(...) > tolerance.
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
