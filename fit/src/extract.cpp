@@ -319,7 +319,10 @@ class Extractor {
   double penetration(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R,
                      const Eigen::Vector3d& t) {
     double worst = 0;
-    for (int p : moving) worst = std::max(worst, engine_.penetration_increase(p, R, t, obstacles));
+    for (int p : moving) {
+      worst = std::max(worst, engine_.penetration_increase(p, R, t, obstacles, tol_));
+      if (worst > tol_) break;  // collides: no need for the deepest point
+    }
     return worst;
   }
 

@@ -102,7 +102,7 @@ struct ContactEngine::Impl {
   }
 
   // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q.
-  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) const {
+  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above) const {
     const Baseline& b = baseline(p, q);
     if (b.pts.empty()) return 0.0;
     // A rigid motion's displacement is convex in x: its largest over p's box is at a corner.
@@ -126,6 +126,7 @@ struct ContactEngine::Impl {
       const Nearest n = closest(pq.V, pq.F, tq, x, radius);
       const double depth = n.found && n.inside ? n.dist : 0.0;
       worst = std::max(worst, depth - b.depth0[i]);
+      if (worst > stop_above) break;
     }
     return worst;
   }
@@ -274,7 +275,7 @@ double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius
 }
 
 double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                                           const std::vector<int>& obstacles) const {
+                                           const std::vector<int>& obstacles, double stop_above) const {
   const int n = static_cast<int>(impl_->a.parts.size());
   if (moving < 0 || moving >= n) throw UsageError("penetration_increase: no part " + std::to_string(moving));
   if (impl_->samples.empty()) impl_->samples.resize(static_cast<std::size_t>(n));
@@ -284,8 +285,10 @@ double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R,
   double worst = 0;
   for (int q : obstacles) {
     if (q == moving || q < 0 || q >= n) continue;
-    worst = std::max(worst, impl_->deepen(moving, q, R, t));
-    worst = std::max(worst, impl_->deepen(q, moving, Ri, ti));
+    worst = std::max(worst, impl_->deepen(moving, q, R, t, stop_above));
+    if (worst > stop_above) break;
+    worst = std::max(worst, impl_->deepen(q, moving, Ri, ti, stop_above));
+    if (worst > stop_above) break;
   }
   return worst;
 }

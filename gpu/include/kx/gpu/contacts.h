@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -80,8 +81,10 @@ class ContactEngine {
   /// other part (set_reach; default 2 % of the assembly's diagonal), so motions should move no point
   /// farther.
   /// Not thread-safe: caches samples and baselines per part pair.
+  /// With stop_above set, returns as soon as the increase exceeds it (a value above stop_above, not
+  /// necessarily the largest): enough to say "collides", and much cheaper when it does.
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                              const std::vector<int>& obstacles) const;
+                              const std::vector<int>& obstacles, double stop_above = INFINITY) const;
   /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
   double distance(int part, const Eigen::Vector3d& p, double radius) const;
 
@@ -91,7 +94,7 @@ class ContactEngine {
   /// penetration_increase(...) > tolerance.
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
                 double tolerance) const {
-    return penetration_increase(moving, R, t, obstacles) > tolerance;
+    return penetration_increase(moving, R, t, obstacles, tolerance) > tolerance;
   }
 
   /// Bytes held by the trees and device buffers.
