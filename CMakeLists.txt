@@ -52,3 +52,7 @@ if(KINEX_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+if(KINEX_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libbenchmark-dev
   libfcl-dev lld
   liburdfdom-tools python3 python3-jsonschema
+  clang libclang-rt-14-dev
 )
 
 missing=()

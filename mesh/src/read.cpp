@@ -36,10 +36,28 @@ std::string lower_ext(const fs::path& p) {
   return e;
 }
 
-std::string read_bytes(const std::string& path) {
+// A path that does not exist: a dangling symbolic link says so and names its target.
+[[noreturn]] void missing(const std::string& path, const std::string& what) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
-  if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a mesh file");
+  if (fs::is_symlink(fs::symlink_status(path, ec)))
+    throw InputError(path + ": dangling symbolic link (its target '" + fs::read_symlink(path, ec).string() + "' does not exist)");
+  throw InputError(path + ": " + what);
+}
+
+// Only a regular file (or a link to one) is read: a folder, pipe or device would block or never end.
+void require_regular_file(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (ec && ec != std::errc::no_such_file_or_directory && ec != std::errc::not_a_directory)
+    throw InputError(path + ": cannot access (" + ec.message() + ")");
+  if (!fs::exists(st)) missing(path, "no such file");
+  if (fs::is_directory(st)) throw InputError(path + ": is a folder, not a mesh file");
+  if (!fs::is_regular_file(st)) throw InputError(path + ": not a regular file (a pipe, socket or device)");
+}
+
+std::string read_bytes(const std::string& path) {
+  require_regular_file(path);
+  std::error_code ec;
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
   std::string s;
@@ -160,9 +178,7 @@ Part read_mesh_file(const std::string& path) {
   const std::string e = lower_ext(path);
   Part p;
   if (e == ".stl") {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
-    if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a mesh file");
+    require_regular_file(path);
     p = to_part(detail::read_stl_file(path));
   } else if (e == ".obj") {
     auto objects = detail::parse_obj(read_bytes(path), path);
@@ -190,11 +206,11 @@ Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
   a.source = path;
   a.units = opt.units;
   std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(path + ": no such file or folder");
+  if (!fs::exists(path, ec)) missing(path, "no such file or folder");
   if (fs::is_directory(path, ec)) {
-    std::vector<std::string> files;
+    std::vector<std::string> files;  // a folder named like a mesh file is listed too: reading it says what it is
     for (fs::directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec))
-      if (is_mesh_file(it->path().string()) && !it->is_directory()) files.push_back(it->path().string());
+      if (is_mesh_file(it->path().string())) files.push_back(it->path().string());
     if (ec) throw InputError(path + ": cannot list folder (" + ec.message() + ")");
     std::sort(files.begin(), files.end());
     if (files.empty()) throw InputError(path + ": folder holds no mesh files (.stl, .obj, .ply, .off)");

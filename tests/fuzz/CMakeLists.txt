@@ -1,0 +1,22 @@
+# libFuzzer targets: the byte-level parsers (mesh/src/parse.h) and the part check (check_part), each
+# built with -fsanitize=fuzzer,address,undefined. The mesh sources they reach are compiled here with the
+# same instrumentation; OpenMesh (not instrumented) is kept out. Configure with CC=clang CXX=clang++.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "KINEX_FUZZ needs clang, whose runtime holds libFuzzer: configure with CC=clang CXX=clang++")
+endif()
+
+set(KX_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+
+add_library(kx_fuzz_mesh STATIC ${PROJECT_SOURCE_DIR}/mesh/src/parse.cpp ${PROJECT_SOURCE_DIR}/mesh/src/check.cpp)
+target_include_directories(kx_fuzz_mesh PUBLIC ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
+target_link_libraries(kx_fuzz_mesh PUBLIC Eigen3::Eigen)
+target_compile_options(kx_fuzz_mesh PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
+kx_warnings(kx_fuzz_mesh)
+
+foreach(target fuzz_stl fuzz_obj fuzz_ply_off fuzz_check)
+  add_executable(${target} ${target}.cpp)
+  target_link_libraries(${target} PRIVATE kx_fuzz_mesh)
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer ${KX_SANITIZE})
+  kx_warnings(${target})
+endforeach()
