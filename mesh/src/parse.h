@@ -30,8 +30,11 @@ struct ObjObject {
 /// statements ignored. Objects without faces are left out.
 std::vector<ObjObject> parse_obj(std::string_view bytes, const std::string& origin);
 
-/// Checks a PLY or OFF header before OpenMesh reads the file: the magic word, the format, and element
-/// counts that are integers the file's size can hold (OpenMesh would otherwise try to allocate them).
+/// Checks a PLY or OFF file before OpenMesh reads it: the magic word, the format, element counts that
+/// are integers the file's size can hold (OpenMesh would otherwise try to allocate them), and the body
+/// against the header, as OpenMesh reads it (it trusts every count and reads garbage as numbers):
+/// each value a number, each list within the file, each face index in range. What OpenMesh would
+/// misread is refused (other lists, integer coordinates in binary PLY, binary OFF).
 void check_ply_header(std::string_view bytes, const std::string& origin);
 void check_off_header(std::string_view bytes, const std::string& origin);
 
