@@ -22,10 +22,7 @@ namespace {
 const std::vector<std::string> kColumns = {"assembly", "status",  "parts",       "links", "joints",      "revolute", "prismatic",
                                            "cylindrical", "other", "needs_check", "worst_rms", "seconds", "error"};
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+std::string slurp(const fs::path& path) { return kxt::read_text(path.string()); }
 
 /// One CSV record per line (the summaries never break a field across lines); quoted fields allowed.
 std::vector<std::vector<std::string>> read_csv(const fs::path& path) {

@@ -67,10 +67,6 @@ TEST(Cli, InfoPrintsPartsAndWarnsOnStderr) {
 #include <nlohmann/json.hpp>
 
 namespace {
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
 void write_revolute(const kxt::TempDir& d) {
   kx::synth::Options o;
   o.seed = 7;
@@ -109,7 +105,7 @@ TEST(Cli, ExtractTableJsonAndTruth) {
   auto o = run_kinex({"extract", d.file("mech"), "-o", d.file("model.json"), "--backend", "cpu"});
   ASSERT_EQ(o.code, 0) << o.err;
   EXPECT_TRUE(o.out.empty());
-  EXPECT_EQ(slurp(d.file("model.json")), js.out);
+  EXPECT_EQ(kxt::read_text(d.file("model.json")), js.out);
 }
 
 TEST(Cli, ExtractJsonMatchesTheSchema) {
@@ -131,7 +127,7 @@ TEST(Cli, ExtractUrdfLoadsInCheckUrdf) {
   auto r = run_kinex({"extract", d.file("mech"), "-o", d.file("robot.urdf"), "--backend", "cpu"});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(std::filesystem::exists(d.file("robot_meshes")));
-  const std::string urdf = slurp(d.file("robot.urdf"));
+  const std::string urdf = kxt::read_text(d.file("robot.urdf"));
   EXPECT_NE(urdf.find("type=\"continuous\""), std::string::npos);  // revolute without measured limits
   if (std::system("command -v check_urdf >/dev/null 2>&1") != 0) GTEST_SKIP() << "check_urdf absent";
   EXPECT_EQ(std::system(("check_urdf '" + d.file("robot.urdf") + "' >/dev/null 2>&1").c_str()), 0);

@@ -40,10 +40,7 @@ using Vec3 = Eigen::Vector3d;
 
 // ---- reading the URDF back ---------------------------------------------------------------------
 
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
+using kxt::read_text;
 
 std::string unescape(const std::string& s) {
   std::string out;

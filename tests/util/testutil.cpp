@@ -52,30 +52,38 @@ std::string ascii_stl(const kx::Part& p) {
   return s.str();
 }
 
+std::string read_text(const std::string& path) {
+  std::ifstream i(path, std::ios::binary);
+  std::ostringstream s;
+  s << i.rdbuf();
+  return s.str();
+}
+
 namespace {
 std::string quote(const std::string& a) {
   std::string q = "'";
   for (char c : a) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
-std::string slurp(const std::string& path) {
-  std::ifstream i(path, std::ios::binary);
-  std::ostringstream s;
-  s << i.rdbuf();
-  return s.str();
-}
 }  // namespace
 
 Run run_kinex(const std::vector<std::string>& args) {
   TempDir tmp;
   std::string cmd = quote(KINEX_BINARY);
-  for (const auto& a : args) cmd += " " + quote(a);
-  cmd += " >" + quote(tmp.file("out")) + " 2>" + quote(tmp.file("err")) + " </dev/null";
+  for (const auto& a : args) {
+    cmd += ' ';
+    cmd += quote(a);
+  }
+  cmd += " >";
+  cmd += quote(tmp.file("out"));
+  cmd += " 2>";
+  cmd += quote(tmp.file("err"));
+  cmd += " </dev/null";
   const int st = std::system(cmd.c_str());
   Run r;
   r.code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  r.out = slurp(tmp.file("out"));
-  r.err = slurp(tmp.file("err"));
+  r.out = read_text(tmp.file("out"));
+  r.err = read_text(tmp.file("err"));
   return r;
 }
 

@@ -24,6 +24,8 @@ class TempDir {
 };
 
 void write_text(const std::string& path, const std::string& content);
+/// The whole file as bytes (empty when it cannot be read).
+std::string read_text(const std::string& path);
 
 /// Unit cube [0,1]^3 (or scaled/offset), closed, outward, 12 triangles.
 kx::Part cube(const std::string& name, double size = 1.0, const Eigen::Vector3d& origin = {0, 0, 0});
