@@ -24,7 +24,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // Contact triangles of one side of one part pair, split into smooth patches.
 struct Patch {
   int part = -1;
-  std::vector<std::int32_t> tris;
+  std::vector<std::int32_t> elems;
   OrientedPoints samples;
   GaussMap gauss;
   double area = 0;
@@ -90,32 +90,31 @@ double line_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& d, const E
 
 class Extractor {
  public:
-  Extractor(const Assembly& a, const ExtractOptions& opt)
-      : a_(a), opt_(opt), engine_(a, opt.backend), uf_(a.parts.size()) {
-    tol_ = opt.tolerance > 0 ? opt.tolerance : gpu::default_tolerance(a);
+  Extractor(Geometry& g, const ExtractOptions& opt) : g_(g), opt_(opt), uf_(static_cast<std::size_t>(g.part_count())) {
+    tol_ = opt.tolerance > 0 ? opt.tolerance : g.default_tolerance();
     // Trial motions move contact points one step; points four steps from the other part are tracked.
-    engine_.set_reach(4 * opt.step_tolerances * tol_);
-    for (std::size_t i = 0; i < a.parts.size(); ++i) {
-      by_name_[a.parts[i].name] = static_cast<int>(i);
-      volume_.push_back(std::abs(signed_volume(a.parts[i].V, a.parts[i].F)));
+    g_.set_reach(4 * opt.step_tolerances * tol_);
+    for (int i = 0; i < g.part_count(); ++i) {
+      info_.push_back(g.part(i));
+      by_name_[info_.back().name] = i;
+      volume_.push_back(g.volume(i));
     }
   }
 
   ExtractResult run() {
     ExtractResult out;
-    out.backend = engine_.backend_name();
-    const gpu::ContactResult cr = engine_.contacts(tol_);
-    for (const auto& c : cr.pairs) contacts_[{c.a, c.b}] = c;
+    out.backend = g_.backend_name();
+    for (auto& c : g_.contacts(tol_)) contacts_[{c.a, c.b}] = std::move(c);
     Model& m = out.model;
-    m.units = a_.units;
-    m.source = a_.source;
+    m.units = g_.units();
+    m.source = g_.source();
     m.tolerance = tol_;
-    for (const Part& p : a_.parts) m.parts.push_back({p.name, p.source, static_cast<long>(p.F.rows()), -1});
+    for (const PartInfo& p : info_) m.parts.push_back({p.name, p.source, p.triangles, p.points});
 
     // Base parts are one rigid group.
     for (const auto& b : opt_.base) {
       auto it = by_name_.find(b);
-      if (it == by_name_.end()) throw InputError("--base: no part named '" + b + "' in " + a_.source);
+      if (it == by_name_.end()) throw InputError("--base: no part named '" + b + "' in " + g_.source());
       base_.insert(it->second);
     }
     for (int b : base_) uf_.unite(b, *base_.begin());
@@ -137,7 +136,7 @@ class Extractor {
   // ---- links -------------------------------------------------------------------------------------
   std::vector<int> parts_of(int link) {
     std::vector<int> ps;
-    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
+    for (int i = 0; i < static_cast<int>(info_.size()); ++i)
       if (uf_.find(i) == link) ps.push_back(i);
     return ps;
   }
@@ -151,15 +150,15 @@ class Extractor {
     int best = -1;
     for (int p : parts_of(link))
       if (best < 0 || volume_[static_cast<std::size_t>(p)] > volume_[static_cast<std::size_t>(best)] ||
-          (volume_[static_cast<std::size_t>(p)] == volume_[static_cast<std::size_t>(best)] && a_.parts[static_cast<std::size_t>(p)].name < a_.parts[static_cast<std::size_t>(best)].name))
+          (volume_[static_cast<std::size_t>(p)] == volume_[static_cast<std::size_t>(best)] && info_[static_cast<std::size_t>(p)].name < info_[static_cast<std::size_t>(best)].name))
         best = p;
-    return a_.parts[static_cast<std::size_t>(best)].name;
+    return info_[static_cast<std::size_t>(best)].name;
   }
 
   // Readings for every pair of links in contact, keyed by (link a, link b), a < b (representatives).
   std::map<std::pair<int, int>, PairReading>& readings() {
     current_.clear();
-    std::map<std::pair<int, int>, std::vector<const gpu::PairContact*>> by_links;
+    std::map<std::pair<int, int>, std::vector<const Contact*>> by_links;
     for (const auto& [k, c] : contacts_) {
       int la = uf_.find(k.first), lb = uf_.find(k.second);
       if (la == lb) continue;
@@ -183,21 +182,15 @@ class Extractor {
   }
 
   // ---- reading one link pair ---------------------------------------------------------------------
-  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& tris) {
-    // Region growing over triangles sharing a vertex, while their normals stay within patch_angle.
-    const Part& p = a_.parts[static_cast<std::size_t>(part)];
+  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& elems) {
+    // Region growing over neighbouring elements, while their normals stay within patch_angle.
     const double cos_limit = std::cos(opt_.patch_angle_deg * kDeg);
-    std::map<std::int32_t, std::vector<std::size_t>> at_vertex;
-    std::vector<Eigen::Vector3d> nrm(tris.size());
-    for (std::size_t i = 0; i < tris.size(); ++i) {
-      const auto f = tris[i];
-      for (int k = 0; k < 3; ++k) at_vertex[p.F(f, k)].push_back(i);
-      const Eigen::Vector3d a = p.V.row(p.F(f, 0)), b = p.V.row(p.F(f, 1)), c = p.V.row(p.F(f, 2));
-      nrm[i] = (b - a).cross(c - a).normalized();
-    }
-    std::vector<int> label(tris.size(), -1);
+    const auto nb = g_.adjacency(part, elems);
+    std::vector<Eigen::Vector3d> nrm(elems.size());
+    for (std::size_t i = 0; i < elems.size(); ++i) nrm[i] = g_.normal(part, elems[i]);
+    std::vector<int> label(elems.size(), -1);
     std::vector<Patch> out;
-    for (std::size_t s = 0; s < tris.size(); ++s) {
+    for (std::size_t s = 0; s < elems.size(); ++s) {
       if (label[s] >= 0) continue;
       Patch pt;
       pt.part = part;
@@ -206,17 +199,16 @@ class Extractor {
       while (!stack.empty()) {
         const std::size_t i = stack.back();
         stack.pop_back();
-        pt.tris.push_back(tris[i]);
-        for (int k = 0; k < 3; ++k)
-          for (std::size_t j : at_vertex[p.F(tris[i], k)])
-            if (label[j] < 0 && nrm[i].dot(nrm[j]) >= cos_limit) {
-              label[j] = label[s];
-              stack.push_back(j);
-            }
+        pt.elems.push_back(elems[i]);
+        for (std::size_t j : nb[i])
+          if (label[j] < 0 && nrm[i].dot(nrm[j]) >= cos_limit) {
+            label[j] = label[s];
+            stack.push_back(j);
+          }
       }
-      pt.samples = samples_from_triangles(p.V, p.F, pt.tris);
-      for (double w : pt.samples.w) pt.area += w;
-      pt.area /= 2.0;  // centroid and corners each carry the triangle's area once
+      std::sort(pt.elems.begin(), pt.elems.end());
+      pt.samples = g_.samples(part, pt.elems);
+      pt.area = g_.area(part, pt.elems);
       pt.gauss = gauss_map(pt.samples);
       out.push_back(std::move(pt));
     }
@@ -225,66 +217,18 @@ class Extractor {
 
   // How closely the two sides of a contact sit: the median distance of each side's contact vertices from
   // the other part's surface (faceting and clearance both show in it).
-  double surface_gap(const std::vector<const gpu::PairContact*>& cs) {
+  double surface_gap(const std::vector<const Contact*>& cs) {
     std::vector<double> d;
-    for (const gpu::PairContact* c : cs)
+    for (const Contact* c : cs)
       for (int side = 0; side < 2; ++side) {
         const int from = side ? c->b : c->a, to = side ? c->a : c->b;
-        const Part& p = a_.parts[static_cast<std::size_t>(from)];
-        for (std::int32_t f : side ? c->tris_b : c->tris_a)
-          for (int k = 0; k < 3; ++k) d.push_back(engine_.distance(to, p.V.row(p.F(f, k)).transpose(), 2 * tol_));
+        const OrientedPoints s = g_.samples(from, side ? c->elems_b : c->elems_a);
+        for (std::size_t i = 0; i < s.size(); ++i)
+          if (s.on_surface.empty() || s.on_surface[i]) d.push_back(g_.distance(to, s.p[i], 2 * tol_));
       }
     if (d.empty()) return 0;
     std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
     return d[d.size() / 2];
-  }
-
-  // The outline loops of a plane patch (outer rim and holes), as their vertices (which lie on the CAD
-  // curve; chord midpoints do not).
-  std::vector<std::vector<Eigen::Vector3d>> outline(const Patch& pt) {
-    const Part& p = a_.parts[static_cast<std::size_t>(pt.part)];
-    std::map<std::pair<std::int32_t, std::int32_t>, int> edges;
-    for (std::int32_t f : pt.tris)
-      for (int k = 0; k < 3; ++k) {
-        std::int32_t a = p.F(f, k), b = p.F(f, (k + 1) % 3);
-        if (a > b) std::swap(a, b);
-        ++edges[{a, b}];
-      }
-    std::map<std::int32_t, std::vector<std::int32_t>> next;
-    for (const auto& [e, n] : edges)
-      if (n == 1) {
-        next[e.first].push_back(e.second);
-        next[e.second].push_back(e.first);
-      }
-    std::set<std::pair<std::int32_t, std::int32_t>> used;
-    std::vector<std::vector<Eigen::Vector3d>> loops;
-    for (const auto& [start, nb] : next) {
-      for (std::int32_t first : nb) {
-        if (used.count({std::min(start, first), std::max(start, first)})) continue;
-        std::vector<Eigen::Vector3d> pts;
-        double len = 0;
-        std::int32_t prev = start, cur = first;
-        used.insert({std::min(start, first), std::max(start, first)});
-        pts.push_back(p.V.row(start).transpose());
-        for (std::size_t guard = 0; guard < edges.size() && cur != start; ++guard) {
-          const Eigen::Vector3d a = p.V.row(prev).transpose(), b = p.V.row(cur).transpose();
-          len += (b - a).norm();
-          pts.push_back(b);
-          std::int32_t nx = -1;
-          for (std::int32_t c : next[cur])
-            if (c != prev && !used.count({std::min(cur, c), std::max(cur, c)})) {
-              nx = c;
-              break;
-            }
-          if (nx < 0) break;
-          used.insert({std::min(cur, nx), std::max(cur, nx)});
-          prev = cur;
-          cur = nx;
-        }
-        if (len > 0) loops.push_back(std::move(pts));
-      }
-    }
-    return loops;
   }
 
   struct RingFit {
@@ -295,7 +239,7 @@ class Extractor {
   std::vector<RingFit> rings(const std::vector<const Patch*>& planes) {
     std::vector<RingFit> found;
     for (const Patch* p : planes)
-      for (const auto& pts : outline(*p)) {
+      for (const auto& pts : g_.outline(p->part, p->elems, p->gauss.direction)) {
       if (pts.size() < 12) continue;
       const CircleFit c = fit_circle(pts, p->gauss.direction);
       // A rim: most of the outline on one circle, most of the way round (a slot or a flat may break it;
@@ -320,24 +264,24 @@ class Extractor {
                      const Eigen::Vector3d& t) {
     double worst = 0;
     for (int p : moving) {
-      worst = std::max(worst, engine_.penetration_increase(p, R, t, obstacles, tol_));
+      worst = std::max(worst, g_.penetration_increase(p, R, t, obstacles, tol_));
       if (worst > tol_) break;  // collides: no need for the deepest point
     }
     return worst;
   }
 
-  PairReading read_pair(int la, int lb, const std::vector<const gpu::PairContact*>& cs) {
+  PairReading read_pair(int la, int lb, const std::vector<const Contact*>& cs) {
     PairReading r;
     const std::vector<int> A = parts_of(la), B = parts_of(lb);
     std::vector<Patch> all;
     double best_area = -1;
     Eigen::Vector3d wc = Eigen::Vector3d::Zero();
-    for (const gpu::PairContact* c : cs) {
+    for (const Contact* c : cs) {
       // Orient each part pair so that side "a" is in link la.
       const bool a_in_la = uf_.find(c->a) == la;
       const int pa = a_in_la ? c->a : c->b, pb = a_in_la ? c->b : c->a;
-      const auto& ta = a_in_la ? c->tris_a : c->tris_b;
-      const auto& tb = a_in_la ? c->tris_b : c->tris_a;
+      const auto& ta = a_in_la ? c->elems_a : c->elems_b;
+      const auto& tb = a_in_la ? c->elems_b : c->elems_a;
       r.tris_a += static_cast<long>(ta.size());
       r.tris_b += static_cast<long>(tb.size());
       r.area += c->area;
@@ -537,7 +481,7 @@ class Extractor {
         if (tight(e.second) && (!best || link_volume(e.first) > link_volume(best->first) ||
                                 (link_volume(e.first) == link_volume(best->first) && link_name(e.first) < link_name(best->first))))
           best = &e;
-      const std::string pin = a_.parts[static_cast<std::size_t>(link)].name;
+      const std::string pin = info_[static_cast<std::size_t>(link)].name;
       const std::string into = link_name(best->first);
       std::ostringstream why;
       why << "all its contacts are coaxial and reach " << nb.size() << " links; it fits " << into << " tightest (median surface gap "
@@ -555,17 +499,17 @@ class Extractor {
   void build_model(Model& m, std::vector<std::string>& warnings) {
     auto& rs = readings();
     std::vector<int> links;
-    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
+    for (int i = 0; i < static_cast<int>(info_.size()); ++i)
       if (uf_.find(i) == i) links.push_back(i);
     std::map<int, std::string> names;
     for (int l : links) names[l] = link_name(l);
     std::set<int> touched;
     for (const auto& [k, c] : contacts_) touched.insert(k.first), touched.insert(k.second);
-    for (int i = 0; i < static_cast<int>(a_.parts.size()); ++i)
-      if (!touched.count(i)) m.isolated.push_back(a_.parts[static_cast<std::size_t>(i)].name);
+    for (int i = 0; i < static_cast<int>(info_.size()); ++i)
+      if (!touched.count(i)) m.isolated.push_back(info_[static_cast<std::size_t>(i)].name);
 
     // Groups of touching links, each with its root.
-    UnionFind groups(a_.parts.size());
+    UnionFind groups(info_.size());
     for (const auto& [k, r] : rs) groups.unite(k.first, k.second);
     std::map<int, std::vector<int>> members;
     for (int l : links) members[groups.find(l)].push_back(l);
@@ -622,11 +566,11 @@ class Extractor {
     }
     for (int l : links) {
       ModelLink ml{names[l], {}};
-      for (int p : parts_of(l)) ml.parts.push_back(a_.parts[static_cast<std::size_t>(p)].name);
+      for (int p : parts_of(l)) ml.parts.push_back(info_[static_cast<std::size_t>(p)].name);
       m.links.push_back(ml);
     }
     for (const auto& [k, r] : rs) {
-      const std::vector<std::string> parts{a_.parts[static_cast<std::size_t>(r.part_a)].name, a_.parts[static_cast<std::size_t>(r.part_b)].name};
+      const std::vector<std::string> parts{info_[static_cast<std::size_t>(r.part_a)].name, info_[static_cast<std::size_t>(r.part_b)].name};
       if (r.type == "stop") m.stops.push_back({parts, r.reason});
       if (r.type == "unresolved") {
         m.unresolved.push_back({parts, r.reason});
@@ -660,7 +604,7 @@ class Extractor {
       j.turn_limits = one_way(tp, tn);
     }
     const int pc = parent_is_a ? r.part_a : r.part_b, cc = parent_is_a ? r.part_b : r.part_a;
-    j.contact_parts = {a_.parts[static_cast<std::size_t>(pc)].name, a_.parts[static_cast<std::size_t>(cc)].name};
+    j.contact_parts = {info_[static_cast<std::size_t>(pc)].name, info_[static_cast<std::size_t>(cc)].name};
     j.contact_triangles = parent_is_a ? std::array<long, 2>{r.tris_a, r.tris_b} : std::array<long, 2>{r.tris_b, r.tris_a};
     j.contact_area = r.area;
     j.surface = r.surface;
@@ -681,25 +625,31 @@ class Extractor {
     return j;
   }
 
-  const Assembly& a_;
+  Geometry& g_;
   ExtractOptions opt_;
-  gpu::ContactEngine engine_;
+  std::vector<PartInfo> info_;
   UnionFind uf_;
   double tol_ = 0;
   std::map<std::string, int> by_name_;
   std::vector<double> volume_;
   std::set<int> base_;
   std::set<int> clamp_links_;
-  std::map<std::pair<int, int>, gpu::PairContact> contacts_;
+  std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;
 };
 
 }  // namespace
 
+ExtractResult extract(Geometry& g, const ExtractOptions& opt) {
+  if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
+  return Extractor(g, opt).run();
+}
+
 ExtractResult extract(const Assembly& a, const ExtractOptions& opt) {
   if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
-  return Extractor(a, opt).run();
+  const auto g = mesh_geometry(a, opt.backend);
+  return Extractor(*g, opt).run();
 }
 
 std::string joint_table(const Model& m) {

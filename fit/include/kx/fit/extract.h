@@ -7,6 +7,7 @@
 // given pose decide the type (MODEL.md, "Reading the geometry").
 #pragma once
 
+#include "kx/fit/geometry.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/mesh.h"
 #include "kx/mesh/model.h"
@@ -33,6 +34,8 @@ struct ExtractResult {
 
 /// The kinetic model of an assembly. Throws InputError when a --base part does not exist.
 ExtractResult extract(const Assembly& a, const ExtractOptions& opt = {});
+/// The same through any geometry (a mesh's, a point cloud's); opt.backend is the geometry's business.
+ExtractResult extract(Geometry& g, const ExtractOptions& opt = {});
 
 /// The human-readable table: joint, type, parts, axis, radius, residual (and what was not decided).
 std::string joint_table(const Model& m);

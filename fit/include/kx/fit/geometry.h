@@ -1,0 +1,84 @@
+// What joint extraction asks of an assembly's geometry, whatever it is made of.
+//
+// A mesh answers through its triangles (contact triangles, OBB trees, the OpenCL kernels); a point cloud
+// through its points (k-d trees, local planes). The extraction in extract.h reads contacts, splits them
+// into smooth patches, fits axes and tries motions through this interface only, so both inputs go
+// through the same fitting and classification code.
+//
+// "Elements" are a part's triangles (mesh) or points (cloud), by index.
+#pragma once
+
+#include "kx/fit/axis.h"
+#include "kx/gpu/contacts.h"
+#include "kx/mesh/mesh.h"
+
+#include <Eigen/Core>
+
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace kx::fit {
+
+struct PartInfo {
+  std::string name, source;
+  long triangles = -1;  ///< mesh parts
+  long points = -1;     ///< cloud parts
+};
+
+/// Where two parts touch: the elements of each side, sorted.
+struct Contact {
+  int a = -1, b = -1;                       ///< part indices, a < b
+  std::vector<std::int32_t> elems_a, elems_b;
+  double area = 0;                          ///< contact area (the smaller side's), model units squared
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+};
+
+class Geometry {
+ public:
+  virtual ~Geometry() = default;
+
+  virtual std::string source() const = 0;
+  virtual std::string units() const = 0;
+  virtual int part_count() const = 0;
+  virtual PartInfo part(int i) const = 0;
+  /// Volume of the part (enclosed by a mesh; estimated for a cloud), for choosing roots.
+  virtual double volume(int i) const = 0;
+  /// CLI.md's default tolerance for this input.
+  virtual double default_tolerance() const = 0;
+  /// Which engine answers the contact tests, in words.
+  virtual std::string backend_name() const = 0;
+
+  /// All touching part pairs at the tolerance, sorted by (a, b).
+  virtual std::vector<Contact> contacts(double tolerance) = 0;
+
+  /// Unit outward normal of one element.
+  virtual Eigen::Vector3d normal(int part, std::int32_t e) const = 0;
+  /// For each of `elems`, the positions in `elems` of its neighbours among them (triangles sharing a
+  /// vertex; points among each other's nearest neighbours).
+  virtual std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const = 0;
+  /// Surface area the elements cover (model units squared).
+  virtual double area(int part, const std::vector<std::int32_t>& elems) const = 0;
+  /// Oriented, area-weighted samples of the elements (see OrientedPoints).
+  virtual OrientedPoints samples(int part, const std::vector<std::int32_t>& elems) const = 0;
+  /// The outline of a flat patch of elements with plane normal `normal`: its boundary loops (outer rim and
+  /// holes), each as points on the boundary. Points need not be ordered.
+  virtual std::vector<std::vector<Eigen::Vector3d>> outline(int part, const std::vector<std::int32_t>& elems,
+                                                            const Eigen::Vector3d& normal) const = 0;
+
+  /// How far points are tracked from another part in trial motions (model units).
+  virtual void set_reach(double reach) = 0;
+  /// How much deeper than in the pose as given part `moving`, moved by x -> R x + t, penetrates the
+  /// parts `obstacles` (and they it), model units; may stop early once above stop_above.
+  virtual double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                      const std::vector<int>& obstacles, double stop_above = INFINITY) = 0;
+  /// Distance from p to the part's surface, or `cap` where none of it is nearer.
+  virtual double distance(int part, const Eigen::Vector3d& p, double cap) const = 0;
+};
+
+/// A mesh assembly's geometry: OBB trees and the contact kernels of gpu/. The assembly must outlive it.
+std::unique_ptr<Geometry> mesh_geometry(const Assembly& a, gpu::Backend backend);
+
+}  // namespace kx::fit

@@ -1,0 +1,145 @@
+// The mesh side of Geometry: contact triangles, OBB trees and the contact kernels of gpu/.
+#include "kx/fit/geometry.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <map>
+#include <set>
+
+namespace kx::fit {
+namespace {
+
+class MeshGeometry final : public Geometry {
+ public:
+  MeshGeometry(const Assembly& a, gpu::Backend backend) : a_(a), engine_(a, backend) {
+    for (const Part& p : a.parts) volume_.push_back(std::abs(signed_volume(p.V, p.F)));
+  }
+
+  std::string source() const override { return a_.source; }
+  std::string units() const override { return a_.units; }
+  int part_count() const override { return static_cast<int>(a_.parts.size()); }
+  PartInfo part(int i) const override {
+    const Part& p = at(i);
+    return {p.name, p.source, static_cast<long>(p.F.rows()), -1};
+  }
+  double volume(int i) const override { return volume_[static_cast<std::size_t>(i)]; }
+  double default_tolerance() const override { return gpu::default_tolerance(a_); }
+  std::string backend_name() const override { return engine_.backend_name(); }
+
+  std::vector<Contact> contacts(double tolerance) override {
+    gpu::ContactResult cr = engine_.contacts(tolerance);
+    std::vector<Contact> out;
+    out.reserve(cr.pairs.size());
+    for (auto& c : cr.pairs) out.push_back({c.a, c.b, std::move(c.tris_a), std::move(c.tris_b), c.area, c.centroid});
+    return out;
+  }
+
+  Eigen::Vector3d normal(int part, std::int32_t f) const override {
+    const Part& p = at(part);
+    const Eigen::Vector3d a = p.V.row(p.F(f, 0)), b = p.V.row(p.F(f, 1)), c = p.V.row(p.F(f, 2));
+    return (b - a).cross(c - a).normalized();
+  }
+
+  std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& tris) const override {
+    // Triangles sharing a vertex.
+    const Part& p = at(part);
+    std::map<std::int32_t, std::vector<std::size_t>> at_vertex;
+    for (std::size_t i = 0; i < tris.size(); ++i)
+      for (int k = 0; k < 3; ++k) at_vertex[p.F(tris[i], k)].push_back(i);
+    std::vector<std::vector<std::size_t>> nb(tris.size());
+    for (std::size_t i = 0; i < tris.size(); ++i) {
+      for (int k = 0; k < 3; ++k)
+        for (std::size_t j : at_vertex[p.F(tris[i], k)])
+          if (j != i) nb[i].push_back(j);
+      std::sort(nb[i].begin(), nb[i].end());
+      nb[i].erase(std::unique(nb[i].begin(), nb[i].end()), nb[i].end());
+    }
+    return nb;
+  }
+
+  double area(int part, const std::vector<std::int32_t>& tris) const override {
+    const Part& p = at(part);
+    double sum = 0;
+    for (std::int32_t f : tris) {
+      const Eigen::Vector3d a = p.V.row(p.F(f, 0)), b = p.V.row(p.F(f, 1)), c = p.V.row(p.F(f, 2));
+      sum += 0.5 * (b - a).cross(c - a).norm();
+    }
+    return sum;
+  }
+
+  OrientedPoints samples(int part, const std::vector<std::int32_t>& tris) const override {
+    const Part& p = at(part);
+    return samples_from_triangles(p.V, p.F, tris);
+  }
+
+  // The boundary loops of the patch, as their vertices (which lie on the CAD curve; chord midpoints do
+  // not), in order.
+  std::vector<std::vector<Eigen::Vector3d>> outline(int part, const std::vector<std::int32_t>& tris,
+                                                    const Eigen::Vector3d&) const override {
+    const Part& p = at(part);
+    std::map<std::pair<std::int32_t, std::int32_t>, int> edges;
+    for (std::int32_t f : tris)
+      for (int k = 0; k < 3; ++k) {
+        std::int32_t a = p.F(f, k), b = p.F(f, (k + 1) % 3);
+        if (a > b) std::swap(a, b);
+        ++edges[{a, b}];
+      }
+    std::map<std::int32_t, std::vector<std::int32_t>> next;
+    for (const auto& [e, n] : edges)
+      if (n == 1) {
+        next[e.first].push_back(e.second);
+        next[e.second].push_back(e.first);
+      }
+    std::set<std::pair<std::int32_t, std::int32_t>> used;
+    std::vector<std::vector<Eigen::Vector3d>> loops;
+    for (const auto& [start, nb] : next) {
+      for (std::int32_t first : nb) {
+        if (used.count({std::min(start, first), std::max(start, first)})) continue;
+        std::vector<Eigen::Vector3d> pts;
+        double len = 0;
+        std::int32_t prev = start, cur = first;
+        used.insert({std::min(start, first), std::max(start, first)});
+        pts.push_back(p.V.row(start).transpose());
+        for (std::size_t guard = 0; guard < edges.size() && cur != start; ++guard) {
+          const Eigen::Vector3d a = p.V.row(prev).transpose(), b = p.V.row(cur).transpose();
+          len += (b - a).norm();
+          pts.push_back(b);
+          std::int32_t nx = -1;
+          for (std::int32_t c : next.at(cur))
+            if (c != prev && !used.count({std::min(cur, c), std::max(cur, c)})) {
+              nx = c;
+              break;
+            }
+          if (nx < 0) break;
+          used.insert({std::min(cur, nx), std::max(cur, nx)});
+          prev = cur;
+          cur = nx;
+        }
+        if (len > 0) loops.push_back(std::move(pts));
+      }
+    }
+    return loops;
+  }
+
+  void set_reach(double reach) override { engine_.set_reach(reach); }
+  double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                              double stop_above) override {
+    return engine_.penetration_increase(moving, R, t, obstacles, stop_above);
+  }
+  double distance(int part, const Eigen::Vector3d& p, double cap) const override { return engine_.distance(part, p, cap); }
+
+ private:
+  const Part& at(int i) const { return a_.parts[static_cast<std::size_t>(i)]; }
+  const Assembly& a_;
+  gpu::ContactEngine engine_;
+  std::vector<double> volume_;
+};
+
+}  // namespace
+
+std::unique_ptr<Geometry> mesh_geometry(const Assembly& a, gpu::Backend backend) {
+  return std::make_unique<MeshGeometry>(a, backend);
+}
+
+}  // namespace kx::fit
