@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -273,9 +275,15 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
       EXPECT_EQ(cpu.pairs[k].tris_a, ocl.pairs[k].tris_a) << "side a differs";
       EXPECT_EQ(cpu.pairs[k].tris_b, ocl.pairs[k].tris_b) << "side b differs";
     }
-    // Every mechanism's true joint is between touching parts, and nothing else touches.
-    std::size_t joints_or_fixed = s.truth.joints.size();
-    for (const auto& l : s.truth.links) joints_or_fixed += l.parts.size() - 1;
-    EXPECT_EQ(cpu.pairs.size(), joints_or_fixed);
+    // Every mechanism's true joint and stop is between touching parts (a stop may be the joint's own
+    // pair), so are the parts of each link, and nothing else touches.
+    std::set<std::set<std::string>> touching;
+    for (const auto& j : s.truth.joints)
+      touching.insert(j.contact_parts[0].empty() ? std::set<std::string>{j.parent, j.child}
+                                                 : std::set<std::string>{j.contact_parts[0], j.contact_parts[1]});
+    for (const auto& st : s.truth.stops) touching.insert({st.parts.begin(), st.parts.end()});
+    std::size_t expected = touching.size();
+    for (const auto& l : s.truth.links) expected += l.parts.size() - 1;
+    EXPECT_EQ(cpu.pairs.size(), expected);
   }
 }

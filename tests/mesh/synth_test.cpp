@@ -7,6 +7,7 @@
 // quantity the generator could get wrong (the smallest is the 0.01 mm clearance, the chord sagitta of a
 // bore is ~1e-3 mm).
 
+#include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
 #include "kx/mesh/model.h"
 #include "kx/mesh/synth.h"
@@ -22,6 +23,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <numbers>
 #include <set>
@@ -44,7 +46,8 @@ Options opts(std::uint64_t seed, double res = 1.0, bool pose = true) {
 }
 
 const std::vector<std::string>& mechanism_kinds() {
-  static const std::vector<std::string> k{"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"};
+  static const std::vector<std::string> k{"revolute", "cylindrical", "dshaft", "channel", "captured",
+                                          "clearance", "servo", "stop", "press"};
   return k;
 }
 
@@ -157,20 +160,26 @@ std::vector<const kx::Part*> group(const Scene& s, const std::string& prefix) {
   return g;
 }
 
-/// Parents (bracket, tube, block, channel, plate) have one through hole; children are solid.
-bool has_hole(const std::string& name) {
-  for (const char* h : {"bracket", "tube", "block", "channel", "plate"}) {
-    const std::string s(h);
-    if (name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0) return true;
-  }
-  return false;
+/// Euler characteristic V - E + F of a part, 2 - 2 (through holes): parents of the one-joint kinds
+/// (bracket, tube, block, channel, plate) have one through hole; a yoke (also each chain arm and the hand)
+/// six (the top cheek's boss hole and four screw holes, the bottom cheek's boss hole); the lever its bore;
+/// everything else is solid (blind holes and pockets do not count).
+long euler(const std::string& name) {
+  auto ends_with = [&](const std::string& s) {
+    return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0;
+  };
+  if (ends_with("yoke") || ends_with("hand") || ends_with("arm1") || ends_with("arm2") || ends_with("arm3")) return -10;
+  for (const char* h : {"bracket", "tube", "block", "channel", "plate", "lever"})
+    if (ends_with(h)) return 0;
+  return 2;
 }
 
 // ---- API -----------------------------------------------------------------------------------------
 
 TEST(Synth, KindsAndBadOptions) {
   const std::vector<std::string> k = kx::synth::kinds();
-  for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "scene"})
+  for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "servo", "stop",
+                           "rest", "press", "chain", "scene"})
     EXPECT_NE(std::find(k.begin(), k.end(), name), k.end()) << name;
   EXPECT_THROW(make("gearbox", opts(1)), kx::UsageError);
   EXPECT_THROW(make("revolute", opts(1, 0.0)), kx::UsageError);
@@ -198,9 +207,19 @@ TEST(Synth, EveryPartClosedOrientedOutwardAndClean) {
           // Euler characteristic V - E + F: 2 for a solid part, 0 for a part with one through hole; this
           // also rules out pinched vertices and stray components.
           const long chi = static_cast<long>(p.V.rows()) - t.edges + static_cast<long>(p.F.rows());
-          EXPECT_EQ(chi, has_hole(p.name) ? 0 : 2);
-          // Outward: positive volume. Parts are at least ~2000 mm^3.
-          EXPECT_GT(kx::signed_volume(p.V, p.F), 1000.0);
+          EXPECT_EQ(chi, euler(p.name));
+          // Outward: positive volume. Parts are at least ~500 mm^3 (the rest kind's lever).
+          EXPECT_GT(kx::signed_volume(p.V, p.F), 300.0);
+          // The input checks find nothing to repair: closed, one component, outward, nothing welded.
+          kx::Part copy = p;
+          std::vector<std::string> warnings;
+          const kx::MeshReport r = kx::check_part(copy, warnings);
+          EXPECT_TRUE(r.closed());
+          EXPECT_EQ(r.components, 1u);
+          EXPECT_EQ(r.faces_flipped, 0u);
+          EXPECT_EQ(r.degenerate_removed + r.duplicate_faces_removed, 0u);
+          EXPECT_EQ(copy.V.rows(), p.V.rows());
+          EXPECT_TRUE(warnings.empty());
           // No degenerate triangle: the thinnest ones are annulus-zip triangles of a cap, chord over
           // annulus width, about 0.4 mm / res over 15 mm, so > 1e-4 here, while a collinear one gives 0.
           EXPECT_GT(worst_shape(p), 1e-4);
@@ -219,7 +238,7 @@ TEST(Synth, TriangleCountsGrowWithResolution) {
     SCOPED_TRACE(kind);
     // Resolution 1: a few thousand triangles per mechanism.
     EXPECT_GE(n1, 1500);
-    EXPECT_LE(n1, kind == "scene" ? 80000 : 15000);
+    EXPECT_LE(n1, kind == "scene" || kind == "chain" ? 80000 : 15000);
     // Walls grow with the square of the resolution, caps linearly: doubling it gives well over 2.5x.
     EXPECT_GT(n2, 2.5 * static_cast<double>(n1));
     EXPECT_LT(nh, n1);
@@ -279,8 +298,32 @@ TEST(Synth, TruthIsConsistentWithTheAssembly) {
       EXPECT_FALSE(j.limits.has_value());
       EXPECT_EQ(j.reason, "generator truth");
       EXPECT_GT(j.contact_area, 0.0);
-      // The parent of every joint is a root: each mechanism is one joint deep.
-      EXPECT_NE(std::find(m.roots.begin(), m.roots.end(), j.parent), m.roots.end());
+      // The contact's parts belong to the joint's two links.
+      auto link_of = [&](const std::string& part) {
+        for (const kx::ModelLink& l : m.links)
+          if (std::find(l.parts.begin(), l.parts.end(), part) != l.parts.end()) return l.name;
+        return std::string();
+      };
+      EXPECT_EQ(link_of(j.contact_parts[0]), j.parent);
+      EXPECT_EQ(link_of(j.contact_parts[1]), j.child);
+      // The parent of every joint is a root (each mechanism one joint deep), except in the chain.
+      if (kind != "chain") {
+        EXPECT_NE(std::find(m.roots.begin(), m.roots.end(), j.parent), m.roots.end());
+      }
+    }
+    // Joints form a tree from the roots: every other link is the child of exactly one joint, and
+    // following parents from any link reaches a root.
+    std::map<std::string, std::string> parent_of;
+    for (const kx::ModelJoint& j : m.joints) EXPECT_TRUE(parent_of.emplace(j.child, j.parent).second) << j.child;
+    for (const std::string& l : links) {
+      std::string at = l;
+      for (std::size_t hops = 0; hops <= links.size() && parent_of.count(at); ++hops) at = parent_of[at];
+      EXPECT_NE(std::find(m.roots.begin(), m.roots.end(), at), m.roots.end()) << l;
+    }
+    for (const auto& st : m.stops) {
+      ASSERT_EQ(st.parts.size(), 2u);
+      EXPECT_TRUE(names.count(st.parts[0]) && names.count(st.parts[1]));
+      EXPECT_FALSE(st.reason.empty());
     }
   }
 }
@@ -294,7 +337,9 @@ TEST(Synth, TruthPerKind) {
                                      {"clearance", "revolute", "cylinder", "bracket", "shaft", true},
                                      {"cylindrical", "cylindrical", "cylinder", "tube", "rod", true},
                                      {"dshaft", "prismatic", "mixed", "block", "dshaft", true},
-                                     {"channel", "prismatic", "plane", "channel", "bar", false}};
+                                     {"channel", "prismatic", "plane", "channel", "bar", false},
+                                     {"servo", "revolute", "mixed", "servo", "yoke", true},
+                                     {"stop", "revolute", "mixed", "servo", "yoke", true}};
   for (const Expect& e : expected) {
     const Scene s = make(e.kind, opts(2));
     SCOPED_TRACE(e.kind);
@@ -318,6 +363,50 @@ TEST(Synth, TruthPerKind) {
   EXPECT_EQ(c.truth.links[0].name, "plate");
   EXPECT_EQ(c.truth.links[0].parts, (std::vector<std::string>{"plate", "peg"}));
   EXPECT_EQ(c.truth.roots, std::vector<std::string>{"plate"});
+
+  // The press: one link, no joint.
+  const Scene p = make("press", opts(2));
+  EXPECT_TRUE(p.truth.joints.empty());
+  ASSERT_EQ(p.truth.links.size(), 1u);
+  EXPECT_EQ(p.truth.links[0].parts, (std::vector<std::string>{"housing", "body"}));
+  EXPECT_EQ(p.truth.roots, std::vector<std::string>{"housing"});
+  EXPECT_TRUE(p.truth.stops.empty());
+  // Stops: the yoke at its stop on the servo; the lever resting on the yoke.
+  const Scene st = make("stop", opts(2));
+  ASSERT_EQ(st.truth.stops.size(), 1u);
+  EXPECT_EQ(st.truth.stops[0].parts, (std::vector<std::string>{"servo", "yoke"}));
+  EXPECT_TRUE(make("servo", opts(2)).truth.stops.empty());
+  const Scene r = make("rest", opts(2));
+  ASSERT_EQ(r.truth.joints.size(), 2u);
+  EXPECT_EQ(r.truth.joints[0].name, "servo__yoke");
+  EXPECT_EQ(r.truth.joints[1].name, "servo__lever");
+  EXPECT_EQ(r.truth.joints[1].type, "revolute");
+  EXPECT_EQ(r.truth.joints[1].surface, "cylinder");
+  EXPECT_EQ(r.truth.links.size(), 3u);
+  EXPECT_EQ(r.truth.roots, std::vector<std::string>{"servo"});
+  ASSERT_EQ(r.truth.stops.size(), 1u);
+  EXPECT_EQ(r.truth.stops[0].parts, (std::vector<std::string>{"yoke", "lever"}));
+  // The chain: base (plate and the pressed first servo), three arms, the hand; four revolute joints in series.
+  const Scene ch = make("chain", opts(2));
+  ASSERT_EQ(ch.truth.links.size(), 5u);
+  EXPECT_EQ(ch.truth.links[0].name, "base");
+  EXPECT_EQ(ch.truth.links[0].parts, (std::vector<std::string>{"base", "servo1"}));
+  EXPECT_EQ(ch.truth.roots, std::vector<std::string>{"base"});
+  const std::vector<std::string> names{"base", "arm1", "arm2", "arm3", "hand"};
+  ASSERT_EQ(ch.truth.joints.size(), 4u);
+  for (std::size_t k = 0; k < 4; ++k) {
+    const kx::ModelJoint& j = ch.truth.joints[k];
+    EXPECT_EQ(j.parent, names[k]);
+    EXPECT_EQ(j.child, names[k + 1]);
+    EXPECT_EQ(j.type, "revolute");
+    EXPECT_EQ(j.surface, "mixed");
+    EXPECT_EQ(j.contact_parts[0], k == 0 ? "servo1" : names[k]);
+    EXPECT_EQ(j.contact_parts[1], names[k + 1]);
+    EXPECT_TRUE(j.radius.has_value());
+  }
+  ASSERT_EQ(ch.truth.stops.size(), 2u);
+  EXPECT_EQ(ch.truth.stops[0].parts, (std::vector<std::string>{"base", "arm2"}));
+  EXPECT_EQ(ch.truth.stops[1].parts, (std::vector<std::string>{"arm3", "hand"}));
 }
 
 TEST(Synth, RoundJointAxisAndRadiusMatchGeometry) {
@@ -697,6 +786,545 @@ TEST(Synth, SceneHoldsSeparateMechanisms) {
         EXPECT_GE(link_volume(s.truth.roots[i - 1]), link_volume(s.truth.roots[i]));
     }
   }
+}
+
+// ---- servo-driven joints, stops, press fits --------------------------------------------------------
+
+const std::vector<std::string>& servo_kinds() {
+  static const std::vector<std::string> k{"servo", "stop", "rest", "press", "chain"};
+  return k;
+}
+
+/// Distance from p to the triangle abc (closest point by Voronoi regions, Ericson 5.1.5).
+double point_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return ap.norm();
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return bp.norm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).norm();
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return cp.norm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).norm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).norm();
+  const double den = 1 / (va + vb + vc);
+  return (p - (a + ab * (vb * den) + ac * (vc * den))).norm();
+}
+
+/// A closed part for inside and depth queries: inside by the parity of a ray in a fixed generic direction
+/// (triangles binned on a grid across that direction), depth as the distance to the nearest triangle.
+class Solid {
+ public:
+  explicit Solid(const kx::Part& p) : p_(p) {
+    dir_ = Vec3(1, 0.2357, 0.1429).normalized();
+    u_ = dir_.unitOrthogonal();
+    w_ = dir_.cross(u_);
+    lo_ = p.V.colwise().minCoeff().transpose();
+    hi_ = p.V.colwise().maxCoeff().transpose();
+    plo_ = Eigen::Vector2d::Constant(1e300);
+    phi_ = -plo_;
+    for (Eigen::Index i = 0; i < p.V.rows(); ++i) {
+      const Eigen::Vector2d q = proj(vertex(p, i));
+      plo_ = plo_.cwiseMin(q);
+      phi_ = phi_.cwiseMax(q);
+    }
+    cells_.resize(kGrid * kGrid);
+    for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
+      Eigen::Vector2d a = Eigen::Vector2d::Constant(1e300), b = -a;
+      Vec3 blo = Vec3::Constant(1e300), bhi = -blo;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 x = vertex(p, p.F(f, k));
+        a = a.cwiseMin(proj(x));
+        b = b.cwiseMax(proj(x));
+        blo = blo.cwiseMin(x);
+        bhi = bhi.cwiseMax(x);
+      }
+      box_lo_.push_back(blo);
+      box_hi_.push_back(bhi);
+      const auto [i0, j0] = cell(a);
+      const auto [i1, j1] = cell(b);
+      for (int i = i0; i <= i1; ++i)
+        for (int j = j0; j <= j1; ++j) cells_[static_cast<std::size_t>(i * kGrid + j)].push_back(static_cast<int>(f));
+    }
+  }
+
+  bool in_box(const Vec3& x, double pad) const {
+    return (x.array() >= lo_.array() - pad).all() && (x.array() <= hi_.array() + pad).all();
+  }
+
+  bool inside(const Vec3& x) const {
+    if (!in_box(x, 1e-9)) return false;
+    const auto [i, j] = cell(proj(x));
+    int hits = 0;
+    for (const int f : cells_[static_cast<std::size_t>(i * kGrid + j)]) {
+      const Vec3 a = vertex(p_, p_.F(f, 0)), b = vertex(p_, p_.F(f, 1)), c = vertex(p_, p_.F(f, 2));
+      const Vec3 e1 = b - a, e2 = c - a, h = dir_.cross(e2);
+      const double det = e1.dot(h);
+      if (std::abs(det) < 1e-18) continue;
+      const Vec3 s = x - a;
+      const double uu = s.dot(h) / det;
+      if (uu < 0 || uu > 1) continue;
+      const Vec3 q = s.cross(e1);
+      const double vv = dir_.dot(q) / det;
+      if (vv < 0 || uu + vv > 1) continue;
+      if (e2.dot(q) / det > 1e-12) ++hits;
+    }
+    return hits % 2 == 1;
+  }
+
+  /// Distance to the surface, capped at `cap`.
+  double distance(const Vec3& x, double cap) const {
+    double best = cap;
+    for (Eigen::Index f = 0; f < p_.F.rows(); ++f) {
+      const auto k = static_cast<std::size_t>(f);
+      if (((x.array() < box_lo_[k].array() - best) || (x.array() > box_hi_[k].array() + best)).any()) continue;
+      best = std::min(best, point_triangle(x, vertex(p_, p_.F(f, 0)), vertex(p_, p_.F(f, 1)), vertex(p_, p_.F(f, 2))));
+    }
+    return best;
+  }
+
+ private:
+  static constexpr int kGrid = 96;
+  Eigen::Vector2d proj(const Vec3& x) const { return {x.dot(u_), x.dot(w_)}; }
+  std::pair<int, int> cell(const Eigen::Vector2d& q) const {
+    const Eigen::Vector2d t = (q - plo_).cwiseQuotient(phi_ - plo_ + Eigen::Vector2d::Constant(1e-9)) * kGrid;
+    auto c = [](double v) { return std::clamp(static_cast<int>(std::floor(v)), 0, kGrid - 1); };
+    return {c(t.x()), c(t.y())};
+  }
+  const kx::Part& p_;
+  Vec3 dir_, u_, w_, lo_, hi_;
+  Eigen::Vector2d plo_, phi_;
+  std::vector<std::vector<int>> cells_;
+  std::vector<Vec3> box_lo_, box_hi_;
+};
+
+/// A rigid motion about a line: turn by `angle` about (point, dir), then slide by `slide` along dir.
+struct Motion {
+  Vec3 point{0, 0, 0}, dir{0, 0, 1};
+  double angle = 0, slide = 0;
+  Vec3 operator()(const Vec3& x) const {
+    return point + Eigen::AngleAxisd(angle, dir) * (x - point) + slide * dir;
+  }
+};
+
+/// Deepest vertex of `a` (moved by m) inside `b`, and how many vertices lie within `at` of b's surface.
+struct Depth {
+  double deepest = 0;
+  long within = 0;
+};
+
+Depth depth(const kx::Part& a, const Solid& b, const Motion& m, double at = 1e-9) {
+  Depth d;
+  for (Eigen::Index i = 0; i < a.V.rows(); ++i) {
+    const Vec3 x = m(vertex(a, i));
+    if (!b.in_box(x, 1e-6)) continue;
+    if (b.inside(x)) d.deepest = std::max(d.deepest, b.distance(x, 1.0));
+    if (b.distance(x, 2 * at) <= at) ++d.within;
+  }
+  return d;
+}
+
+/// Deepest penetration either way between a (moved by m) and b.
+double overlap(const kx::Part& a, const Solid& sa, const kx::Part& b, const Solid& sb, const Motion& m) {
+  Motion back = m;  // the inverse motion, applied to b
+  back.angle = -m.angle;
+  back.slide = 0;
+  const Vec3 shift = -m.slide * m.dir;
+  const double ab = depth(a, sb, m).deepest;
+  double ba = 0;
+  for (Eigen::Index i = 0; i < b.V.rows(); ++i) {
+    const Vec3 x = back(vertex(b, i) + shift);
+    if (sa.in_box(x, 1e-6) && sa.inside(x)) ba = std::max(ba, sa.distance(x, 1.0));
+  }
+  return std::max(ab, ba);
+}
+
+// Penetration allowances. Mating round surfaces tessellated independently overlap by up to the chord
+// sagitta of the coarser polygon (a 40-gon of radius 2.8 mm at resolution 1: 0.009 mm); 0.02 mm is well
+// above that and far below the 0.3 mm press fit and the 0.1 mm of a blocked trial motion.
+constexpr double kSagitta = 0.02;
+constexpr double kPress = 0.3;
+
+bool press_pair(const std::string& a, const std::string& b) {
+  auto is = [&](const char* x, const char* y) { return (a == x && b == y) || (a == y && b == x); };
+  return is("housing", "body") || is("base", "servo1");
+}
+
+TEST(Synth, ServoKindsInterpenetrateOnlyWherePressed) {
+  // Posed (a generic frame for the parity rays). Every pair of parts overlaps by no more than the chord
+  // sagitta, except the press fits: 0.3 mm into each wall, 0.3 sqrt 2 mm at the edges where two pressed
+  // walls meet.
+  for (const std::string& kind : servo_kinds())
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      const Scene s = make(kind, opts(seed));
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      std::vector<Solid> solids;
+      solids.reserve(s.assembly.parts.size());
+      for (const kx::Part& p : s.assembly.parts) solids.emplace_back(p);
+      for (std::size_t a = 0; a < s.assembly.parts.size(); ++a)
+        for (std::size_t b = 0; b < s.assembly.parts.size(); ++b) {
+          if (a == b) continue;
+          const kx::Part& pa = s.assembly.parts[a];
+          const kx::Part& pb = s.assembly.parts[b];
+          const Depth d = depth(pa, solids[b], Motion{});
+          SCOPED_TRACE(pa.name + " in " + pb.name);
+          if (press_pair(pa.name, pb.name)) {
+            EXPECT_LE(d.deepest, kPress * std::sqrt(2.0) + 1e-9);
+            EXPECT_GE(d.deepest, kPress - 1e-9);
+          } else {
+            EXPECT_LE(d.deepest, kSagitta);
+          }
+        }
+    }
+}
+
+TEST(Synth, PressFitIsThreeTenthsIntoEveryWall) {
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    // Unposed: the box is 0.3 mm beyond each of the pocket's four walls and sits on its floor.
+    const Scene u = make("press", opts(seed, 1.0, false));
+    const kx::Part& housing = part(u, "housing");
+    const kx::Part& body = part(u, "body");
+    double outer_x = 0, outer_y = 0;
+    for (Eigen::Index i = 0; i < housing.V.rows(); ++i) {
+      outer_x = std::max(outer_x, std::abs(housing.V(i, 0)));
+      outer_y = std::max(outer_y, std::abs(housing.V(i, 1)));
+    }
+    std::array<double, 4> pocket{-1e300, -1e300, -1e300, -1e300}, box{-1e300, -1e300, -1e300, -1e300};  // +x -x +y -y
+    double floor = 1e300;
+    for (Eigen::Index i = 0; i < housing.V.rows(); ++i) {
+      // Pocket vertices only (the outer faces have none inside their outline).
+      if (std::abs(housing.V(i, 0)) > outer_x - 1 || std::abs(housing.V(i, 1)) > outer_y - 1) continue;
+      pocket[0] = std::max(pocket[0], housing.V(i, 0));
+      pocket[1] = std::max(pocket[1], -housing.V(i, 0));
+      pocket[2] = std::max(pocket[2], housing.V(i, 1));
+      pocket[3] = std::max(pocket[3], -housing.V(i, 1));
+      floor = std::min(floor, housing.V(i, 2));
+    }
+    for (Eigen::Index i = 0; i < body.V.rows(); ++i) {
+      box[0] = std::max(box[0], body.V(i, 0));
+      box[1] = std::max(box[1], -body.V(i, 0));
+      box[2] = std::max(box[2], body.V(i, 1));
+      box[3] = std::max(box[3], -body.V(i, 1));
+    }
+    for (std::size_t k = 0; k < 4; ++k) EXPECT_NEAR(box[k] - pocket[k], kPress, 1e-9) << k;
+    EXPECT_NEAR(body.V.col(2).minCoeff(), floor, 1e-12);
+    EXPECT_GT(body.V.col(2).maxCoeff(), 5.0);  // it stands out of the pocket
+    // Posed: the box's vertices inside the housing lie 0.3 mm deep along the walls (0.3 sqrt 2 on the
+    // vertical edges, where two pressed walls meet), and the pocket floor's rim lies on the box's bottom.
+    const Scene s = make("press", opts(seed));
+    const Solid hs(part(s, "housing")), bs(part(s, "body"));
+    const kx::Part& pb = part(s, "body");
+    long at_wall = 0, at_edge = 0;
+    for (Eigen::Index i = 0; i < pb.V.rows(); ++i) {
+      const Vec3 x = vertex(pb, i);
+      if (!hs.inside(x)) continue;
+      const double d = hs.distance(x, 1.0);
+      if (std::abs(d - kPress) <= 1e-9) ++at_wall;
+      if (d > kPress + 1e-9) {
+        ++at_edge;
+        EXPECT_NEAR(d, kPress * std::sqrt(2.0), 1e-9);
+      }
+    }
+    EXPECT_GE(at_wall, 20);
+    EXPECT_GE(at_edge, 4);
+    EXPECT_GE(depth(part(s, "housing"), bs, Motion{}).within, 8);
+  }
+}
+
+/// Vertices of p at height h (along the axis) and distance r from it, within tol.
+std::vector<Vec3> ring_on_axis(const kx::Part& p, const kx::ModelJoint& j, double h, double r, double tol) {
+  std::vector<Vec3> out;
+  for (Eigen::Index i = 0; i < p.V.rows(); ++i) {
+    const Vec3 x = vertex(p, i);
+    if (std::abs((x - j.point).dot(j.direction) - h) <= tol && std::abs(axis_distance(x, j.point, j.direction) - r) <= tol)
+      out.push_back(x);
+  }
+  return out;
+}
+
+/// Number of boundary loops of the triangles of p whose three vertices satisfy `keep`.
+template <class Pred>
+std::size_t boundary_loops(const kx::Part& p, Pred keep) {
+  std::map<std::pair<int, int>, int> count;
+  for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
+    bool all = true;
+    for (int k = 0; k < 3; ++k) all = all && keep(vertex(p, p.F(f, k)));
+    if (!all) continue;
+    for (int k = 0; k < 3; ++k) {
+      const int a = p.F(f, k), b = p.F(f, (k + 1) % 3);
+      ++count[{std::min(a, b), std::max(a, b)}];
+    }
+  }
+  std::map<int, int> parent;
+  std::function<int(int)> root = [&](int v) { return parent[v] == v ? v : parent[v] = root(parent[v]); };
+  for (const auto& [e, n] : count)
+    if (n == 1)
+      for (const int v : {e.first, e.second})
+        if (!parent.count(v)) parent[v] = v;
+  for (const auto& [e, n] : count)
+    if (n == 1) parent[root(e.first)] = root(e.second);
+  std::set<int> roots;
+  for (const auto& [v, unused] : parent) roots.insert(root(v));
+  return roots.size();
+}
+
+double triangle_area(const kx::Part& p, Eigen::Index f) {
+  const Vec3 a = vertex(p, p.F(f, 0)), b = vertex(p, p.F(f, 1)), c = vertex(p, p.F(f, 2));
+  return 0.5 * (b - a).cross(c - a).norm();
+}
+
+TEST(Synth, ServoJointsAreFlatRingsWithShortBossesInNonRoundHoles) {
+  for (const std::string kind : {"servo", "stop", "rest", "chain"})
+    for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+      const Scene s = make(kind, opts(seed));
+      for (const kx::ModelJoint& j : s.truth.joints) {
+        if (j.surface != "mixed") continue;  // the rest kind's lever turns on a plain pin
+        SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " " + j.name);
+        const kx::Part& servo = part(s, j.contact_parts[0]);
+        const kx::Part& yoke = part(s, j.contact_parts[1]);
+        ASSERT_TRUE(j.radius.has_value());
+        const double R = *j.radius, tol = 1e-9 * 300;  // coordinates up to ~300 mm
+        EXPECT_GE(R, 6.0);
+        EXPECT_LE(R, 10.0);
+        auto h = [&](const Vec3& x) { return (x - j.point).dot(j.direction); };
+        auto r = [&](const Vec3& x) { return axis_distance(x, j.point, j.direction); };
+        // The horn ring's rim: a full circle of servo vertices of the truth radius on the plane through
+        // the truth point: the axis passes through the ring's centre, the point lies on its face.
+        EXPECT_GE(ring_on_axis(servo, j, 0, R, tol).size(), 72u);
+        // Near the axis nothing of the servo stands above the ring's face but the boss (< 2 mm high), and
+        // nothing of the yoke's top cheek reaches below it: the two faces are coplanar.
+        double boss_r = 0, boss_h = 0, cheek_low = 1e300, cheek_face = -1e300;
+        for (Eigen::Index i = 0; i < servo.V.rows(); ++i) {
+          const Vec3 x = vertex(servo, i);
+          if (r(x) <= R + 1 && h(x) > tol) {
+            boss_r = std::max(boss_r, r(x));
+            boss_h = std::max(boss_h, h(x));
+          }
+        }
+        for (Eigen::Index i = 0; i < yoke.V.rows(); ++i) {
+          const Vec3 x = vertex(yoke, i);
+          if (r(x) > R) continue;
+          if (h(x) > -5) cheek_low = std::min(cheek_low, h(x));
+          else cheek_face = std::max(cheek_face, h(x));  // the bottom cheek's inner face
+        }
+        EXPECT_LT(boss_r, 0.3 * R);
+        EXPECT_GT(boss_h, 0.9);
+        EXPECT_LT(boss_h, 2.0);
+        EXPECT_NEAR(cheek_low, 0, tol);
+        // The idler ring: 30 to 40 mm below, coplanar with the bottom cheek's inner face, radius 4 to 6 mm.
+        const double D = -cheek_face;
+        EXPECT_GE(D, 30.0);
+        EXPECT_LE(D, 40.0);
+        double ri = 0;
+        long idler_face = 0;
+        for (Eigen::Index i = 0; i < servo.V.rows(); ++i) {
+          const Vec3 x = vertex(servo, i);
+          if (std::abs(h(x) + D) <= tol && r(x) < 10) {
+            ++idler_face;
+            ri = std::max(ri, r(x));
+          }
+        }
+        EXPECT_GE(idler_face, 56);
+        EXPECT_GE(ri, 4.0);
+        EXPECT_LE(ri, 6.0);
+        EXPECT_GE(ring_on_axis(servo, j, -D, ri, tol).size(), 56u);
+        // The horn's face: the ring less the boss, four screw holes and a slot (7 boundary loops).
+        auto on_horn = [&](const Vec3& x) { return std::abs(h(x)) <= tol && r(x) <= R + tol; };
+        EXPECT_EQ(boundary_loops(servo, on_horn), 7u);
+        // The horn-side hole of the yoke touches the boss over 60 to 110 degrees of arc and lies beyond it
+        // elsewhere (its nearest other vertices halfway along the radial steps at the arc's ends, gap / 2
+        // >= 0.175 mm out); the boss and the arc are tessellated independently.
+        const std::vector<Vec3> arc = ring_on_axis(yoke, j, 0, boss_r, tol);
+        const std::vector<Vec3> boss = ring_on_axis(servo, j, 0, boss_r, tol);
+        ASSERT_GE(arc.size(), 5u);
+        EXPECT_GE(boss.size(), 40u);
+        const Vec3 e1 = (arc[0] - j.point - h(arc[0]) * j.direction).normalized(), e2 = j.direction.cross(e1);
+        auto angle = [&](const Vec3& x) { const Vec3 d = x - j.point; return std::atan2(d.dot(e2), d.dot(e1)); };
+        double amin = 0, amax = 0;
+        for (const Vec3& x : arc) {
+          amin = std::min(amin, angle(x));
+          amax = std::max(amax, angle(x));
+        }
+        const double span = (amax - amin) * 180 / std::numbers::pi;
+        EXPECT_GE(span, 60.0 - 1e-6);
+        EXPECT_LE(span, 110.0 + 1e-6);
+        for (Eigen::Index i = 0; i < yoke.V.rows(); ++i) {
+          const Vec3 x = vertex(yoke, i);
+          if (std::abs(h(x)) <= tol && r(x) < boss_r + 1.5 && std::abs(r(x) - boss_r) > tol) {
+            EXPECT_GE(r(x), boss_r + 0.17);
+          }
+        }
+        double closest = 1e300;
+        for (const Vec3& a : arc)
+          for (const Vec3& b : boss) closest = std::min(closest, std::abs(std::remainder(angle(a) - angle(b), 2 * std::numbers::pi)));
+        EXPECT_GT(closest, 1e-6);
+        // Mostly flat: the ring faces against the walls of the bosses that the holes touch.
+        double flat = 0, wall = 0;
+        const double arc_fraction = span / 360;
+        for (Eigen::Index f = 0; f < servo.F.rows(); ++f) {
+          const Vec3 a = vertex(servo, servo.F(f, 0)), b = vertex(servo, servo.F(f, 1)), c = vertex(servo, servo.F(f, 2));
+          const double ha = h(a), hb = h(b), hc = h(c);
+          if (std::max({std::abs(ha), std::abs(hb), std::abs(hc)}) <= tol && r(a) <= R + tol) flat += triangle_area(servo, f);
+          if (std::max({std::abs(ha + D), std::abs(hb + D), std::abs(hc + D)}) <= tol && r(a) <= ri + tol) flat += triangle_area(servo, f);
+          if (std::min({ha, hb, hc}) >= -tol && std::max({ha, hb, hc}) > tol && r(a) <= boss_r + tol && r(b) <= boss_r + tol &&
+              std::min({r(a), r(b), r(c)}) >= boss_r - tol)
+            wall += triangle_area(servo, f) * arc_fraction;  // the horn boss's wall, the touched share
+        }
+        EXPECT_GT(flat / (flat + 2 * wall), 0.8);  // twice the horn boss's share bounds both bosses'
+      }
+    }
+}
+
+TEST(Synth, TrueMotionsOfTheNewKinds) {
+  // Each joint judged as MODEL.md does, moving the child's link against the parent's parts only, by
+  // 0.1 mm along the axis or 0.05 rad about it: blocked means deeper than the pose as given by more
+  // than 0.05 mm. Revolute: turning free both ways, sliding blocked both ways; at a stop, turning the
+  // negative way blocked. A stop between non-neighbours: moving towards the other part blocked, away free.
+  constexpr double kSlide = 0.1, kTurn = 0.05, kBlocked = 0.05;
+  for (const std::string kind : {"servo", "stop", "rest", "chain"})
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      const Scene s = make(kind, opts(seed));
+      std::map<std::string, Solid> solids;
+      for (const kx::Part& p : s.assembly.parts) solids.emplace(p.name, p);
+      auto link_parts = [&](const std::string& link) {
+        for (const kx::ModelLink& l : s.truth.links)
+          if (l.name == link) return l.parts;
+        return std::vector<std::string>{};
+      };
+      auto worst = [&](const std::vector<std::string>& moving, const std::vector<std::string>& fixed, const Motion& m) {
+        double d = 0;
+        for (const std::string& a : moving)
+          for (const std::string& b : fixed)
+            if (!press_pair(a, b)) d = std::max(d, overlap(part(s, a), solids.at(a), part(s, b), solids.at(b), m));
+        return d;
+      };
+      auto at_stop = [&](const kx::ModelJoint& j) {
+        for (const auto& st : s.truth.stops)
+          if (st.parts == std::vector<std::string>{j.contact_parts[0], j.contact_parts[1]}) return true;
+        return false;
+      };
+      for (const kx::ModelJoint& j : s.truth.joints) {
+        SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " " + j.name);
+        const std::vector<std::string> child = link_parts(j.child), parent = link_parts(j.parent);
+        const double base = worst(child, parent, Motion{j.point, j.direction, 0, 0});
+        EXPECT_LE(base, kSagitta);
+        for (const double sign : {1.0, -1.0}) {
+          const double turned = worst(child, parent, Motion{j.point, j.direction, sign * kTurn, 0});
+          const double slid = worst(child, parent, Motion{j.point, j.direction, 0, sign * kSlide});
+          if (sign < 0 && at_stop(j))
+            EXPECT_GT(turned, base + kBlocked);
+          else
+            EXPECT_LE(turned, kSagitta) << "turning " << sign;
+          EXPECT_GT(slid, base + kBlocked) << "sliding " << sign;
+        }
+      }
+      for (const auto& st : s.truth.stops) {
+        if (kind == "stop" || st.parts[1] == "hand") continue;  // at a stop of the joint itself: done above
+        // Resting: the second part lies on the first, with faces normal to its own joint's axis.
+        SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " resting " + st.parts[1] + " on " + st.parts[0]);
+        const kx::ModelJoint* own = nullptr;
+        for (const kx::ModelJoint& j : s.truth.joints)
+          if (j.contact_parts[1] == st.parts[1]) own = &j;
+        ASSERT_NE(own, nullptr);
+        const kx::Part& lying = part(s, st.parts[1]);
+        const Solid& under = solids.at(st.parts[0]);
+        EXPECT_GE(depth(lying, under, Motion{}).within, 3);
+        // Which way is "down": towards the part it lies on.
+        const double up = worst({st.parts[1]}, {st.parts[0]}, Motion{own->point, own->direction, 0, kSlide});
+        const double down = worst({st.parts[1]}, {st.parts[0]}, Motion{own->point, own->direction, 0, -kSlide});
+        EXPECT_LE(std::min(up, down), kSagitta);
+        EXPECT_GT(std::max(up, down), kBlocked);
+        // Turning about its own axis keeps it on the other part.
+        EXPECT_LE(worst({st.parts[1]}, {st.parts[0]}, Motion{own->point, own->direction, kTurn, 0}), kSagitta);
+        EXPECT_LE(worst({st.parts[1]}, {st.parts[0]}, Motion{own->point, own->direction, -kTurn, 0}), kSagitta);
+      }
+    }
+}
+
+TEST(Synth, StopFaceIsFlushWithTheCheekEdge) {
+  // The stop block's face and the top cheek's edge face are coplanar: block vertices lie on the yoke's
+  // surface away from the ring planes (on the cheek's edge), and turning the yoke by 1e-3 rad the negative
+  // way moves cheek vertices into the block by about 1e-3 times their distance from the axis.
+  for (const std::string kind : {"stop", "chain"})
+    for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+      const Scene s = make(kind, opts(seed));
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      const auto& st = s.truth.stops.back();
+      const kx::ModelJoint& j = s.truth.joints.back();
+      ASSERT_EQ(j.contact_parts[0], st.parts[0]);
+      ASSERT_EQ(j.contact_parts[1], st.parts[1]);
+      const kx::Part& servo = part(s, st.parts[0]);
+      const kx::Part& yoke = part(s, st.parts[1]);
+      const Solid ys(yoke), ss(servo);
+      long flush = 0;
+      for (Eigen::Index i = 0; i < servo.V.rows(); ++i) {
+        const Vec3 x = vertex(servo, i);
+        const double h = (x - j.point).dot(j.direction);
+        if (h > 1e-6 && axis_distance(x, j.point, j.direction) > *j.radius + 1 && ys.distance(x, 1e-6) <= 1e-9) ++flush;
+      }
+      EXPECT_GE(flush, 2);
+      const Depth into = depth(yoke, ss, Motion{j.point, j.direction, -1e-3, 0});
+      EXPECT_GT(into.deepest, 1e-3 * 1.0);
+      EXPECT_LT(into.deepest, 1e-3 * 20);
+      EXPECT_LE(depth(yoke, ss, Motion{j.point, j.direction, 1e-3, 0}).deepest, kSagitta);
+    }
+}
+
+TEST(Synth, RestingLeverLiesFlatOnTheYokeTopCheek) {
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+    const Scene s = make("rest", opts(seed, 1.0, false));
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const kx::Part& lever = part(s, "lever");
+    const kx::Part& yoke = part(s, "yoke");
+    const double bottom = lever.V.col(2).minCoeff(), top = yoke.V.col(2).maxCoeff();
+    EXPECT_NEAR(bottom, top, 1e-12);
+    // Some of the lever's bottom face lies over the cheek: vertices within the cheek's outline.
+    double xmax = 0, ymax = -1e300;
+    for (Eigen::Index i = 0; i < yoke.V.rows(); ++i) {
+      xmax = std::max(xmax, yoke.V(i, 0));
+      ymax = std::max(ymax, yoke.V(i, 1));
+    }
+    long over = 0;
+    for (Eigen::Index i = 0; i < lever.V.rows(); ++i)
+      if (std::abs(lever.V(i, 2) - bottom) < 1e-12 && std::abs(lever.V(i, 0)) < xmax && lever.V(i, 1) < ymax) ++over;
+    EXPECT_GE(over, 3);
+    // The lever's joint: its bore on the truth axis, of the truth radius.
+    const kx::ModelJoint& j = s.truth.joints.at(1);
+    long on_bore = 0;
+    for (Eigen::Index i = 0; i < lever.V.rows(); ++i)
+      if (std::abs(axis_distance(vertex(lever, i), j.point, j.direction) - *j.radius) < 1e-9) ++on_bore;
+    EXPECT_GE(on_bore, 2 * 60);
+  }
+}
+
+TEST(Synth, ChainJointsTurnByRandomAnglesAboutParallelAxes) {
+  std::set<long> seen;
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+    const Scene s = make("chain", opts(seed));
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const auto& j = s.truth.joints;
+    ASSERT_EQ(j.size(), 4u);
+    for (const auto& x : j) EXPECT_LT(x.direction.cross(j[0].direction).norm(), 1e-12);
+    // Bends at the three inner axes, measured from the axis points: within 25 degrees, not all zero.
+    double most = 0;
+    for (std::size_t k = 1; k < 3; ++k) {
+      const Vec3 a = (j[k].point - j[k - 1].point).normalized(), b = (j[k + 1].point - j[k].point).normalized();
+      const double bend = std::atan2(a.cross(b).norm(), a.dot(b)) * 180 / std::numbers::pi;
+      EXPECT_LE(bend, 25.0 + 1e-6);
+      most = std::max(most, bend);
+      seen.insert(std::lround(bend * 1000));
+    }
+    EXPECT_GT(most, 0.5);
+    // The axis points lie in one plane normal to the axes (the ring faces of all joints).
+    for (const auto& x : j) EXPECT_NEAR((x.point - j[0].point).dot(j[0].direction), 0, 1e-9);
+  }
+  EXPECT_GE(seen.size(), 8u);
 }
 
 // ---- files ---------------------------------------------------------------------------------------

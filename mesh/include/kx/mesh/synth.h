@@ -27,7 +27,20 @@ struct Scene {
   Model truth;        ///< parts, links, roots and joints as MODEL.md; joints carry type, axis, radius
 };
 
-/// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, scene.
+/// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
+/// rest, press, chain, scene.
+/// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
+///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
+///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
+///   the parent, yoke the child, radius the horn ring's, axis point the horn ring face's centre.
+/// - stop: servo with its yoke at a stop (a block on the servo against the yoke's cheek edge): revolute,
+///   and the stop in truth's stops.
+/// - rest: servo with its yoke, and a lever on a pin of the servo lying flat on the yoke's cheek: two
+///   revolute joints from the servo, the lever-yoke contact a stop.
+/// - press: a box pressed 0.3 mm into its housing's pocket walls, seated on the pocket floor: one link.
+/// - chain: a four-joint arm of servo joints with random joint angles: the base (a plate with a housing
+///   into which the first servo is pressed), three arms and a hand at its stop; one arm rests on the base
+///   plate. Stops in truth's stops.
 std::vector<std::string> kinds();
 
 /// Builds one mechanism (or `scene`: several mechanisms apart from one another). Throws UsageError on an
