@@ -123,3 +123,62 @@ CircleFit fit_circle(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vecto
 }
 
 }  // namespace kx::fit
+
+namespace kx::fit {
+
+std::vector<CircleFit> find_circles(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vector3d& normal, double threshold,
+                                    std::size_t min_points, int max_circles) {
+  if (!normal.allFinite() || !(normal.norm() > 0))
+    throw UsageError("find_circles: the normal must be a finite, non-zero vector");
+  if (!(threshold > 0) || !std::isfinite(threshold)) throw UsageError("find_circles: the threshold must be positive");
+  const Eigen::Vector3d nz = normal.normalized();
+  Eigen::Vector3d u, v;
+  detail::orthonormal_basis(nz, u, v);
+  std::vector<Eigen::Vector2d> q(pts.size());
+  Eigen::Vector2d lo(INFINITY, INFINITY), hi(-INFINITY, -INFINITY);
+  for (std::size_t k = 0; k < pts.size(); ++k) {
+    q[k] = {pts[k].dot(u), pts[k].dot(v)};
+    lo = lo.cwiseMin(q[k]);
+    hi = hi.cwiseMax(q[k]);
+  }
+  const double extent = (hi - lo).norm();
+  std::vector<std::size_t> left(pts.size());
+  for (std::size_t k = 0; k < left.size(); ++k) left[k] = k;
+  std::vector<CircleFit> out;
+  std::mt19937_64 rng(0x636972636c6573ull);
+  constexpr int kTries = 2000;
+  for (int round = 0; round < max_circles && left.size() >= std::max<std::size_t>(min_points, 3); ++round) {
+    // The circle through three of the remaining points that the most of them lie within threshold of.
+    const std::size_t n = left.size();
+    detail::Circle2 best;
+    std::size_t best_support = 0;
+    for (int t = 0; t < kTries; ++t) {
+      const std::size_t a = left[rng() % n], b = left[rng() % n], c = left[rng() % n];
+      if (a == b || b == c || a == c) continue;
+      const detail::Circle2 cand = detail::circle_through(q[a], q[b], q[c]);
+      if (!cand.ok || cand.radius > extent) continue;
+      std::size_t support = 0;
+      for (std::size_t k : left) support += std::abs((q[k] - cand.centre).norm() - cand.radius) <= threshold;
+      if (support > best_support) best_support = support, best = cand;
+    }
+    if (best_support < min_points) break;
+    std::vector<Eigen::Vector3d> on;
+    std::vector<std::size_t> rest;
+    for (std::size_t k : left)
+      (std::abs((q[k] - best.centre).norm() - best.radius) <= threshold ? on.push_back(pts[k]) : rest.push_back(k));
+    CircleFit f = fit_circle(on, nz);
+    if (f.ok) {
+      // Support of the refined circle, over the points it was found among.
+      f.inliers = 0;
+      for (std::size_t k : left) {
+        const Eigen::Vector3d d = pts[k] - f.centre;
+        f.inliers += std::abs((d - d.dot(nz) * nz).norm() - f.radius) <= threshold;
+      }
+      out.push_back(f);
+    }
+    left = std::move(rest);
+  }
+  return out;
+}
+
+}  // namespace kx::fit

@@ -126,6 +126,7 @@ class Extractor {
         if (r.type == "fixed") changed |= uf_.unite(key.first, key.second);
       if (changed) continue;
       if (merge_pins(m)) continue;
+      if (fasten_floating(m)) continue;
       break;
     }
     build_model(m, out.warnings);
@@ -233,31 +234,55 @@ class Extractor {
 
   struct RingFit {
     Eigen::Vector3d centre, normal;
-    double radius, rms;
+    double radius, rms, arc_deg;
   };
-  // Circular rims of the plane patches (either side), one per distinct centre, best fit first.
+  // The rings of a flat contact, as one axis: circles on the outlines of its plane patches (either side),
+  // grouped by the axis they share (concentric rims, holes and a second ring along the normal agree);
+  // of the groups holding a rim (a circle over 240 degrees or more), the one with the most support (each
+  // circle counts its arc times its radius, so a screw hole weighs little against a rim) wins.
+  // Best-supported circle first; empty when no outline has a rim.
   std::vector<RingFit> rings(const std::vector<const Patch*>& planes) {
     std::vector<RingFit> found;
     for (const Patch* p : planes)
       for (const auto& pts : g_.outline(p->part, p->elems, p->gauss.direction)) {
-      if (pts.size() < 12) continue;
-      const CircleFit c = fit_circle(pts, p->gauss.direction);
-      // A rim: most of the outline on one circle, most of the way round (a slot or a flat may break it;
-      // the rounded end of a bar, half a circle, is not a rim).
-      if (!c.ok || c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 240 ||
-          c.inliers < 0.6 * static_cast<double>(pts.size()))
-        continue;
-      found.push_back({c.centre, canonical(p->gauss.direction), c.radius, c.rms});
+        if (pts.size() < 12) continue;
+        for (const CircleFit& c : find_circles(pts, p->gauss.direction, tol_, 12, 4)) {
+          // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
+          // bar, half a circle, is not a rim), on a good part of its loop.
+          // Circles over less (down to half) only corroborate a rim on the same axis.
+          if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
+            continue;
+          found.push_back({c.centre, canonical(p->gauss.direction), c.radius, c.rms, c.arc_deg});
+        }
       }
-    // The largest circle first: a rim or a bore, not a screw hole.
-    std::sort(found.begin(), found.end(), [](const RingFit& x, const RingFit& y) { return x.radius > y.radius; });
-    std::vector<RingFit> distinct;
+    // Group by axis: parallel normals, centres on one line along them.
+    std::vector<std::vector<RingFit>> groups;
     for (const auto& f : found) {
-      bool dup = false;
-      for (const auto& d : distinct) dup |= (f.centre - d.centre).norm() < std::max(0.2 * d.radius, 10 * tol_);
-      if (!dup) distinct.push_back(f);
+      bool placed = false;
+      for (auto& g : groups) {
+        const RingFit& h = g.front();
+        if (angle_deg(f.normal, h.normal) < 2 && line_distance(h.centre, h.normal, f.centre) <= std::max(tol_, 0.01 * h.radius)) {
+          g.push_back(f);
+          placed = true;
+          break;
+        }
+      }
+      if (!placed) groups.push_back({f});
     }
-    return distinct;
+    auto support = [](const std::vector<RingFit>& g) {
+      double s = 0;
+      for (const auto& f : g) s += f.arc_deg / 360.0 * f.radius;
+      return s;
+    };
+    std::vector<RingFit> best;
+    for (auto& g : groups) {
+      const bool rim = std::any_of(g.begin(), g.end(), [](const RingFit& f) { return f.arc_deg >= 240; });
+      if (rim && (best.empty() || support(g) > support(best))) best = g;
+    }
+    std::sort(best.begin(), best.end(), [](const RingFit& x, const RingFit& y) {
+      return x.arc_deg * x.radius > y.arc_deg * y.radius;
+    });
+    return best;
   }
 
   double penetration(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R,
@@ -309,7 +334,66 @@ class Extractor {
     r.surface = kinds.size() == 1 ? *kinds.begin() : "mixed";
     if (kinds.size() == 2 && kinds.count("cylinder") && kinds.count("plane")) r.surface = "cylinder";  // thrust faces beside a bearing
 
-    if (!cyl.empty()) {
+    // One plane (all plane patches parallel: a face, or the two cheeks of a bracket) and how much of the
+    // contact it is.
+    bool one_plane = !planes.empty();
+    for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
+    // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
+    // beside it gives the axis as the line through both centres.
+    auto read_rings = [&](const std::vector<RingFit>& rs) {
+      r.kind = PairReading::Ring;
+      r.surface = "plane";
+      r.cue = "ring";
+      r.direction = rs[0].normal;
+      r.point = rs[0].centre;
+      r.radius = rs[0].radius;
+      r.rms = rs[0].rms;
+      r.needs_check = true;
+      // The two rings of the group furthest apart along the axis: a second ring beside the first.
+      double lo = 0, hi = 0;
+      std::size_t ilo = 0, ihi = 0;
+      for (std::size_t k = 0; k < rs.size(); ++k) {
+        const double at = (rs[k].centre - rs[0].centre).dot(rs[0].normal);
+        if (at < lo) lo = at, ilo = k;
+        if (at > hi) hi = at, ihi = k;
+      }
+      if (ilo != ihi) {
+        const Eigen::Vector3d d = rs[ihi].centre - rs[ilo].centre;
+        const double agree = angle_deg(d, rs[0].normal);
+        if (d.norm() > 2 * rs[0].radius && agree < 2.0) {
+          r.cue = "two_rings";
+          r.direction = canonical(d.normalized());
+          r.cue_agreement_deg = agree;
+          r.needs_check = false;
+        }
+      }
+      r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
+    };
+    // Mostly flat (a servo horn with short walls beside it, or a stop face): the rims of the main plane
+    // give the axis, walls only corroborate it.
+    std::vector<const Patch*> main_planes;
+    double main_area = 0, all_area = 0;
+    if (!planes.empty()) {
+      const Patch* big = *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
+      for (const Patch* p : planes)
+        if (angle_deg(p->gauss.direction, big->gauss.direction) < 10) main_planes.push_back(p), main_area += p->area;
+    }
+    for (const auto& p : all)
+      if (p.area >= significant) all_area += p.area;
+    // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
+    // collars); short walls over part of the arc (bosses in non-round holes) do not.
+    const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [](const Patch* p) { return p->gauss.arc_deg >= 240; });
+    if (!main_planes.empty() && !full_wall && (!cyl.empty() || !one_plane) && main_area >= 0.75 * all_area) {
+      const auto rs = rings(main_planes);
+      if (!rs.empty()) {
+        read_rings(rs);
+        if (!cyl.empty()) {
+          const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+          r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(wall->gauss.direction, r.direction));
+        }
+      }
+    }
+    if (r.kind == PairReading::Unclear && !cyl.empty()) {
       // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
       const Patch* ref = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
       std::optional<CylinderFit> best;
@@ -343,31 +427,9 @@ class Extractor {
         ns.w.push_back(p->area);
       }
       const SlideDirection sd = slide_direction(ns);
-      bool one_plane = true;
-      for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
       const auto rs = one_plane ? rings(planes) : std::vector<RingFit>{};
       if (one_plane && !rs.empty()) {
-        // A flat ring is a bearing: the axis is the plane's normal through the rim's centre; a second
-        // ring beside it gives the axis as the line through both centres.
-        r.kind = PairReading::Ring;
-        r.surface = "plane";
-        r.cue = "ring";
-        r.direction = rs[0].normal;
-        r.point = rs[0].centre;
-        r.radius = rs[0].radius;
-        r.rms = rs[0].rms;
-        r.needs_check = true;
-        if (rs.size() >= 2) {
-          const Eigen::Vector3d d = rs[1].centre - rs[0].centre;
-          const double agree = angle_deg(d, rs[0].normal);
-          if (d.norm() > 2 * rs[0].radius && agree < 2.0) {
-            r.cue = "two_rings";
-            r.direction = canonical(d.normalized());
-            r.cue_agreement_deg = agree;
-            r.needs_check = false;
-          }
-        }
-        r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
+        read_rings(rs);
       } else if (one_plane) {
         r.kind = PairReading::Stop;
       } else if (sd.ok) {
@@ -495,6 +557,64 @@ class Extractor {
     return false;
   }
 
+  // ---- links held by a face only ----------------------------------------------------------------
+  static bool is_joint(const PairReading& r) { return r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical"; }
+
+  // The root of each group of touching links: a --base part's link, else the largest by volume.
+  std::map<int, int> roots_by_group(std::map<std::pair<int, int>, PairReading>& rs, UnionFind& groups) {
+    std::map<int, int> root;
+    for (int l = 0; l < static_cast<int>(info_.size()); ++l) {
+      if (uf_.find(l) != l) continue;
+      const int g = groups.find(l);
+      auto it = root.find(g);
+      if (it == root.end()) {
+        root[g] = l;
+        continue;
+      }
+      const int cur = it->second;
+      if (base_.count(cur)) continue;
+      const double v = link_volume(l), vc = link_volume(cur);
+      if (base_.count(l) || v > vc || (v == vc && link_name(l) < link_name(cur))) it->second = l;
+    }
+    (void)rs;
+    return root;
+  }
+
+  // A link that no joint reaches from its root but that lies on a reached link with a face (a stop
+  // reading: one plane, no axis) is fastened to it: a part held only by a face is bolted there (a
+  // gripper's bar on the gripper). The largest such face goes first, one at a time, as each changes
+  // what the next can reach. Links with a joint of their own keep their faces as stops.
+  bool fasten_floating(Model& m) {
+    auto& rs = readings();
+    UnionFind groups(info_.size());
+    for (const auto& [k, r] : rs) groups.unite(k.first, k.second);
+    const auto roots = roots_by_group(rs, groups);
+    std::set<int> reached;
+    std::vector<int> queue;
+    for (const auto& [g, r] : roots) reached.insert(r), queue.push_back(r);
+    for (std::size_t qi = 0; qi < queue.size(); ++qi)
+      for (const auto& [k, r] : rs) {
+        if (!is_joint(r) || (k.first != queue[qi] && k.second != queue[qi])) continue;
+        const int other = k.first == queue[qi] ? k.second : k.first;
+        if (reached.insert(other).second) queue.push_back(other);
+      }
+    const PairReading* best = nullptr;
+    std::pair<int, int> best_key;
+    for (const auto& [k, r] : rs) {
+      if (r.type != "stop" || reached.count(k.first) == reached.count(k.second)) continue;
+      if (!best || r.area > best->area) best = &r, best_key = k;
+    }
+    if (!best) return false;
+    const int floating = reached.count(best_key.first) ? best_key.second : best_key.first;
+    const int onto = floating == best_key.first ? best_key.second : best_key.first;
+    std::ostringstream why;
+    why << "no joint reaches it; it lies on " << link_name(onto) << " with one flat face (area " << best->area
+        << ") that defines no axis: read as fastened there";
+    m.merged.push_back({link_name(floating), link_name(onto), why.str()});
+    uf_.unite(floating, onto);
+    return true;
+  }
+
   // ---- the model ---------------------------------------------------------------------------------
   void build_model(Model& m, std::vector<std::string>& warnings) {
     auto& rs = readings();
@@ -606,6 +726,7 @@ class Extractor {
     const int pc = parent_is_a ? r.part_a : r.part_b, cc = parent_is_a ? r.part_b : r.part_a;
     j.contact_parts = {info_[static_cast<std::size_t>(pc)].name, info_[static_cast<std::size_t>(cc)].name};
     j.contact_triangles = parent_is_a ? std::array<long, 2>{r.tris_a, r.tris_b} : std::array<long, 2>{r.tris_b, r.tris_a};
+    j.contact_points = info_[static_cast<std::size_t>(pc)].points >= 0;
     j.contact_area = r.area;
     j.surface = r.surface;
     j.radius = r.radius;

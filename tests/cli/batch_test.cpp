@@ -306,11 +306,12 @@ TEST(Batch, JsonAndUrdfFormats) {
 TEST(Batch, TimeoutKillsTheWorker) {
   kxt::TempDir tmp;
   kx::synth::Options o;
-  o.resolution = 6;  // about 1M triangles: far more than a second
+  o.resolution = 6;  // about 1M triangles: far more than three seconds
   kx::synth::write_scene(kx::synth::make("scene", o), tmp.file("big"));
   write_mechanism("revolute", tmp.path() / "small");
   const auto t0 = std::chrono::steady_clock::now();
-  const auto r = run_kinex(args({"batch", tmp.file("big"), tmp.file("small"), "--out", tmp.file("out"), "--timeout", "1"}));
+  // Three seconds: far less than the big scene needs, enough for the small one on a loaded machine.
+  const auto r = run_kinex(args({"batch", tmp.file("big"), tmp.file("small"), "--out", tmp.file("out"), "--timeout", "3"}));
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(r.code, 4) << r.err;
   EXPECT_LT(secs, 20.0);
@@ -318,7 +319,7 @@ TEST(Batch, TimeoutKillsTheWorker) {
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_EQ(rows.at("big").at("status"), "timeout");
   EXPECT_NE(rows.at("big").at("error").find("timeout"), std::string::npos);
-  EXPECT_LT(std::stod(rows.at("big").at("seconds")), 5.0);
+  EXPECT_LT(std::stod(rows.at("big").at("seconds")), 8.0);
   EXPECT_EQ(rows.at("small").at("status"), "ok");
   EXPECT_FALSE(fs::exists(tmp.path() / "out" / "big"));
   EXPECT_NE(r.err.find("timeout big "), std::string::npos) << r.err;

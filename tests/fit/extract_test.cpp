@@ -68,6 +68,52 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
     }
 }
 
+// Real-CAD-like mechanisms (servo horns on flat rings with short bosses in non-round holes, a stop, a link
+// resting on a non-neighbour, a press fit, and a four-joint chain of all of them in random poses): the
+// issue's bounds, 0.05 degrees and 0.05 mm, every type right, no extra joint, the links as the truth.
+TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
+  for (const std::string kind : {"servo", "stop", "rest", "press", "chain"})
+    for (std::uint64_t seed : {1, 2, 3}) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      kx::synth::Options o;
+      o.seed = seed;
+      const auto s = kx::synth::make(kind, o);
+      kx::fit::ExtractOptions opt;
+      opt.backend = kx::gpu::Backend::Cpu;
+      const auto r = kx::fit::extract(s.assembly, opt);
+      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+      ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::fit::joint_table(r.model);
+      for (const auto& tl : s.truth.links) {
+        bool same = false;
+        for (const auto& l : r.model.links) same |= std::set<std::string>(l.parts.begin(), l.parts.end()) == std::set<std::string>(tl.parts.begin(), tl.parts.end());
+        EXPECT_TRUE(same) << "link " << tl.name << "\n" << kx::fit::joint_table(r.model);
+      }
+      for (const auto& tj : s.truth.joints) {
+        const kx::ModelJoint* j = matching(r.model, s.truth, tj);
+        ASSERT_NE(j, nullptr) << kx::fit::joint_table(r.model);
+        EXPECT_EQ(j->type, tj.type) << j->reason;
+        EXPECT_LT(angle_deg(j->direction, tj.direction), 0.05);
+        EXPECT_LT(line_offset(*j, tj.point), 0.05);
+      }
+      EXPECT_TRUE(r.model.unresolved.empty()) << kx::fit::joint_table(r.model);
+    }
+}
+
+// A link at its stop turns one way only: the joint stays revolute, with its limit at 0 on the blocked side.
+TEST(Extract, LinkAtItsStopHasAOneSidedLimit) {
+  kx::synth::Options o;
+  o.seed = 2;
+  const auto s = kx::synth::make("stop", o);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(s.assembly, opt);
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
+  const auto& j = r.model.joints[0];
+  EXPECT_EQ(j.type, "revolute");
+  ASSERT_TRUE(j.limits.has_value()) << j.reason;
+  EXPECT_NE(j.limits->lower.has_value(), j.limits->upper.has_value());
+}
+
 TEST(Extract, SceneOfSeveralMechanisms) {
   kx::synth::Options o;
   o.seed = 4;
@@ -193,35 +239,47 @@ TEST(ExtractReal, RailAndCarriageDoNotTouch) {
   EXPECT_TRUE(r.model.joints.empty());
 }
 
-TEST(ExtractReal, ArmServoHornsAreRings) {
-  // The WidowX-250 arm (metres): each servo joint's contact is a flat horn ring; the ring's plane normal
-  // through its rim's centre is the axis. Truth from ground_truth_joints.json (axis_world, point_world).
+TEST(ExtractReal, ArmJointsMatchTheUrdf) {
+  // The WidowX-250 arm (metres), the acceptance: every revolute joint (the gripper horn's
+  // `continuous` counts) and both sliding fingers with the right type, axes within 0.1 degrees and 0.1 mm
+  // of the URDF's (ground_truth_joints.json: axis_world, point_world; a prismatic joint by its direction
+  // only), the gripper and its bar one link, no other joints.
   const std::string dir = real("interbotix_wx250s/assembled_zero_pose");
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir, {"m"});
   kx::fit::ExtractOptions opt;
   opt.backend = kx::gpu::Backend::Cpu;
   const auto r = kx::fit::extract(a, opt);
-  struct Truth { const char* parent; const char* child; Eigen::Vector3d axis, point; bool check_point; };
+  struct Truth { const char* parent; const char* child; const char* type; Eigen::Vector3d axis, point; };
   const Truth truth[] = {
-      {"base_link__wx250s_1_base", "shoulder_link__wx250s_2_shoulder", {0, 0, 1}, {0, 0, 0.072}, true},
-      // The shoulder's horn rims are read 0.4 mm below the URDF's axis: direction only, for now.
-      {"shoulder_link__wx250s_2_shoulder", "upper_arm_link__wx250s_3_upper_arm", {0, 1, 0}, {0, 0, 0.11065}, false},
-      {"upper_arm_link__wx250s_3_upper_arm", "upper_forearm_link__wx250s_4_upper_forearm", {0, 1, 0}, {0.04975, 0, 0.36065}, true},
-      {"upper_forearm_link__wx250s_4_upper_forearm", "lower_forearm_link__wx250s_5_lower_forearm", {1, 0, 0}, {0.22475, 0, 0.36065}, true},
-      {"lower_forearm_link__wx250s_5_lower_forearm", "wrist_link__wx250s_6_wrist", {0, 1, 0}, {0.29975, 0, 0.36065}, true},
-      {"wrist_link__wx250s_6_wrist", "gripper_link__wx250s_7_gripper", {1, 0, 0}, {0.36475, 0, 0.36065}, true},
+      {"base_link__wx250s_1_base", "shoulder_link__wx250s_2_shoulder", "revolute", {0, 0, 1}, {0, 0, 0.072}},
+      {"shoulder_link__wx250s_2_shoulder", "upper_arm_link__wx250s_3_upper_arm", "revolute", {0, 1, 0}, {0, 0, 0.11065}},
+      {"upper_arm_link__wx250s_3_upper_arm", "upper_forearm_link__wx250s_4_upper_forearm", "revolute", {0, 1, 0}, {0.04975, 0, 0.36065}},
+      {"upper_forearm_link__wx250s_4_upper_forearm", "lower_forearm_link__wx250s_5_lower_forearm", "revolute", {1, 0, 0}, {0.22475, 0, 0.36065}},
+      {"lower_forearm_link__wx250s_5_lower_forearm", "wrist_link__wx250s_6_wrist", "revolute", {0, 1, 0}, {0.29975, 0, 0.36065}},
+      {"wrist_link__wx250s_6_wrist", "gripper_link__wx250s_7_gripper", "revolute", {1, 0, 0}, {0.36475, 0, 0.36065}},
+      {"gripper_link__wx250s_7_gripper", "gripper_prop_link__wx250s_8_gripper_prop", "revolute", {1, 0, 0}, {0.41325, 0, 0.36065}},
+      {"gripper_bar_link__wx250s_9_gripper_bar", "left_finger_link__wx250s_10_gripper_finger", "prismatic", {0, 1, 0}, {0, 0, 0}},
+      {"gripper_bar_link__wx250s_9_gripper_bar", "right_finger_link__wx250s_10_gripper_finger", "prismatic", {0, 1, 0}, {0, 0, 0}},
   };
+  EXPECT_EQ(r.model.joints.size(), std::size(truth)) << kx::fit::joint_table(r.model);
   for (const auto& t : truth) {
     SCOPED_TRACE(t.child);
     const kx::ModelJoint* found = nullptr;
     for (const auto& j : r.model.joints)
       if (link_parts(r.model, j.parent).count(t.parent) && link_parts(r.model, j.child).count(t.child)) found = &j;
     ASSERT_NE(found, nullptr) << kx::fit::joint_table(r.model);
-    EXPECT_EQ(found->type, "revolute") << found->reason;
-    EXPECT_LT(angle_deg(found->direction, t.axis), 0.1);  // the bound: 0.1 degrees, 0.1 mm
-    if (t.check_point) {
+    EXPECT_EQ(found->type, t.type) << found->reason;
+    EXPECT_LT(angle_deg(found->direction, t.axis), 0.1);
+    if (std::string(t.type) != "prismatic") {
       EXPECT_LT(line_offset(*found, t.point), 1e-4);
     }
   }
+  bool bar_with_gripper = false;
+  for (const auto& l : r.model.links) {
+    const std::set<std::string> ps(l.parts.begin(), l.parts.end());
+    bar_with_gripper |= ps.count("gripper_link__wx250s_7_gripper") && ps.count("gripper_bar_link__wx250s_9_gripper_bar");
+  }
+  EXPECT_TRUE(bar_with_gripper) << kx::fit::joint_table(r.model);
+  EXPECT_EQ(r.model.links.size(), 10u);
 }

@@ -149,6 +149,16 @@ struct CircleFit {
 /// under a Cauchy loss whose scale shrinks as for fit_cylinder. Needs 4 points or more.
 CircleFit fit_circle(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vector3d& normal);
 
+/// Circles among points lying (roughly) in a plane with normal `normal`, found by consensus, so that one
+/// loop may hold several (a rim with a slot's edges and a hook beside it) and a circle may hold well under
+/// half the points: repeatedly the circle through three of the remaining points that the most of them lie
+/// within `threshold` of (2000 triples, fixed seed), refined by fit_circle on those points, which are then
+/// set aside; up to max_circles circles of at least min_points points each. CircleFit::inliers is the
+/// refined circle's support (points within threshold). Throws UsageError for a zero normal or a threshold
+/// that is not positive.
+std::vector<CircleFit> find_circles(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vector3d& normal, double threshold,
+                                    std::size_t min_points = 12, int max_circles = 3);
+
 struct SlideOptions {
   double cluster_deg = 10;          ///< a normal joins a plane cluster within this angle of its mean
   double min_plane_fraction = 0.01; ///< clusters holding less of the total weight are ignored
