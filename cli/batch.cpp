@@ -2,6 +2,8 @@
 // failing or crashing assembly never stops the others; a time limit kills the child's process group.
 #include "batch.h"
 
+#include "input.h"
+
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
@@ -205,7 +207,9 @@ std::string base_name(const std::string& input) {
   std::string name = p.filename().string();
   if (name.empty() || name == "." || name == "..") name = comparable(p).filename().string();
   std::error_code ec;
-  if (!fs::is_directory(p, ec) && is_mesh_file(p.string()) && !p.stem().empty()) name = p.stem().string();
+  std::string ext = p.extension().string();
+  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (!fs::is_directory(p, ec) && (is_mesh_file(p.string()) || ext == ".pcd") && !p.stem().empty()) name = p.stem().string();
   return safe_file_name(name);
 }
 
@@ -668,15 +672,14 @@ int run_worker(const WorkerArgs& w) {
   const auto t0 = Clock::now();
   const std::vector<std::string> formats = normalised_formats(w.formats);
   const gpu::Backend backend = gpu::parse_backend(w.extract.backend);
-  gpu::prepare_backend(backend);
-  const Assembly a = read_assembly(w.input, {w.extract.units});
-  for (const auto& s : a.warnings) std::cerr << "warning: " << s << "\n";
   fit::ExtractOptions opt;
   opt.tolerance = w.extract.tolerance;
   opt.base = w.extract.base;
   opt.backend = backend;
-  const fit::ExtractResult r = fit::extract(a, opt);
-  for (const auto& s : r.warnings) std::cerr << "warning: " << s << "\n";
+  const bool urdf = std::find(formats.begin(), formats.end(), "urdf") != formats.end();
+  const Extracted ext = extract_input(w.input, w.extract.units, opt, urdf);
+  const fit::ExtractResult& r = ext.result;
+  const Assembly& a = ext.mesh;
   const fs::path dir(w.dir);
   // The URDF first: it is the one that can refuse a model; a JSON beside a missing URDF is redone on resume.
   if (std::find(formats.begin(), formats.end(), "urdf") != formats.end()) {

@@ -1,5 +1,8 @@
 // kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
 #include "batch.h"
+#include "input.h"
+#include "kx/cloud/cloud.h"
+#include "kx/fit/compare.h"
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
@@ -13,22 +16,44 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <cmath>
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <iostream>
+#include <limits>
 #include <new>
 
 namespace {
 
 // Exit codes, as CLI.md fixes them.
-enum Exit : int { kOk = 0, kBadInput = 1, kBadUsage = 2, kCannotRun = 3 };
+enum Exit : int { kOk = 0, kBadInput = 1, kBadUsage = 2, kCannotRun = 3, kModelsDiffer = 5 };
 
 void print_warnings(const kx::Assembly& a) {
   for (const auto& w : a.warnings) std::cerr << "warning: " << w << "\n";
 }
 
+int cmd_info_cloud(const std::string& input, const std::string& units) {
+  kx::cloud::CloudAssembly c = kx::cloud::read_cloud_assembly(input);
+  c.units = units;
+  for (const auto& w : c.warnings) std::cerr << "warning: " << w << "\n";
+  Eigen::RowVector3d lo = Eigen::RowVector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const auto& p : c.parts) {
+    lo = lo.cwiseMin(p.P.colwise().minCoeff());
+    hi = hi.cwiseMax(p.P.colwise().maxCoeff());
+  }
+  std::printf("%s: %zu point-cloud parts, units %s, bounding-box diagonal %.6g, point spacing %.6g\n", c.source.c_str(), c.parts.size(),
+              c.units.c_str(), (hi - lo).norm(), kx::cloud::point_spacing(c));
+  std::printf("%-32s %10s %s\n", "part", "points", "normals");
+  for (const auto& p : c.parts)
+    std::printf("%-32s %10ld %s\n", p.name.c_str(), static_cast<long>(p.P.rows()), p.normals_from_file ? "file" : "estimated");
+  return kOk;
+}
+
 int cmd_info(const std::string& input, const std::string& units) {
+  if (kx::cloud::is_cloud_input(input)) return cmd_info_cloud(input, units);
   const kx::Assembly a = kx::read_assembly(input, {units});
   print_warnings(a);
   std::printf("%s: %zu parts, units %s, bounding-box diagonal %.6g\n", a.source.c_str(), a.parts.size(), a.units.c_str(),
@@ -103,15 +128,13 @@ int cmd_extract(const ExtractArgs& x) {
   if (format == "urdf" && x.out.empty()) throw kx::UsageError("--format urdf needs -o FILE (its meshes are written beside it)");
   const auto t0 = std::chrono::steady_clock::now();
   const kx::gpu::Backend backend = kx::gpu::parse_backend(x.backend);
-  kx::gpu::prepare_backend(backend);
-  const kx::Assembly a = kx::read_assembly(x.input, {x.units});
-  print_warnings(a);
   kx::fit::ExtractOptions opt;
   opt.tolerance = x.tolerance;
   opt.base = x.base;
   opt.backend = backend;
-  const kx::fit::ExtractResult r = kx::fit::extract(a, opt);
-  for (const auto& w : r.warnings) std::cerr << "warning: " << w << "\n";
+  const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, format == "urdf");
+  const kx::fit::ExtractResult& r = ext.result;
+  const kx::Assembly& a = ext.mesh;
   if (format == "urdf") {
     const kx::UrdfResult u = kx::write_urdf(r.model, a, x.out);
     for (const auto& w : u.warnings) std::cerr << "warning: " << w << "\n";
@@ -125,6 +148,36 @@ int cmd_extract(const ExtractArgs& x) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s\n", r.model.joints.size(), r.model.links.size(),
                r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs);
+  return kOk;
+}
+
+kx::Model read_model(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw kx::InputError(path + ": no such file");
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw kx::InputError(path + ": cannot be read");
+  std::ostringstream s;
+  s << f.rdbuf();
+  return kx::model_from_json(s.str(), path);
+}
+
+int cmd_compare(const std::string& path_a, const std::string& path_b, double deg, double dist, const std::string& format) {
+  const kx::Model a = read_model(path_a), b = read_model(path_b);
+  // Axes within twice the contact tolerance are as close as the contacts can tell.
+  if (dist <= 0) dist = 2 * std::max(a.tolerance, b.tolerance);
+  if (dist <= 0) throw kx::UsageError("neither model states its tolerance: give --dist");
+  const kx::fit::Comparison c = kx::fit::compare(a, b, deg, dist);
+  std::cout << (format == "json" ? kx::fit::comparison_json(c) : kx::fit::comparison_table(c));
+  return c.all_within ? kOk : kModelsDiffer;
+}
+
+int cmd_sample(const std::string& input, const std::string& out, const kx::cloud::SampleOptions& opt) {
+  const kx::Assembly a = kx::read_assembly(input, {});
+  print_warnings(a);
+  const kx::cloud::CloudAssembly c = kx::cloud::sample(a, opt);
+  const std::vector<std::string> files = kx::cloud::write_cloud_assembly(c, out, opt.normals);
+  std::cerr << "wrote " << files.size() << " point clouds (" << opt.points << " points each" << (opt.normals ? ", with normals" : "")
+            << ") to " << out << "\n";
   return kOk;
 }
 
@@ -181,11 +234,38 @@ int main(int argc, char** argv) {
   double resolution = 1.0;
   bool no_pose = false;
   auto* synth = app.add_subcommand("synth", "Write a generated mechanism with its true kinetic model (truth.json)");
-  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, scene")->required();
+  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, scene")->required();
   synth->add_option("-o,--out", out, "output folder")->required();
   synth->add_option("--seed", seed, "random seed (pose and dimensions)");
   synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));
   synth->add_flag("--no-pose", no_pose, "leave the mechanism in its local frame");
+
+  std::string cmp_a, cmp_b, cmp_format = "text";
+  double cmp_deg = 0.1, cmp_dist = 0;
+  auto* compare = app.add_subcommand("compare", "Compare two kinetic models joint by joint: type, axis angle, axis offset, radius");
+  compare->add_option("A", cmp_a, "a model (kinex-model JSON)")->required();
+  compare->add_option("B", cmp_b, "another model of the same assembly")->required();
+  compare->add_option("--deg", cmp_deg, "largest axis angle difference that matches, degrees")->check(CLI::NonNegativeNumber);
+  compare->add_option("--dist", cmp_dist, "largest axis offset that matches, model units (default twice the larger tolerance)")
+      ->check(CLI::PositiveNumber);
+  compare->add_option("--format", cmp_format, "text or json")->check(CLI::IsMember({"text", "json"}));
+
+  std::string sample_in, sample_out;
+  kx::cloud::SampleOptions sample_opt;
+  auto* sample = app.add_subcommand("sample", "Sample every part of a mesh assembly to a point cloud (one binary PCD per part)");
+  sample->add_option("INPUT", sample_in, "a folder of part files or a multi-object OBJ")->required();
+  sample->add_option("-o,--out", sample_out, "output folder (created; one <part>.pcd per part)")->required();
+  sample->add_option("--points", sample_opt.points, "points per part, area-uniform")->check(CLI::Range(1L, 1000000000L));
+  const CLI::Validator finite_non_negative(
+      [](std::string& v) -> std::string {
+        double x = 0;
+        std::istringstream in(v);
+        return (in >> x) && in.eof() && std::isfinite(x) && x >= 0 ? std::string() : "must be a finite number >= 0, not " + v;
+      },
+      "SIGMA>=0");
+  sample->add_option("--noise", sample_opt.noise, "Gaussian noise sigma per coordinate, model units")->check(finite_non_negative);
+  sample->add_option("--seed", sample_opt.seed, "random seed (the same seed gives the same clouds)");
+  sample->add_flag("--normals", sample_opt.normals, "write the triangles' normals too (normal_x normal_y normal_z)");
 
   kx::cli::BatchArgs batch_args;
   auto* batch = kx::cli::add_batch_subcommand(app, batch_args);
@@ -210,6 +290,8 @@ int main(int argc, char** argv) {
     if (*extract) return cmd_extract(ex);
     if (*contacts) return cmd_contacts(input, units, tolerance, backend, format);
     if (*synth) return cmd_synth(kind, out, seed, resolution, no_pose);
+    if (*sample) return cmd_sample(sample_in, sample_out, sample_opt);
+    if (*compare) return cmd_compare(cmp_a, cmp_b, cmp_deg, cmp_dist, cmp_format);
     if (*batch) return kx::cli::run_batch(batch_args);
     if (*batch_worker) return kx::cli::run_worker(worker_args);
   } catch (const kx::InputError& e) {

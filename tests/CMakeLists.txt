@@ -30,9 +30,18 @@ kx_add_test(gpu_test gpu/contacts_test.cpp)
 target_link_libraries(gpu_test PRIVATE kx::gpu)
 target_include_directories(gpu_test PRIVATE ${PROJECT_SOURCE_DIR}/gpu/src)
 
-kx_add_test(fit_test fit/axis_test.cpp)
+kx_add_test(fit_test fit/axis_test.cpp fit/compare_test.cpp fit/circles_test.cpp)
 target_link_libraries(fit_test PRIVATE kx::fit)
 
 # Extraction end to end (generated mechanisms, and the real assemblies where ../shared is present).
 kx_add_test(extract_test fit/extract_test.cpp)
 target_link_libraries(extract_test PRIVATE kx::fit)
+
+# Point clouds: PCD/PLY reading and its checks, sampling, normals.
+kx_add_test(cloud_test cloud/cloud_test.cpp)
+target_link_libraries(cloud_test PRIVATE kx::cloud kx::mesh)
+
+# Extraction from point clouds end to end (library and command line).
+kx_add_test(cloud_extract_test cloud/cloud_extract_test.cpp)
+target_link_libraries(cloud_extract_test PRIVATE kx::cloud kx::fit)
+add_dependencies(cloud_extract_test kinex)

@@ -74,7 +74,7 @@ std::string to_json(const Model& m) {
     e["limits"] = limits_json(jt.limits);
     if (jt.type == "cylindrical") e["turn_limits"] = limits_json(jt.turn_limits);
     e["contact"] = {{"parts", jt.contact_parts},
-                    {"triangles", jt.contact_triangles},
+                    {jt.contact_points ? "points" : "triangles", jt.contact_triangles},
                     {"area", jt.contact_area},
                     {"surface", jt.surface}};
     ordered_json fit;
@@ -131,6 +131,10 @@ Model model_from_json(const std::string& text, const std::string& origin) {
         const auto& c = e["contact"];
         if (c.contains("parts") && c["parts"].size() == 2) jt.contact_parts = {c["parts"][0].get<std::string>(), c["parts"][1].get<std::string>()};
         if (c.contains("triangles") && c["triangles"].size() == 2) jt.contact_triangles = {c["triangles"][0].get<long>(), c["triangles"][1].get<long>()};
+        if (c.contains("points") && c["points"].size() == 2) {
+          jt.contact_triangles = {c["points"][0].get<long>(), c["points"][1].get<long>()};
+          jt.contact_points = true;
+        }
         jt.contact_area = c.value("area", 0.0);
         jt.surface = c.value("surface", "");
       }

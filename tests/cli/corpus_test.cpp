@@ -53,6 +53,22 @@ std::function<void(const kx::Model&, const std::string&)> lone_part(const std::s
   };
 }
 
+// A valid point cloud of one part of `points` points, touching nothing, with these warnings.
+std::function<void(const kx::Model&, const std::string&)> lone_cloud(const std::string& part, long points,
+                                                                     std::vector<std::string> warnings = {}) {
+  return [=](const kx::Model& m, const std::string& err) {
+    ASSERT_EQ(m.parts.size(), 1u);
+    EXPECT_EQ(m.parts[0].name, part);
+    EXPECT_EQ(m.parts[0].points, points);
+    EXPECT_EQ(m.isolated, std::vector<std::string>{part});
+    EXPECT_TRUE(m.joints.empty());
+    for (const auto& w : warnings) EXPECT_NE(err.find(w), std::string::npos) << "missing warning '" << w << "' in:\n" << err;
+    if (warnings.empty()) {
+      EXPECT_EQ(err.find("warning"), std::string::npos) << err;
+    }
+  };
+}
+
 void PrintTo(const Entry& e, std::ostream* os) { *os << e.name; }
 
 Entry bad(std::string name, std::string problem, std::vector<std::string> named = {}) {
@@ -173,6 +189,49 @@ const std::vector<Entry>& corpus() {
       bad("off_face_colours_without_coff.off", "off_face_colours_without_coff.off:21: more values than the face's 3 vertex indices"),
       bad("off_nan.off", "off_nan.off:10: 'nan' is not a finite number in float range"),
       bad("off_binary.off", "binary OFF is not supported"),
+      // ---- point clouds: PCD ----
+      bad("pcd_empty.pcd", ": empty file"),
+      bad("pcd_garbage_header.pcd", "not a PCD file (its header starts with 'Lorem')"),
+      bad("pcd_bad_header.pcd", "pcd_bad_header.pcd:3: SIZE lists 2 values, but FIELDS names 3"),
+      bad("pcd_no_data_line.pcd", "PCD header has no 'DATA' line (truncated?)"),
+      bad("pcd_bad_data_kind.pcd", "pcd_bad_data_kind.pcd:11: DATA 'compressed' is not ascii, binary or binary_compressed"),
+      bad("pcd_no_xyz.pcd", "pcd_no_xyz.pcd:3: no 'x' field (a point cloud needs x, y and z)"),
+      bad("pcd_integer_xyz.pcd", "pcd_integer_xyz.pcd:3: field 'x' must be TYPE F (SIZE 4 or 8) with COUNT 1"),
+      bad("pcd_huge_count.pcd", "pcd_huge_count.pcd:6: COUNT '2000000000' is not a whole number from 1 to 1048576"),
+      bad("pcd_points_mismatch.pcd", "pcd_points_mismatch.pcd:10: POINTS 25, but WIDTH x HEIGHT = 20 x 1 = 20 (count mismatch)"),
+      bad("pcd_truncated_binary.pcd", "declares 20 points (240 bytes of binary data) but the file has 144 bytes after the header (truncated)"),
+      bad("pcd_huge_points.pcd", "declares 2000000000 points (24000000000 bytes of binary data) but the file has 240 bytes after the header (truncated)"),
+      bad("pcd_ascii_huge_points.pcd", "declares 2000000000 points of 3 values, more than the 547 bytes after the header can hold (truncated?)"),
+      bad("pcd_ascii_truncated.pcd", "the file ends after 15 of 20 points (truncated?)"),
+      bad("pcd_ascii_short_line.pcd", "pcd_ascii_short_line.pcd:21: 2 values on the line, but a point has 3 (FIELDS and COUNT)"),
+      bad("pcd_ascii_garbage_number.pcd", "pcd_ascii_garbage_number.pcd:17: '1.O' is not a number (field 'x')"),
+      bad("pcd_nan.pcd", "pcd_nan.pcd:19: point 7 has a non-finite coordinate (nan)"),
+      bad("pcd_inf_binary.pcd", "point 3 has a non-finite coordinate (inf)"),
+      bad("pcd_coords_1e30.pcd", "pcd_coords_1e30.pcd:16: point 4 has an absurd coordinate (1e+30; limit 1e+09 model units)"),
+      bad("pcd_too_few_points.pcd", "only 5 points (a cloud part needs at least 10)"),
+      bad("pcd_compressed_truncated.pcd", "binary_compressed data says 248 compressed bytes, but the file has 124 bytes after the sizes (truncated)"),
+      bad("pcd_compressed_size_mismatch.pcd",
+          "binary_compressed data says 252 bytes uncompressed, but the header declares 20 points (240 bytes uncompressed)"),
+      bad("pcd_compressed_huge.pcd", "declares 20000000 points (240000000 bytes uncompressed), more than 248 LZF-compressed bytes can expand to"),
+      bad("pcd_compressed_corrupt.pcd", "binary_compressed data is corrupt (it does not decompress to the declared size)"),
+      good("pcd_ascii_normals.pcd", lone_cloud("pcd_ascii_normals", 200)),
+      good("pcd_binary_compressed.pcd", lone_cloud("pcd_binary_compressed", 200)),
+      good("pcd_nan_normals.pcd", lone_cloud("pcd_nan_normals", 200, {"2 of 200 normals in the file are not usable (non-finite or zero); normals estimated"})),
+      // ---- point clouds: PLY without faces, folders ----
+      bad("ply_cloud_truncated.ply", "PLY header declares 20 vertex elements, more than the 156 bytes after the header can hold (truncated?)"),
+      bad("ply_cloud_nan.ply", "point 6 has a non-finite coordinate (nan)"),
+      bad("ply_cloud_edge_element.ply", "ply_cloud_edge_element.ply:8: element 'edge' is not supported in a point-cloud PLY"),
+      good("ply_cloud_ascii.ply", lone_cloud("ply_cloud_ascii", 200)),
+      bad("cloud_duplicate_names", "duplicate part name 'a'", {"cloud_duplicate_names/a.pcd", "cloud_duplicate_names/a.ply"}),
+      bad("cloud_folder_part", "is a folder, not a point-cloud file", {"cloud_folder_part/sub.pcd"}),
+      bad("cloud_mixed_with_mesh", "mixes mesh files", {"cloud_mixed_with_mesh/mesh.stl", "cloud_mixed_with_mesh/cloud.pcd"}),
+      good("cloud_folder",
+           [](const kx::Model& m, const std::string& err) {
+             EXPECT_EQ(names(m.parts), (std::vector<std::string>{"left", "right"}));
+             for (const auto& p : m.parts) EXPECT_EQ(p.points, 200);
+             EXPECT_EQ(m.isolated, (std::vector<std::string>{"left", "right"}));
+             EXPECT_EQ(err.find("warning"), std::string::npos) << err;
+           }),
   };
   return entries;
 }
@@ -228,6 +287,22 @@ TEST_P(Corpus, InfoExitsTheSameWay) {
   }
 }
 
+// Point clouds through `kinex info`: one row per part with its point count and where its normals came from.
+TEST(CorpusClouds, InfoListsPartsPointsAndNormals) {
+  const std::vector<std::pair<std::string, std::vector<std::string>>> cases = {
+      {"pcd_ascii_normals.pcd", {"1 point-cloud parts", "pcd_ascii_normals", " 200 file"}},
+      {"pcd_binary_compressed.pcd", {"pcd_binary_compressed", " 200 estimated"}},
+      {"ply_cloud_ascii.ply", {"ply_cloud_ascii", " 200 file"}},
+      {"cloud_folder", {"2 point-cloud parts", "left", "right", " 200 estimated"}},
+  };
+  for (const auto& [name, lines] : cases) {
+    const kxt::Run r = kxt::run_kinex({"info", kCorpus + "/" + name});
+    expect_clean_exit(r);
+    EXPECT_EQ(r.code, 0) << r.err;
+    for (const auto& l : lines) EXPECT_NE(r.out.find(l), std::string::npos) << name << ": missing '" << l << "' in:\n" << r.out;
+  }
+}
+
 std::string test_name(const ::testing::TestParamInfo<Entry>& info) {
   std::string n;
   for (char c : info.param.name) n += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
@@ -257,6 +332,19 @@ TEST(CorpusRuntime, PipeNamedLikeAMeshIsRefusedNotWaitedOn) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("asm/pipe.stl: not a regular file"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(d.file("m.json")));
+}
+
+TEST(CorpusRuntime, PipeNamedLikeACloudIsRefusedNotWaitedOn) {
+  kxt::TempDir d;
+  fs::create_directories(d.path() / "asm");
+  fs::copy_file(kCorpus + "/pcd_ascii_normals.pcd", d.path() / "asm" / "a.pcd");
+  ASSERT_EQ(::mkfifo((d.path() / "asm" / "pipe.pcd").c_str(), 0600), 0);
+  for (const char* cmd : {"info", "extract"}) {
+    const kxt::Run r = kxt::run_kinex({cmd, (d.path() / "asm").string()});
+    expect_clean_exit(r);
+    EXPECT_EQ(r.code, 1) << cmd;
+    EXPECT_NE(r.err.find("asm/pipe.pcd: not a regular file"), std::string::npos) << cmd << ": " << r.err;
+  }
 }
 
 TEST(CorpusRuntime, LinkToADeviceIsRefusedNotReadForever) {

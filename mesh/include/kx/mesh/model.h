@@ -26,7 +26,8 @@ struct ModelJoint {
   std::optional<Limits> turn_limits;   ///< cylindrical only
   // contact
   std::array<std::string, 2> contact_parts;
-  std::array<long, 2> contact_triangles{0, 0};
+  std::array<long, 2> contact_triangles{0, 0};  ///< contact elements of each side: triangles, or points
+  bool contact_points = false;                   ///< the contact was read from point clouds
   double contact_area = 0;
   std::string surface;  ///< cylinder | plane | sphere | mixed
   // fit

@@ -1,0 +1,36 @@
+#include "input.h"
+
+#include "kx/cloud/cloud.h"
+#include "kx/cloud/geometry.h"
+#include "kx/gpu/contacts.h"
+#include "kx/mesh/io.h"
+
+#include <cstdio>
+#include <iostream>
+
+namespace kx::cli {
+
+Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool urdf) {
+  Extracted x;
+  if (cloud::is_cloud_input(input)) {
+    if (urdf) throw UsageError(input + ": point clouds carry no meshes for the URDF's links; write json");
+    x.cloud = true;
+    cloud::CloudAssembly c = cloud::read_cloud_assembly(input);
+    c.units = units;
+    for (const auto& w : c.warnings) std::cerr << "warning: " << w << "\n";
+    cloud::CloudStats stats;
+    const auto g = cloud::cloud_geometry(c, &stats);
+    std::fprintf(stderr, "%zu clouds; point spacing %.4g %s, noise %.3g %s\n", c.parts.size(), stats.spacing, c.units.c_str(), stats.noise,
+                 c.units.c_str());
+    x.result = fit::extract(*g, opt);
+  } else {
+    gpu::prepare_backend(opt.backend);
+    x.mesh = read_assembly(input, {units});
+    for (const auto& w : x.mesh.warnings) std::cerr << "warning: " << w << "\n";
+    x.result = fit::extract(x.mesh, opt);
+  }
+  for (const auto& w : x.result.warnings) std::cerr << "warning: " << w << "\n";
+  return x;
+}
+
+}  // namespace kx::cli

@@ -1,0 +1,22 @@
+// Reading an extraction's input, whichever kind it is: a mesh assembly or per-part point clouds.
+#pragma once
+
+#include "kx/fit/extract.h"
+#include "kx/mesh/mesh.h"
+
+#include <string>
+
+namespace kx::cli {
+
+struct Extracted {
+  fit::ExtractResult result;
+  Assembly mesh;       ///< the mesh assembly read (empty for point clouds)
+  bool cloud = false;  ///< the input was point clouds
+};
+
+/// Reads `input` (point clouds when cloud::is_cloud_input says so, else meshes), prints the reader's
+/// warnings on stderr and extracts. `urdf`: the caller will write URDF, which needs meshes (UsageError
+/// for clouds, before anything is read).
+Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool urdf);
+
+}  // namespace kx::cli

@@ -1,0 +1,303 @@
+// Normals of a point cloud (PCL's plane fit of the k nearest neighbours over a FLANN k-d tree), their
+// outward orientation (Hoppe et al., "Surface reconstruction from unorganized points", 1992: propagation
+// along the minimum spanning tree of the k-NN graph), and the point spacing.
+//
+// The neighbours are searched with FLANN directly, once per point, and shared by the normal fit and the
+// orientation graph: PCL's search wrapper (pcl::search::KdTree, which NormalEstimation queries) opens an
+// OpenMP parallel region for every single query in Debian's build, which costs about 4 us a query, three
+// times the search itself. The normal of each neighbourhood is pcl::computePointNormal, the routine
+// NormalEstimation applies to the same neighbours.
+#include "kx/cloud/cloud.h"
+
+#include <flann/algorithms/dist.h>
+#include <flann/algorithms/kdtree_single_index.h>
+#include <pcl/features/normal_3d.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <queue>
+#include <thread>
+#include <vector>
+
+namespace kx::cloud {
+namespace {
+
+unsigned threads() { return std::max(1u, std::thread::hardware_concurrency()); }
+
+// Runs body(i) for i in [0, n) on every core, in contiguous chunks.
+template <class F>
+void parallel_for(std::size_t n, F&& body) {
+  const unsigned nt = static_cast<unsigned>(std::min<std::size_t>(threads(), std::max<std::size_t>(1, n / 1024)));
+  auto run = [&](unsigned t) {
+    for (std::size_t i = n * t / nt, e = n * (t + 1) / nt; i < e; ++i) body(i);
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < nt; ++t) pool.emplace_back(run, t);
+  run(0);
+  for (auto& th : pool) th.join();
+}
+
+using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+
+// The points in Morton (Z-curve) order of their bounding box: neighbours in space are mostly neighbours
+// in memory, which makes the k-d tree searches and the graph walks several times faster on large clouds
+// than in the order of the file (often random for scans and samples).
+std::vector<Eigen::Index> spatial_order(const Vertices& P) {
+  const Eigen::Index n = P.rows();
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) order[static_cast<std::size_t>(i)] = i;
+  if (n == 0) return order;
+  const Eigen::RowVector3d lo = P.colwise().minCoeff(), ext = P.colwise().maxCoeff() - lo;
+  const double scale = ext.maxCoeff() > 0 ? 2097151.0 / ext.maxCoeff() : 0;  // 21 bits per axis
+  auto spread = [](std::uint64_t v) {  // the bits of v, two zeros between each
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffull;
+    v = (v | v << 16) & 0x1f0000ff0000ffull;
+    v = (v | v << 8) & 0x100f00f00f00f00full;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ull;
+    v = (v | v << 2) & 0x1249249249249249ull;
+    return v;
+  };
+  std::vector<std::uint64_t> code(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    std::uint64_t c = 0;
+    for (int a = 0; a < 3; ++a) c |= spread(static_cast<std::uint64_t>((P(i, a) - lo(a)) * scale)) << a;
+    code[static_cast<std::size_t>(i)] = c;
+  }
+  std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) {
+    return code[static_cast<std::size_t>(a)] < code[static_cast<std::size_t>(b)];
+  });
+  return order;
+}
+
+Vertices rows_in(const Vertices& P, const std::vector<Eigen::Index>& order) {
+  Vertices Q(P.rows(), 3);
+  for (std::size_t i = 0; i < order.size(); ++i) Q.row(static_cast<Eigen::Index>(i)) = P.row(order[i]);
+  return Q;
+}
+
+// The part's points as PCL points, about their centroid (so float keeps the resolution of doubles far
+// from the origin).
+Cloud to_pcl(const Vertices& P) {
+  const Eigen::RowVector3d c = P.colwise().mean();
+  Cloud cloud;
+  cloud.resize(static_cast<std::size_t>(P.rows()));
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    const Eigen::RowVector3d q = P.row(i) - c;
+    cloud[static_cast<std::size_t>(i)] = pcl::PointXYZ(static_cast<float>(q(0)), static_cast<float>(q(1)), static_cast<float>(q(2)));
+  }
+  return cloud;
+}
+
+// The k nearest points of every point of the cloud (itself among them), k per row; squared distances in d2
+// when given. An exact search over a single k-d tree, run on every core.
+std::vector<int> all_knn(const Cloud& cloud, int k, std::vector<float>* d2 = nullptr) {
+  const std::size_t n = cloud.size(), kk = static_cast<std::size_t>(k);
+  std::vector<float> xyz(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    xyz[3 * i] = cloud[i].x;
+    xyz[3 * i + 1] = cloud[i].y;
+    xyz[3 * i + 2] = cloud[i].z;
+  }
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> index(flann::Matrix<float>(xyz.data(), n, 3), flann::KDTreeSingleIndexParams(12, false));
+  index.buildIndex();
+  std::vector<int> nbr(n * kk, -1);
+  if (d2) d2->assign(n * kk, std::numeric_limits<float>::infinity());
+  const flann::SearchParams params(-1, 0, false);
+  parallel_for(n, [&](std::size_t i) {
+    thread_local std::vector<std::size_t> idx;
+    thread_local std::vector<float> dist;
+    idx.resize(kk);
+    dist.resize(kk);
+    flann::KNNSimpleResultSet<float> rs(kk);
+    index.findNeighbors(rs, &xyz[3 * i], params);
+    rs.copy(idx.data(), dist.data(), kk, false);
+    for (std::size_t a = 0; a < kk && a < n; ++a) {
+      nbr[i * kk + a] = static_cast<int>(idx[a]);
+      if (d2) (*d2)[i * kk + a] = dist[a];
+    }
+  });
+  return nbr;
+}
+
+std::string where(const CloudPart& p) { return p.source.empty() ? "part '" + p.name + "'" : p.source + " (part '" + p.name + "')"; }
+
+// Orients N (unit or zero rows; zero = no normal) consistently over the symmetric k-NN graph and
+// outward per connected component. nbr holds k neighbours per point (itself possibly among them).
+void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) {
+  const std::size_t n = static_cast<std::size_t>(P.rows());
+  // Symmetric adjacency (CSR).
+  std::vector<std::size_t> start(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int a = 0; a < k; ++a) {
+      const int j = nbr[i * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)];
+      if (j < 0 || static_cast<std::size_t>(j) == i) continue;
+      ++start[i + 1];
+      ++start[static_cast<std::size_t>(j) + 1];
+    }
+  for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  std::vector<int> adj(start[n]);
+  {
+    std::vector<std::size_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t i = 0; i < n; ++i)
+      for (int a = 0; a < k; ++a) {
+        const int j = nbr[i * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)];
+        if (j < 0 || static_cast<std::size_t>(j) == i) continue;
+        adj[fill[i]++] = j;
+        adj[fill[static_cast<std::size_t>(j)]++] = static_cast<int>(i);
+      }
+  }
+  auto valid = [&](std::size_t i) { return N.row(static_cast<Eigen::Index>(i)).squaredNorm() > 0.5; };
+  auto weight = [&](std::size_t i, std::size_t j) -> float {
+    if (!valid(i) || !valid(j)) return 1.0f;
+    return static_cast<float>(1.0 - std::abs(N.row(static_cast<Eigen::Index>(i)).dot(N.row(static_cast<Eigen::Index>(j)))));
+  };
+
+  std::vector<int> comp(n, -1);
+  std::vector<char> done(n, 0);
+  std::vector<float> key(n, 2.0f);
+  std::vector<int> parent(n, -1);
+  std::vector<std::size_t> members;
+  for (std::size_t s0 = 0; s0 < n; ++s0) {
+    if (comp[s0] >= 0) continue;
+    // The connected component of s0, its centroid.
+    members.clear();
+    members.push_back(s0);
+    comp[s0] = static_cast<int>(s0);
+    for (std::size_t q = 0; q < members.size(); ++q)
+      for (std::size_t e = start[members[q]]; e < start[members[q] + 1]; ++e) {
+        const std::size_t j = static_cast<std::size_t>(adj[e]);
+        if (comp[j] < 0) {
+          comp[j] = static_cast<int>(s0);
+          members.push_back(j);
+        }
+      }
+    Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+    for (std::size_t i : members) c += P.row(static_cast<Eigen::Index>(i));
+    c /= static_cast<double>(members.size());
+    // Seed: the point farthest from the centroid that has a normal.
+    std::size_t seed = members.front();
+    double far = -1;
+    for (std::size_t i : members) {
+      const double d = (P.row(static_cast<Eigen::Index>(i)) - c).squaredNorm();
+      if (valid(i) && d > far) far = d, seed = i;
+    }
+    if (far < 0) {  // no normal anywhere in the component: point away from its centroid
+      for (std::size_t i : members) {
+        Eigen::RowVector3d d = P.row(static_cast<Eigen::Index>(i)) - c;
+        N.row(static_cast<Eigen::Index>(i)) = d.norm() > 0 ? Eigen::RowVector3d(d.normalized()) : Eigen::RowVector3d(0, 0, 1);
+      }
+      continue;
+    }
+    // Prim's minimum spanning tree from the seed; each point takes its tree parent's side.
+    using Item = std::pair<float, int>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
+    key[seed] = 0;
+    heap.push({0.0f, static_cast<int>(seed)});
+    while (!heap.empty()) {
+      const auto [w, vi] = heap.top();
+      heap.pop();
+      const std::size_t v = static_cast<std::size_t>(vi);
+      if (done[v] || w > key[v]) continue;
+      done[v] = 1;
+      if (parent[v] >= 0) {
+        const Eigen::Index u = parent[v];
+        const Eigen::Index r = static_cast<Eigen::Index>(v);
+        if (!valid(v)) N.row(r) = N.row(u);
+        else if (N.row(u).dot(N.row(r)) < 0) N.row(r) = -N.row(r);
+      }
+      for (std::size_t e = start[v]; e < start[v + 1]; ++e) {
+        const std::size_t j = static_cast<std::size_t>(adj[e]);
+        if (done[j]) continue;
+        const float wj = weight(v, j);
+        if (wj < key[j]) {
+          key[j] = wj;
+          parent[j] = static_cast<int>(v);
+          heap.push({wj, static_cast<int>(j)});
+        }
+      }
+    }
+    // The side: the points farthest from the centroid (the farthest 1 %, at least one) point away from it
+    // on balance. There the surface faces away from the inside whatever the shape (cavities included).
+    std::vector<std::pair<double, std::size_t>> by_distance;
+    by_distance.reserve(members.size());
+    for (std::size_t i : members) by_distance.emplace_back((P.row(static_cast<Eigen::Index>(i)) - c).squaredNorm(), i);
+    const std::size_t m = std::max<std::size_t>(1, members.size() / 100);
+    std::nth_element(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(m - 1), by_distance.end(),
+                     [](const auto& a, const auto& b) { return a.first > b.first; });
+    double vote = 0;
+    for (std::size_t t = 0; t < m; ++t) {
+      const Eigen::Index i = static_cast<Eigen::Index>(by_distance[t].second);
+      const Eigen::RowVector3d d = P.row(i) - c;
+      if (d.norm() > 0) vote += d.normalized().dot(N.row(i));
+    }
+    if (vote < 0)
+      for (std::size_t i : members) N.row(static_cast<Eigen::Index>(i)) = -N.row(static_cast<Eigen::Index>(i));
+  }
+}
+
+}  // namespace
+
+void estimate_normals(CloudPart& part, int k) {
+  if (k < 3) throw UsageError("normal estimation needs at least 3 neighbours, not " + std::to_string(k));
+  const Eigen::Index n = part.P.rows();
+  if (n < kMinCloudPoints)
+    throw InputError(where(part) + ": only " + std::to_string(n) + " points (a cloud part needs at least " + std::to_string(kMinCloudPoints) + ")");
+  k = static_cast<int>(std::min<Eigen::Index>(k, n));
+  // Everything runs on the points in spatial order; the normals are put back in the part's order at the end.
+  const std::vector<Eigen::Index> order = spatial_order(part.P);
+  const Vertices P = rows_in(part.P, order);
+  const Cloud cloud = to_pcl(P);
+  const std::vector<int> nbr = all_knn(cloud, k);
+  // Each point's normal: the least-squares plane of its neighbours (a zero row where they give none).
+  Vertices N(n, 3);
+  parallel_for(static_cast<std::size_t>(n), [&](std::size_t i) {
+    thread_local pcl::Indices idx;
+    idx.clear();
+    for (int a = 0; a < k; ++a)
+      if (const int j = nbr[i * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)]; j >= 0) idx.push_back(j);
+    Eigen::Vector4f plane;
+    float curvature = 0;
+    const Eigen::Index r = static_cast<Eigen::Index>(i);
+    if (pcl::computePointNormal(cloud, idx, plane, curvature)) {
+      const Eigen::RowVector3d v(plane[0], plane[1], plane[2]);
+      const double len = v.norm();
+      if (std::isfinite(len) && len > 1e-12) {
+        N.row(r) = v / len;
+        return;
+      }
+    }
+    N.row(r).setZero();
+  });
+  orient(P, N, nbr, k);
+  part.N.resize(n, 3);
+  for (std::size_t i = 0; i < order.size(); ++i) part.N.row(order[i]) = N.row(static_cast<Eigen::Index>(i));
+  part.normals_from_file = false;
+}
+
+double point_spacing(const CloudAssembly& c) {
+  std::vector<float> d;
+  for (const auto& p : c.parts) {
+    const std::size_t n = static_cast<std::size_t>(p.P.rows());
+    if (n < 2) continue;
+    std::vector<float> d2;
+    const std::vector<int> nbr = all_knn(to_pcl(rows_in(p.P, spatial_order(p.P))), 2, &d2);
+    for (std::size_t i = 0; i < n; ++i) {
+      // The nearest other point (a duplicate of this one may come first, at distance 0).
+      float best = std::numeric_limits<float>::infinity();
+      for (std::size_t a = 0; a < 2; ++a)
+        if (nbr[2 * i + a] >= 0 && static_cast<std::size_t>(nbr[2 * i + a]) != i) best = std::min(best, d2[2 * i + a]);
+      d.push_back(std::sqrt(best));
+    }
+  }
+  if (d.empty()) return 0;
+  auto mid = d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2);
+  std::nth_element(d.begin(), mid, d.end());
+  return static_cast<double>(*mid);
+}
+
+}  // namespace kx::cloud

@@ -1,0 +1,105 @@
+// Extraction from point clouds end to end: the generator's mechanisms sampled, with noise and with
+// normals estimated as for a scan, through the same fitting and trial motions as meshes.
+#include "kx/cloud/cloud.h"
+#include "kx/cloud/geometry.h"
+#include "kx/fit/compare.h"
+#include "kx/fit/extract.h"
+#include "kx/mesh/synth.h"
+#include "testutil.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+// Samples a mechanism at `points` a part with noise `rel` times its joint radius, estimates the normals
+// again (a scan has none) and extracts.
+kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double rel, kx::cloud::CloudStats* stats) {
+  double radius = 5;
+  for (const auto& j : s.truth.joints)
+    if (j.radius) radius = *j.radius;
+  kx::cloud::SampleOptions so;
+  so.points = points;
+  so.noise = rel * radius;
+  so.seed = 7;
+  kx::cloud::CloudAssembly c = kx::cloud::sample(s.assembly, so);
+  for (auto& p : c.parts) kx::cloud::estimate_normals(p);
+  const auto g = kx::cloud::cloud_geometry(c, stats);
+  return kx::fit::extract(*g, {});
+}
+
+// The bounds at noise 0.5 % of the radius: type right, axis within 0.1 degrees and 0.05 of the
+// radius. 30 000 points a part (the benchmark's 50 000 take longer), normals estimated.
+TEST(CloudExtract, GeneratedMechanismsAtHalfAPercentNoise) {
+  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"}) {
+    SCOPED_TRACE(kind);
+    kx::synth::Options o;
+    o.seed = 1;
+    const auto s = kx::synth::make(kind, o);
+    kx::cloud::CloudStats st;
+    const auto r = from_cloud(s, 30000, 0.005, &st);
+    ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+    EXPECT_EQ(r.model.links.size(), s.truth.links.size());
+    const auto c = kx::fit::compare(s.truth, r.model, 0.1, 1e9);
+    for (const auto& row : c.joints) {
+      EXPECT_TRUE(row.types_agree) << row.type_a << " read as " << row.type_b;
+      ASSERT_TRUE(row.angle_deg.has_value());
+      EXPECT_LT(*row.angle_deg, 0.1);
+    }
+    for (const auto& tj : s.truth.joints)
+      if (tj.type != "prismatic")
+        for (const auto& row : c.joints) {
+          ASSERT_TRUE(row.offset.has_value());
+          EXPECT_LT(*row.offset, 0.05 * *tj.radius);
+        }
+    // The cloud parts are reported with their point counts; contacts count points, not triangles.
+    EXPECT_EQ(r.model.parts[0].points, 30000);
+    EXPECT_EQ(r.model.parts[0].triangles, -1);
+    for (const auto& j : r.model.joints) EXPECT_TRUE(j.contact_points);
+  }
+}
+
+// The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
+// distance from the local plane, one coordinate's worth), and sets the tolerance. Without noise what is
+// left is the surfaces' sag over a neighbourhood (about 0.01 mm at this spacing on a 5.6 mm tube).
+TEST(CloudExtract, ToleranceFollowsSpacingAndNoise) {
+  kx::synth::Options o;
+  o.seed = 2;
+  const auto s = kx::synth::make("cylindrical", o);
+  kx::cloud::CloudStats clean, noisy;
+  from_cloud(s, 20000, 0, &clean);
+  const auto r = from_cloud(s, 20000, 0.01, &noisy);
+  const double sigma = 0.01 * *s.truth.joints[0].radius;
+  EXPECT_LT(clean.noise, 0.25 * sigma);
+  EXPECT_NEAR(noisy.noise, sigma, 0.2 * sigma);
+  EXPECT_GT(noisy.spacing, 0);
+  EXPECT_DOUBLE_EQ(r.model.tolerance, kx::cloud::default_tolerance(noisy));
+  EXPECT_DOUBLE_EQ(kx::cloud::default_tolerance(noisy), std::max(0.5 * noisy.spacing, 4 * noisy.noise));
+}
+
+// From the command line: sample, extract both, compare.
+TEST(CloudExtract, SampleExtractCompareFromTheCli) {
+  kxt::TempDir tmp;
+  ASSERT_EQ(kxt::run_kinex({"synth", "revolute", "-o", tmp.file("mesh"), "--seed", "3"}).code, 0);
+  ASSERT_EQ(kxt::run_kinex({"extract", tmp.file("mesh"), "-o", tmp.file("mesh.json"), "--backend", "cpu"}).code, 0);
+  const auto sampled = kxt::run_kinex({"sample", tmp.file("mesh"), "-o", tmp.file("cloud"), "--points", "30000", "--noise", "0.01"});
+  ASSERT_EQ(sampled.code, 0) << sampled.err;
+  const auto ex = kxt::run_kinex({"extract", tmp.file("cloud"), "-o", tmp.file("cloud.json")});
+  ASSERT_EQ(ex.code, 0) << ex.err;
+  EXPECT_NE(ex.err.find("point spacing"), std::string::npos) << ex.err;
+  const auto cmp = kxt::run_kinex({"compare", tmp.file("mesh.json"), tmp.file("cloud.json")});
+  EXPECT_EQ(cmp.code, 0) << cmp.out << cmp.err;
+  EXPECT_NE(cmp.out.find("revolute"), std::string::npos);
+  EXPECT_NE(cmp.out.find("match:"), std::string::npos);
+  // A 0-degree limit cannot be met by two independent readings: exit 5.
+  EXPECT_EQ(kxt::run_kinex({"compare", tmp.file("mesh.json"), tmp.file("cloud.json"), "--deg", "0"}).code, 5);
+  // URDF needs meshes.
+  EXPECT_EQ(kxt::run_kinex({"extract", tmp.file("cloud"), "-o", tmp.file("x.urdf")}).code, 2);
+  // A missing model is bad input.
+  EXPECT_EQ(kxt::run_kinex({"compare", tmp.file("mesh.json"), tmp.file("none.json")}).code, 1);
+}
+
+}  // namespace
