@@ -20,6 +20,9 @@ namespace kx::fit {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
+// A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
+// a press fit: rigid.
+constexpr double kPressedShare = 0.25;
 
 // Contact triangles of one side of one part pair, split into smooth patches.
 struct Patch {
@@ -320,6 +323,19 @@ class Extractor {
       for (auto& p : patches(pb, tb)) all.push_back(std::move(p));
     }
     r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
+    // Pressed together: where a good share of the contact is interference (faces passed each other by more than
+    // the tolerance), the two are fitted into one another and rigid; trial motions from an overlap
+    // that deep would say nothing.
+    double overlap = 0;
+    for (const Contact* c : cs) overlap += c->overlap_area;
+    if (overlap > 0 && overlap >= kPressedShare * r.area) {
+      std::ostringstream why;
+      why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
+      r.type = "fixed";
+      r.reason = why.str();
+      r.surface = "mixed";
+      return r;
+    }
 
     // Surface kind of the contact: what its significant patches are.
     const double significant = 0.02 * r.area;

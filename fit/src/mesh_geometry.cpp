@@ -4,11 +4,16 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <iterator>
 #include <map>
 #include <set>
 
 namespace kx::fit {
 namespace {
+
+// How deep faces may have passed each other, in tolerances, and still be read as pressed together
+// rather than as a part sunk into another (0.4 mm at a 0.02 mm tolerance).
+constexpr double kPressDepth = 20;
 
 class MeshGeometry final : public Geometry {
  public:
@@ -29,9 +34,50 @@ class MeshGeometry final : public Geometry {
 
   std::vector<Contact> contacts(double tolerance) override {
     gpu::ContactResult cr = engine_.contacts(tolerance);
+    std::map<std::pair<int, int>, Contact> by_pair;
+    for (auto& c : cr.pairs) by_pair[{c.a, c.b}] = {c.a, c.b, std::move(c.tris_a), std::move(c.tris_b), c.area, c.centroid, 0};
+    // Press fits: faces that have passed each other by more than the tolerance (up to kPressDepth
+    // tolerances) are in contact too, and their area is recorded as interference.
+    std::vector<Eigen::AlignedBox3d> box(a_.parts.size());
+    for (std::size_t i = 0; i < a_.parts.size(); ++i)
+      for (Eigen::Index v = 0; v < a_.parts[i].V.rows(); ++v) box[i].extend(Eigen::Vector3d(a_.parts[i].V.row(v).transpose()));
+    const int n = part_count();
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j) {
+        if (!box[static_cast<std::size_t>(i)].intersects(box[static_cast<std::size_t>(j)])) continue;
+        const auto oi = engine_.overlap(i, j, tolerance, kPressDepth * tolerance);
+        if (oi.empty()) continue;
+        const auto oj = engine_.overlap(j, i, tolerance, kPressDepth * tolerance);
+        if (oj.empty()) continue;
+        Contact& c = by_pair[{i, j}];
+        c.a = i;
+        c.b = j;
+        auto merge = [](std::vector<std::int32_t>& into, const std::vector<std::int32_t>& more) {
+          std::vector<std::int32_t> u;
+          std::set_union(into.begin(), into.end(), more.begin(), more.end(), std::back_inserter(u));
+          into = std::move(u);
+        };
+        merge(c.elems_a, oi);
+        merge(c.elems_b, oj);
+        c.overlap_area = std::min(area(i, oi), area(j, oj));
+        const double aa = area(i, c.elems_a), ab = area(j, c.elems_b);
+        c.area = std::min(aa, ab);
+        const int side = aa <= ab ? i : j;
+        const auto& es = aa <= ab ? c.elems_a : c.elems_b;
+        Eigen::Vector3d wc = Eigen::Vector3d::Zero();
+        double w = 0;
+        const Part& p = at(side);
+        for (std::int32_t f : es) {
+          const Eigen::Vector3d x = p.V.row(p.F(f, 0)), y = p.V.row(p.F(f, 1)), z = p.V.row(p.F(f, 2));
+          const double af = 0.5 * (y - x).cross(z - x).norm();
+          wc += af * (x + y + z) / 3.0;
+          w += af;
+        }
+        c.centroid = w > 0 ? Eigen::Vector3d(wc / w) : wc;
+      }
     std::vector<Contact> out;
-    out.reserve(cr.pairs.size());
-    for (auto& c : cr.pairs) out.push_back({c.a, c.b, std::move(c.tris_a), std::move(c.tris_b), c.area, c.centroid});
+    out.reserve(by_pair.size());
+    for (auto& [k, c] : by_pair) out.push_back(std::move(c));
     return out;
   }
 

@@ -268,6 +268,28 @@ void ContactEngine::set_reach(double reach) {
   impl_->baselines.clear();
 }
 
+std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth, double max_depth, double facing_angle_deg) const {
+  const int n = static_cast<int>(impl_->a.parts.size());
+  if (i < 0 || i >= n || j < 0 || j >= n || i == j) throw UsageError("overlap: parts " + std::to_string(i) + ", " + std::to_string(j));
+  const Part& pi = impl_->a.parts[static_cast<std::size_t>(i)];
+  const Part& pj = impl_->a.parts[static_cast<std::size_t>(j)];
+  const ObbTree& tj = *impl_->trees[static_cast<std::size_t>(j)];
+  const Eigen::AlignedBox3d& box = impl_->boxes[static_cast<std::size_t>(j)];
+  const double cos_facing = std::cos(facing_angle_deg * std::numbers::pi / 180.0);
+  std::vector<std::int32_t> out;
+  for (Eigen::Index f = 0; f < pi.F.rows(); ++f) {
+    const Eigen::Vector3d a = pi.V.row(pi.F(f, 0)), b = pi.V.row(pi.F(f, 1)), c = pi.V.row(pi.F(f, 2));
+    const Eigen::Vector3d centroid = (a + b + c) / 3.0;
+    if (!box.contains(centroid)) continue;  // inside j means inside its box
+    const Nearest near = closest(pj.V, pj.F, tj, centroid, max_depth);
+    if (!near.found || !near.inside || near.dist <= min_depth) continue;
+    const Eigen::Vector3d nf = (b - a).cross(c - a);
+    if (nf.norm() == 0 || nf.normalized().dot(near.normal) > -cos_facing) continue;
+    out.push_back(static_cast<std::int32_t>(f));
+  }
+  return out;
+}
+
 double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius) const {
   const Part& q = impl_->a.parts.at(static_cast<std::size_t>(part));
   const Nearest n = closest(q.V, q.F, *impl_->trees[static_cast<std::size_t>(part)], p, radius);

@@ -79,6 +79,7 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
         out.dist = best;
         // A point in the nearest face's plane (|side| ~ 0) is on the boundary, not inside.
         out.inside = side < -1e-6;
+        out.normal = Eigen::Vector3d(nrm.x, nrm.y, nrm.z);
       }
     }
   }

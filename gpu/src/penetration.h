@@ -14,6 +14,7 @@ struct Nearest {
   double dist = 0;        ///< distance to the surface (capped search: see closest())
   bool inside = false;    ///< the point is behind the nearest face (inside the solid)
   bool found = false;     ///< a face lies within the search radius
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  ///< the nearest face's unit outward normal
 };
 
 /// Nearest surface point of part (V, F, tree) to p within radius; inside is judged by the nearest face's

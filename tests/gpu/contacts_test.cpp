@@ -287,3 +287,26 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
     EXPECT_EQ(cpu.pairs.size(), expected);
   }
 }
+
+// A press fit: cube a's +x face lies 0.3 inside cube b (faces passed each other), which the contact test
+// within a tolerance of 0.01 does not see; overlap() finds the two triangles of that face, and only
+// within the depth window asked for.
+TEST(Overlap, FacesPassedEachOtherAreFound) {
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("a", 4.0));
+  a.parts.push_back(kxt::cube("b", 4.0, {3.7, 0.0, 0.0}));
+  a.reports.resize(2);
+  const kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
+  EXPECT_TRUE(e.contacts(0.01).pairs.empty());
+  const auto oa = e.overlap(0, 1, 0.01, 1.0);
+  ASSERT_EQ(oa.size(), 2u);
+  for (std::int32_t f : oa)
+    for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(a.parts[0].V(a.parts[0].F(f, k), 0), 4.0);
+  const auto ob = e.overlap(1, 0, 0.01, 1.0);
+  ASSERT_EQ(ob.size(), 2u);
+  for (std::int32_t f : ob)
+    for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(a.parts[1].V(a.parts[1].F(f, k), 0), 3.7);
+  EXPECT_TRUE(e.overlap(0, 1, 0.5, 1.0).empty());   // not deeper than 0.5
+  EXPECT_TRUE(e.overlap(0, 1, 0.01, 0.2).empty());  // beyond the window
+  EXPECT_THROW(e.overlap(0, 0, 0.01, 1.0), kx::UsageError);
+}

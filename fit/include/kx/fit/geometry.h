@@ -34,6 +34,9 @@ struct Contact {
   std::vector<std::int32_t> elems_a, elems_b;
   double area = 0;                          ///< contact area (the smaller side's), model units squared
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  /// Of that area, the part where the sides interfere: elements inside the other part deeper than the
+  /// tolerance (a press fit), included in the element lists.
+  double overlap_area = 0;
 };
 
 class Geometry {

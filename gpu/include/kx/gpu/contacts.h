@@ -85,6 +85,11 @@ class ContactEngine {
   /// necessarily the largest): enough to say "collides", and much cheaper when it does.
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                               const std::vector<int>& obstacles, double stop_above = INFINITY) const;
+  /// Interference: the triangles of part i whose centroid lies inside part j deeper than min_depth and
+  /// at most max_depth below j's surface, facing j's nearest face (normals within facing_angle_deg of
+  /// opposed): one side of a press fit, which the contact test (within the tolerance) does not see.
+  std::vector<std::int32_t> overlap(int i, int j, double min_depth, double max_depth, double facing_angle_deg = 60) const;
+
   /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
   double distance(int part, const Eigen::Vector3d& p, double radius) const;
 
