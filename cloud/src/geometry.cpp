@@ -354,6 +354,21 @@ class CloudGeometry final : public fit::Geometry {
     return inc[quorum - 1];
   }
 
+  double inside_share(int i, int j, double min_depth) const override {
+    // Points of i below j's local surface by more than min_depth, by area.
+    const CloudPart& p = cp(i);
+    double in = 0, total = 0;
+    for (long r = 0; r < p.P.rows(); ++r) {
+      const double w = pd(i).area[static_cast<std::size_t>(r)];
+      total += w;
+      const Eigen::Vector3d x = p.P.row(r).transpose();
+      if (!pd(j).box.contains(x)) continue;
+      const Plane pl = plane(j, x);
+      if (pl.ok && pl.d < -min_depth && pl.lateral <= 2 * pd(j).spacing - pl.d) in += w;
+    }
+    return total > 0 ? in / total : 0;
+  }
+
   double distance(int part, const Eigen::Vector3d& x, double cap) const override {
     const Plane pl = plane(part, x);
     if (!pl.ok) return cap;

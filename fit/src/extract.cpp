@@ -23,6 +23,9 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
 // a press fit: rigid.
 constexpr double kPressedShare = 0.25;
+// Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
+// (the mesh geometry's interference window).
+constexpr double kPressDepthTolerances = 20;
 
 // Contact triangles of one side of one part pair, split into smooth patches.
 struct Patch {
@@ -641,8 +644,28 @@ class Extractor {
     for (int l : links) names[l] = link_name(l);
     std::set<int> touched;
     for (const auto& [k, c] : contacts_) touched.insert(k.first), touched.insert(k.second);
+    // Not touching, or sunk into another part with no contact that faces: say which, and guess nothing.
+    std::set<int> sunk_pair;
+    for (int i = 0; i < static_cast<int>(info_.size()); ++i) {
+      if (touched.count(i)) continue;
+      int into = -1;
+      double share = 0;
+      for (int j = 0; j < static_cast<int>(info_.size()); ++j)
+        if (j != i) {
+          const double s = g_.inside_share(i, j, kPressDepthTolerances * tol_);
+          if (s > share) share = s, into = j;
+        }
+      if (into < 0 || share < 0.2) continue;
+      std::ostringstream why;
+      why << "lies inside " << info_[static_cast<std::size_t>(into)].name << " (" << static_cast<int>(std::lround(100 * share))
+          << " % of its surface deeper than " << kPressDepthTolerances << " tolerances) with no contact that faces: not read; check its pose";
+      m.unresolved.push_back({{info_[static_cast<std::size_t>(i)].name, info_[static_cast<std::size_t>(into)].name}, why.str()});
+      warnings.push_back("part " + info_[static_cast<std::size_t>(i)].name + " " + why.str());
+      sunk_pair.insert(i);
+      sunk_pair.insert(into);
+    }
     for (int i = 0; i < static_cast<int>(info_.size()); ++i)
-      if (!touched.count(i)) m.isolated.push_back(info_[static_cast<std::size_t>(i)].name);
+      if (!touched.count(i) && !sunk_pair.count(i)) m.isolated.push_back(info_[static_cast<std::size_t>(i)].name);
 
     // Groups of touching links, each with its root.
     UnionFind groups(info_.size());

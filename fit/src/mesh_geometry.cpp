@@ -174,9 +174,23 @@ class MeshGeometry final : public Geometry {
     return engine_.penetration_increase(moving, R, t, obstacles, stop_above);
   }
   double distance(int part, const Eigen::Vector3d& p, double cap) const override { return engine_.distance(part, p, cap); }
+  double inside_share(int i, int j, double min_depth) const override {
+    const Part& p = at(i);
+    std::vector<std::int32_t> all(static_cast<std::size_t>(p.F.rows()));
+    for (std::size_t f = 0; f < all.size(); ++f) all[f] = static_cast<std::int32_t>(f);
+    const double total = area(i, all);
+    // Any facing (180 degrees): depth, not contact, is the question.
+    const double diag = (box_of(j).diagonal()).norm();
+    return total > 0 ? area(i, engine_.overlap(i, j, min_depth, diag, 180)) / total : 0;
+  }
 
  private:
   const Part& at(int i) const { return a_.parts[static_cast<std::size_t>(i)]; }
+  Eigen::AlignedBox3d box_of(int i) const {
+    Eigen::AlignedBox3d b;
+    for (Eigen::Index v = 0; v < at(i).V.rows(); ++v) b.extend(Eigen::Vector3d(at(i).V.row(v).transpose()));
+    return b;
+  }
   const Assembly& a_;
   gpu::ContactEngine engine_;
   std::vector<double> volume_;

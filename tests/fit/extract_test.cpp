@@ -283,3 +283,21 @@ TEST(ExtractReal, ArmJointsMatchTheUrdf) {
   EXPECT_TRUE(bar_with_gripper) << kx::fit::joint_table(r.model);
   EXPECT_EQ(r.model.links.size(), 10u);
 }
+
+// A part sunk deep into another, with no contact that faces (a link 14 mm inside its neighbour): no
+// guess; the model says why, and does not call it isolated. A part apart is isolated.
+TEST(Extract, SunkPartIsReportedNotGuessed) {
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("block", 40.0));
+  a.parts.push_back(kxt::cube("sunk", 10.0, {14.0, 14.0, 14.0}));
+  a.parts.push_back(kxt::cube("apart", 10.0, {100.0, 0.0, 0.0}));
+  a.reports.resize(3);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  const auto r = kx::fit::extract(a, opt);
+  EXPECT_TRUE(r.model.joints.empty());
+  EXPECT_EQ(r.model.isolated, std::vector<std::string>{"apart"});
+  ASSERT_EQ(r.model.unresolved.size(), 1u) << kx::fit::joint_table(r.model);
+  EXPECT_EQ(r.model.unresolved[0].parts, (std::vector<std::string>{"sunk", "block"}));
+  EXPECT_NE(r.model.unresolved[0].reason.find("lies inside block (100 %"), std::string::npos) << r.model.unresolved[0].reason;
+}

@@ -77,6 +77,9 @@ class Geometry {
   /// parts `obstacles` (and they it), model units; may stop early once above stop_above.
   virtual double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                                       const std::vector<int>& obstacles, double stop_above = INFINITY) = 0;
+  /// The share (0..1, by area) of part i's surface that lies inside part j deeper than min_depth: a part
+  /// sunk into another rather than touching it.
+  virtual double inside_share(int i, int j, double min_depth) const = 0;
   /// Distance from p to the part's surface, or `cap` where none of it is nearer.
   virtual double distance(int part, const Eigen::Vector3d& p, double cap) const = 0;
 };
