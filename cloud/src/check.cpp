@@ -107,7 +107,8 @@ PcdLayout check_pcd(std::string_view b, const std::string& origin) {
   std::optional<std::vector<std::string>> names;
   std::optional<std::vector<int>> sizes;
   std::optional<std::vector<char>> types;
-  std::optional<std::vector<std::uint64_t>> counts;
+  std::optional<std::vector<std::int64_t>> counts;
+  std::size_t counts_line = 0;
   std::optional<std::uint64_t> width, height, points;
   std::size_t names_line = 0, points_line = 0, data_line = 0;
   std::optional<PcdData> data;
@@ -176,9 +177,16 @@ PcdLayout check_pcd(std::string_view b, const std::string& origin) {
       if (counts) fail("repeated 'COUNT' line in the header");
       field_list("COUNT");
       counts.emplace();
+      counts_line = line_no;
       for (std::size_t i = 1; i < w.size(); ++i) {
-        std::uint64_t n = 0;
-        if (!to_count(w[i], n) || n < 1 || n > kMaxPcdPointBytes) fail("COUNT " + quoted(w[i]) + " is not a whole number from 1 to 1048576");
+        // PCL's writer gives padding ('_') a negative count where its fields are out of offset order: the
+        // offsets are running sums, and such a count steps back. Only padding may do that.
+        std::int64_t n = 0;
+        const std::string_view t = strip_plus(w[i]);
+        const auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), n);
+        const std::int64_t lim = static_cast<std::int64_t>(kMaxPcdPointBytes);
+        if (ec != std::errc() || p != t.data() + t.size() || n > lim || n < -lim || (n < 1 && (*names)[i - 1] != "_"))
+          fail("COUNT " + quoted(w[i]) + " is not a whole number from 1 to 1048576");
         counts->push_back(n);
       }
     } else if (kw == "WIDTH") {
@@ -220,19 +228,29 @@ PcdLayout check_pcd(std::string_view b, const std::string& origin) {
   L.data = *data;
   L.body = body;
   const std::size_t nf = names->size();
+  std::int64_t offset = 0;  // running, in bytes; a padding field may step back (see COUNT)
   for (std::size_t i = 0; i < nf; ++i) {
     PcdField f;
     f.name = (*names)[i];
     f.size = sizes ? (*sizes)[i] : 4;
     f.type = types ? (*types)[i] : 'F';
-    f.count = static_cast<std::uint32_t>(counts ? (*counts)[i] : 1);
-    f.offset = L.point_step;
+    f.count = counts ? (*counts)[i] : 1;
+    f.offset = offset;
     line_no = names_line;
     if (f.type == 'F' && f.size != 4 && f.size != 8) fail("field " + quoted(f.name) + " is TYPE F of SIZE " + std::to_string(f.size) + " (F needs 4 or 8)");
-    L.point_step += static_cast<std::size_t>(f.size) * f.count;
-    if (L.point_step > kMaxPcdPointBytes) fail("a point of more than " + std::to_string(kMaxPcdPointBytes) + " bytes (SIZE x COUNT over the fields)");
+    offset += f.size * f.count;
+    line_no = counts_line ? counts_line : names_line;
+    if (offset < 0 || offset > static_cast<std::int64_t>(kMaxPcdPointBytes))
+      fail("the fields' SIZE x COUNT sum to " + std::to_string(offset) + " bytes after field " + quoted(f.name) + " (0 to " +
+           std::to_string(kMaxPcdPointBytes) + " bytes a point)");
+    if (f.count < 0 && L.data != PcdData::binary) fail("a negative COUNT of padding is possible in binary data only");
     L.fields.push_back(std::move(f));
   }
+  L.point_step = static_cast<std::size_t>(offset);
+  for (const auto& f : L.fields)
+    if (f.name != "_" && f.offset + f.size * f.count > offset)
+      fail("field " + quoted(f.name) + " ends after the point's " + std::to_string(offset) + " bytes");
+  if (L.point_step == 0) fail("the fields take no bytes");
   auto index_of = [&](const char* n) {
     for (std::size_t i = 0; i < nf; ++i)
       if (L.fields[i].name == n) return static_cast<int>(i);
@@ -294,23 +312,23 @@ PcdLayout check_pcd(std::string_view b, const std::string& origin) {
     if (comp > have - 8)
       throw InputError(origin + ": binary_compressed data says " + std::to_string(comp) + " compressed bytes, but the file has " +
                        std::to_string(have - 8) + " bytes after the sizes (truncated)");
-    if (comp < have - 8)
+    if (comp < have - 8 && std::any_of(b.begin() + static_cast<std::ptrdiff_t>(body + 8 + comp), b.end(), [](char c) { return c != 0; }))
       throw InputError(origin + ": binary_compressed data says " + std::to_string(comp) + " compressed bytes, but the file has " +
-                       std::to_string(have - 8) + " bytes after the sizes (compressed size does not match the file)");
+                       std::to_string(have - 8) + " bytes after the sizes, not all of them zero padding (compressed size does not match the file)");
     // LZF writes at most 264 bytes per 3-byte back reference: about 88 times expansion at best.
     if (need > 0 && (comp == 0 || need > 100 * static_cast<std::uint64_t>(comp) + 64))
       throw InputError(origin + ": " + declares + ", more than " + std::to_string(comp) + " LZF-compressed bytes can expand to (corrupt)");
   } else {
     // ascii: one line of values per point; blank lines are skipped.
     std::size_t per_point = 0;
-    for (const auto& f : L.fields) per_point += f.count;
+    for (const auto& f : L.fields) per_point += static_cast<std::size_t>(f.count);
     if (L.points > (have + 1) / (2 * per_point) + 1)
       throw InputError(origin + ": " + std::string("declares ") + std::to_string(L.points) + " points of " + std::to_string(per_point) +
                        " values, more than the " + std::to_string(have) + " bytes after the header can hold (truncated?)");
     std::vector<int> role(per_point, 0);  // 1..3: x y z; 0: other
     std::vector<const PcdField*> field_of(per_point);
     for (std::size_t i = 0, t = 0; i < nf; ++i)
-      for (std::uint32_t c = 0; c < L.fields[i].count; ++c, ++t) {
+      for (std::int64_t c = 0; c < L.fields[i].count; ++c, ++t) {
         field_of[t] = &L.fields[i];
         const int fi = static_cast<int>(i);
         role[t] = fi == L.x ? 1 : fi == L.y ? 2 : fi == L.z ? 3 : 0;
@@ -359,15 +377,39 @@ PcdLayout check_pcd(std::string_view b, const std::string& origin) {
       throw InputError(origin + ": the file ends after " + std::to_string(idx) + " of " + std::to_string(L.points) + " points (truncated?)");
   }
 
+  // The header for PCL: ascii as declared (the values' order on the line); binary as its layout, the
+  // fields in offset order with padding ('_', U 1) of positive counts between them, since PCL's reader
+  // takes a negative count as a huge unsigned one. Fields that overlap are corrupt.
+  std::vector<PcdField> listed;
+  if (L.data == PcdData::ascii) {
+    listed = L.fields;
+  } else {
+    std::vector<const PcdField*> real;
+    for (const auto& f : L.fields)
+      if (f.name != "_" && f.count > 0) real.push_back(&f);
+    std::stable_sort(real.begin(), real.end(), [](const PcdField* a, const PcdField* b) { return a->offset < b->offset; });
+    std::int64_t at = 0;
+    auto pad = [&](std::int64_t n) {
+      if (n > 0) listed.push_back({"_", 1, 'U', n, at});
+      at += n;
+    };
+    for (const PcdField* f : real) {
+      if (f->offset < at) throw InputError(origin + ": field " + quoted(f->name) + " overlaps the field before it in the point's bytes (corrupt header)");
+      pad(f->offset - at);
+      listed.push_back(*f);
+      at = f->offset + f->size * f->count;
+    }
+    pad(static_cast<std::int64_t>(L.point_step) - at);
+  }
   std::ostringstream hd;
   hd << "VERSION 0.7\nFIELDS";
-  for (const auto& f : L.fields) hd << ' ' << f.name;
+  for (const auto& f : listed) hd << ' ' << f.name;
   hd << "\nSIZE";
-  for (const auto& f : L.fields) hd << ' ' << f.size;
+  for (const auto& f : listed) hd << ' ' << f.size;
   hd << "\nTYPE";
-  for (const auto& f : L.fields) hd << ' ' << f.type;
+  for (const auto& f : listed) hd << ' ' << f.type;
   hd << "\nCOUNT";
-  for (const auto& f : L.fields) hd << ' ' << f.count;
+  for (const auto& f : listed) hd << ' ' << f.count;
   hd << "\nWIDTH " << L.width << "\nHEIGHT " << L.height << "\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << L.points << "\nDATA " << type_name(L.data)
     << "\n";
   L.canonical_header = hd.str();
@@ -421,8 +463,8 @@ void check_ply_cloud(std::string_view bytes, const std::string& origin) {
     auto fail = [&](const std::string& what) { throw InputError(origin + ":" + std::to_string(line_no) + ": " + what); };
     if (w[1] == "face") {
       if (n > 0) fail("a PLY with faces is a mesh, not a point cloud");
-    } else if (w[1] != "vertex") {
-      fail("element " + quoted(w[1]) + " is not supported in a point-cloud PLY (only 'vertex', and an empty 'face')");
+    } else if (w[1] != "vertex" && w[1] != "camera") {  // PCL's writer adds a camera element
+      fail("element " + quoted(w[1]) + " is not supported in a point-cloud PLY (only 'vertex', 'camera' and an empty 'face')");
     }
   }
 }

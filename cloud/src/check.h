@@ -14,8 +14,8 @@ struct PcdField {
   std::string name;
   int size = 4;          ///< bytes per value: 1, 2, 4 or 8
   char type = 'F';       ///< I (signed), U (unsigned), F (floating point)
-  std::uint32_t count = 1;
-  std::size_t offset = 0;  ///< bytes from the start of a point (binary layout)
+  std::int64_t count = 1;  ///< values; padding ('_') may step back with a negative count in binary data
+  std::int64_t offset = 0;  ///< bytes from the start of a point (binary layout): the running sum of SIZE x COUNT
 };
 
 enum class PcdData { ascii, binary, binary_compressed };
@@ -45,8 +45,8 @@ inline constexpr std::size_t kMaxPcdPointBytes = std::size_t{1} << 20;
 /// POINTS = WIDTH x HEIGHT, fields x y z present as F 4 or F 8 with COUNT 1, and the body against the
 /// header: ascii one line of the declared values per point, each a number of its type, no more and no
 /// fewer lines than POINTS; binary POINTS x point bytes, then only zeros (PCL's writer pads); and
-/// binary_compressed its two sizes, the compressed one within the file and the uncompressed one the
-/// header's, within what LZF can expand.
+/// binary_compressed its two sizes, the compressed one within the file (then only zeros) and the
+/// uncompressed one the header's, within what LZF can expand.
 /// Non-finite and absurd (beyond 1e9) x y z values in ascii are reported with the point's index.
 PcdLayout check_pcd(std::string_view bytes, const std::string& origin);
 
@@ -61,7 +61,7 @@ struct PlyKind {
 PlyKind scan_ply_header(std::string_view head);
 
 /// Checks a point-cloud PLY: the mesh reader's full check of header and body (check_ply_header), and
-/// elements limited to 'vertex' and an empty 'face'.
+/// elements limited to 'vertex', 'camera' (PCL writes one) and an empty 'face'.
 void check_ply_cloud(std::string_view bytes, const std::string& origin);
 
 }  // namespace kx::cloud::detail

@@ -237,6 +237,30 @@ TEST(CloudPcd, ReadsAsciiCompressedAndPly) {
   EXPECT_NEAR((f.parts[1].P.row(0) - f.parts[0].P.row(0)).norm(), 30.0, 1e-5);
 }
 
+TEST(CloudPcd, ReadsWhatPclWrites) {
+  // Written by PCL 1.13 (tests/corpus): a PCLPointCloud2 of PointXYZRGBNormal as binary (padding with a
+  // negative COUNT where the fields are out of offset order, and the file a page longer than its data)
+  // and as binary_compressed (also padded to a page), and a PointNormal as binary PLY with PCL's camera
+  // element. The same 50 points and normals in each.
+  const auto a = kx::cloud::read_cloud_assembly(kCorpus + "/pcd_pcl_padded_binary.pcd");
+  const auto b = kx::cloud::read_cloud_assembly(kCorpus + "/pcd_pcl_padded_compressed.pcd");
+  const auto c = kx::cloud::read_cloud_assembly(kCorpus + "/ply_cloud_pcl_camera.ply");
+  for (const auto* x : {&a, &b, &c}) {
+    ASSERT_EQ(x->parts.size(), 1u);
+    ASSERT_EQ(x->parts[0].P.rows(), 50);
+    EXPECT_TRUE(x->parts[0].normals_from_file);
+    EXPECT_TRUE(x->warnings.empty());
+  }
+  EXPECT_TRUE(a.parts[0].P == b.parts[0].P);
+  EXPECT_TRUE(a.parts[0].P == c.parts[0].P);
+  EXPECT_TRUE(a.parts[0].N == c.parts[0].N);
+  // On the sphere of radius 10 they were made on, normals along the positions.
+  for (Eigen::Index i = 0; i < 50; ++i) {
+    EXPECT_NEAR(a.parts[0].P.row(i).norm(), 10.0, 1e-5);
+    EXPECT_NEAR(a.parts[0].N.row(i).dot(a.parts[0].P.row(i) / 10.0), 1.0, 1e-6);
+  }
+}
+
 TEST(CloudPcd, UnusableNormalsInTheFileAreEstimatedWithAWarning) {
   const auto a = kx::cloud::read_cloud_assembly(kCorpus + "/pcd_nan_normals.pcd");
   EXPECT_FALSE(a.parts[0].normals_from_file);
