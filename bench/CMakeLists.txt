@@ -18,3 +18,7 @@ add_executable(kx_bench_extract extract_accuracy.cpp)
 target_link_libraries(kx_bench_extract PRIVATE kx::fit kx::mesh kx::gpu)
 target_compile_definitions(kx_bench_extract PRIVATE KX_BENCH_SHARED="${PROJECT_SOURCE_DIR}/../shared")
 kx_warnings(kx_bench_extract)
+
+add_executable(kx_bench_cloud cloud_accuracy.cpp)
+target_link_libraries(kx_bench_cloud PRIVATE kx::cloud kx::fit kx::mesh)
+kx_warnings(kx_bench_cloud)
