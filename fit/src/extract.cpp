@@ -23,6 +23,8 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
 // a press fit: rigid.
 constexpr double kPressedShare = 0.25;
+// A cylinder sample's normal within this cosine (about 20 degrees) of radial about the fitted axis.
+constexpr double kRadialCos = 0.94;
 // Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
 // (the mesh geometry's interference window).
 constexpr double kPressDepthTolerances = 20;
@@ -425,6 +427,25 @@ class Extractor {
         }
         if (s.size() < 6) continue;
         CylinderFit f = fit_cylinder(s, ref->gauss.direction);
+        if (f.ok) {
+          // Samples whose normal is not radial about the fitted axis are not on the cylinder (a D-shaft's
+          // flat that a patch of estimated normals ran into): fit again without them.
+          OrientedPoints on;
+          for (std::size_t k = 0; k < s.size(); ++k) {
+            const Eigen::Vector3d v = s.p[k] - f.point;
+            const Eigen::Vector3d radial = v - v.dot(f.direction) * f.direction;
+            if (radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= kRadialCos) {
+              on.p.push_back(s.p[k]);
+              on.n.push_back(s.n[k]);
+              on.w.push_back(s.w[k]);
+              if (!s.on_surface.empty()) on.on_surface.push_back(s.on_surface[k]);
+            }
+          }
+          if (on.size() >= 6 && on.size() < s.size()) {
+            const CylinderFit g = fit_cylinder(on, f.direction);
+            if (g.ok) f = g;
+          }
+        }
         if (f.ok && (!best || f.rms < best->rms)) best = f;
       }
       if (best) {
