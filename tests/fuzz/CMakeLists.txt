@@ -1,4 +1,4 @@
-# libFuzzer targets: the byte-level parsers (mesh/src/parse.h) and the part check (check_part), each
+# libFuzzer targets: the byte-level parsers (mesh/src/parse.h, cloud/src/check.h) and the part check (check_part), each
 # built with -fsanitize=fuzzer,address,undefined. The mesh sources they reach are compiled here with the
 # same instrumentation; OpenMesh (not instrumented) is kept out. Configure with CC=clang CXX=clang++.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -13,9 +13,16 @@ target_link_libraries(kx_fuzz_mesh PUBLIC Eigen3::Eigen)
 target_compile_options(kx_fuzz_mesh PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
 kx_warnings(kx_fuzz_mesh)
 
-foreach(target fuzz_stl fuzz_obj fuzz_ply_off fuzz_check)
+# The point-cloud checks (cloud/src/check.cpp: bytes only, no PCL), on the mesh ones they build upon.
+add_library(kx_fuzz_cloud STATIC ${PROJECT_SOURCE_DIR}/cloud/src/check.cpp)
+target_include_directories(kx_fuzz_cloud PUBLIC ${PROJECT_SOURCE_DIR}/cloud/src)
+target_link_libraries(kx_fuzz_cloud PUBLIC kx_fuzz_mesh)
+target_compile_options(kx_fuzz_cloud PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
+kx_warnings(kx_fuzz_cloud)
+
+foreach(target fuzz_stl fuzz_obj fuzz_ply_off fuzz_check fuzz_pcd)
   add_executable(${target} ${target}.cpp)
-  target_link_libraries(${target} PRIVATE kx_fuzz_mesh)
+  target_link_libraries(${target} PRIVATE kx_fuzz_mesh kx_fuzz_cloud)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer ${KX_SANITIZE})
   kx_warnings(${target})
