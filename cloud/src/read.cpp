@@ -3,6 +3,7 @@
 #include "kx/cloud/cloud.h"
 
 #include "check.h"
+#include "files.h"
 #include "internal.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
@@ -38,29 +39,9 @@ void quiet_pcl() {
 
 namespace {
 
-std::string lower_ext(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return e;
-}
-
-[[noreturn]] void missing(const std::string& path, const std::string& what) {
-  std::error_code ec;
-  if (fs::is_symlink(fs::symlink_status(path, ec)))
-    throw InputError(path + ": dangling symbolic link (its target '" + fs::read_symlink(path, ec).string() + "' does not exist)");
-  throw InputError(path + ": " + what);
-}
-
-// Only a regular file (or a link to one) is read: a folder, pipe or device would block or never end.
-void require_regular_file(const std::string& path) {
-  std::error_code ec;
-  const fs::file_status st = fs::status(path, ec);
-  if (ec && ec != std::errc::no_such_file_or_directory && ec != std::errc::not_a_directory)
-    throw InputError(path + ": cannot access (" + ec.message() + ")");
-  if (!fs::exists(st)) missing(path, "no such file");
-  if (fs::is_directory(st)) throw InputError(path + ": is a folder, not a point-cloud file");
-  if (!fs::is_regular_file(st)) throw InputError(path + ": not a regular file (a pipe, socket or device)");
-}
+using kx::detail::lower_ext;
+using kx::detail::missing;
+void require_regular_file(const std::string& path) { kx::detail::require_regular_file(path, "a point-cloud file"); }
 
 // At most `limit` bytes from the start of a regular file ("" for anything else, never blocking).
 std::string read_prefix(const std::string& path, std::size_t limit) {

@@ -7,6 +7,7 @@
 
 #include "kx/mesh/check.h"
 #include "kx/mesh/model.h"
+#include "files.h"
 #include "parse.h"
 
 #include <OpenMesh/Core/IO/IOManager.hh>
@@ -28,7 +29,7 @@
 namespace fs = std::filesystem;
 
 namespace kx {
-namespace {
+namespace detail {
 
 std::string lower_ext(const fs::path& p) {
   std::string e = p.extension().string();
@@ -36,7 +37,6 @@ std::string lower_ext(const fs::path& p) {
   return e;
 }
 
-// A path that does not exist: a dangling symbolic link says so and names its target.
 [[noreturn]] void missing(const std::string& path, const std::string& what) {
   std::error_code ec;
   if (fs::is_symlink(fs::symlink_status(path, ec)))
@@ -44,16 +44,23 @@ std::string lower_ext(const fs::path& p) {
   throw InputError(path + ": " + what);
 }
 
-// Only a regular file (or a link to one) is read: a folder, pipe or device would block or never end.
-void require_regular_file(const std::string& path) {
+void require_regular_file(const std::string& path, const std::string& kind) {
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
   if (ec && ec != std::errc::no_such_file_or_directory && ec != std::errc::not_a_directory)
     throw InputError(path + ": cannot access (" + ec.message() + ")");
   if (!fs::exists(st)) missing(path, "no such file");
-  if (fs::is_directory(st)) throw InputError(path + ": is a folder, not a mesh file");
+  if (fs::is_directory(st)) throw InputError(path + ": is a folder, not " + kind);
   if (!fs::is_regular_file(st)) throw InputError(path + ": not a regular file (a pipe, socket or device)");
 }
+
+}  // namespace detail
+
+namespace {
+
+using detail::lower_ext;
+using detail::missing;
+void require_regular_file(const std::string& path) { detail::require_regular_file(path, "a mesh file"); }
 
 std::string read_bytes(const std::string& path) {
   require_regular_file(path);
