@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -100,6 +101,36 @@ TEST(CloudExtract, SampleExtractCompareFromTheCli) {
   EXPECT_EQ(kxt::run_kinex({"extract", tmp.file("cloud"), "-o", tmp.file("x.urdf")}).code, 2);
   // A missing model is bad input.
   EXPECT_EQ(kxt::run_kinex({"compare", tmp.file("mesh.json"), tmp.file("none.json")}).code, 1);
+}
+
+}  // namespace
+
+namespace {
+
+// Bad input to the new commands: a clear message naming the file or flag, the documented exit code, and
+// nothing written.
+TEST(CloudExtract, SampleAndCompareRefuseBadInput) {
+  kxt::TempDir tmp;
+  ASSERT_EQ(kxt::run_kinex({"synth", "revolute", "-o", tmp.file("m")}).code, 0);
+  auto r = kxt::run_kinex({"sample", tmp.file("none"), "-o", tmp.file("o")});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(tmp.file("none") + ": no such file or folder"), std::string::npos) << r.err;
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"--points", "0"}, {"--noise", "-1"}, {"--noise", "nan"}}) {
+    std::vector<std::string> a{"sample", tmp.file("m"), "-o", tmp.file("o")};
+    a.insert(a.end(), bad.begin(), bad.end());
+    r = kxt::run_kinex(a);
+    EXPECT_EQ(r.code, 2) << bad[0] << " " << bad[1];
+    EXPECT_NE(r.err.find(bad[0]), std::string::npos) << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "o"));
+  kxt::write_text(tmp.file("empty.json"), "");
+  kxt::write_text(tmp.file("trunc.json"), "{\"format\": \"kinex-model/1\", \"joints\": [");
+  for (const char* f : {"empty.json", "trunc.json"}) {
+    r = kxt::run_kinex({"compare", tmp.file(f), tmp.file(f)});
+    EXPECT_EQ(r.code, 1) << f;
+    EXPECT_NE(r.err.find(tmp.file(f) + ": not a valid kinex model"), std::string::npos) << r.err;
+    EXPECT_TRUE(r.out.empty());
+  }
 }
 
 }  // namespace
