@@ -24,7 +24,7 @@ Extracted extract_input(const std::string& input, const std::string& units, cons
                  c.units.c_str());
     x.result = fit::extract(*g, opt);
   } else {
-    gpu::prepare_backend(opt.backend);
+    const gpu::BackendWarmup warmup(opt.backend);  // waits for the set-up on every way out, errors included
     x.mesh = read_assembly(input, {units});
     for (const auto& w : x.mesh.warnings) std::cerr << "warning: " << w << "\n";
     x.result = fit::extract(x.mesh, opt);

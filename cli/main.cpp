@@ -25,6 +25,7 @@
 #include <iostream>
 #include <limits>
 #include <new>
+#include <system_error>
 
 namespace {
 
@@ -71,7 +72,7 @@ int cmd_info(const std::string& input, const std::string& units) {
 int cmd_contacts(const std::string& input, const std::string& units, double tolerance, const std::string& backend,
                  const std::string& format) {
   const auto t0 = std::chrono::steady_clock::now();
-  kx::gpu::prepare_backend(kx::gpu::parse_backend(backend));
+  const kx::gpu::BackendWarmup warmup(kx::gpu::parse_backend(backend));  // waited for on every way out
   const kx::Assembly a = kx::read_assembly(input, {units});
   print_warnings(a);
   const double tol = tolerance > 0 ? tolerance : kx::gpu::default_tolerance(a);
@@ -305,6 +306,14 @@ int main(int argc, char** argv) {
     return kCannotRun;
   } catch (const std::bad_alloc&) {
     std::cerr << "kinex: cannot run: out of memory\n";
+    return kCannotRun;
+  } catch (const std::system_error& e) {
+    // A thread or a mapping that could not be had (a process or address-space limit).
+    if (e.code() == std::errc::resource_unavailable_try_again || e.code() == std::errc::not_enough_memory) {
+      std::cerr << "kinex: cannot run: out of memory (" << e.what() << ")\n";
+      return kCannotRun;
+    }
+    std::cerr << "kinex: internal error: " << e.what() << "\n";
     return kCannotRun;
   } catch (const std::exception& e) {
     std::cerr << "kinex: internal error: " << e.what() << "\n";

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace kx::gpu {
@@ -34,8 +35,9 @@ class PairBackend {
 };
 
 std::unique_ptr<PairBackend> make_cpu_backend();
-/// Starts finding the device and building the program in the background (make_opencl_backend waits).
-void start_opencl();
+/// Starts finding the device and building the program on a new thread, which the caller joins
+/// (make_opencl_backend waits for it too); an empty thread when the set-up was started before.
+std::thread start_opencl();
 /// Returns nullptr and sets why when no usable OpenCL device is there.
 std::unique_ptr<PairBackend> make_opencl_backend(std::string& why);
 

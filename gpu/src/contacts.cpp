@@ -1,3 +1,4 @@
+#include "kx/core/parallel.h"
 #include "kx/gpu/contacts.h"
 
 #include "backend.h"
@@ -24,8 +25,12 @@ Backend parse_backend(const std::string& s) {
   throw UsageError("--backend must be auto, opencl or cpu, not '" + s + "'");
 }
 
-void prepare_backend(Backend b) {
-  if (b != Backend::Cpu) start_opencl();
+BackendWarmup::BackendWarmup(Backend b) {
+  if (b != Backend::Cpu) thread_ = start_opencl();
+}
+
+BackendWarmup::~BackendWarmup() {
+  if (thread_.joinable()) thread_.join();
 }
 
 double default_tolerance(const Assembly& a) { return 2e-4 * bounds(a).diagonal(); }
@@ -225,18 +230,11 @@ ContactEngine::ContactEngine(const Assembly& a, Backend backend) : impl_(std::ma
   std::vector<std::size_t> order(n);
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return a.parts[x].F.rows() > a.parts[y].F.rows(); });
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t k; (k = next.fetch_add(1)) < n;) {
-      const Part& p = a.parts[order[k]];
-      impl_->trees[order[k]].emplace(p.V, p.F);
-      impl_->boxes[order[k]] = Eigen::AlignedBox3d(p.V.colwise().minCoeff().transpose(), p.V.colwise().maxCoeff().transpose());
-    }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), static_cast<unsigned>(n)); ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+  parallel_for(n, [&](std::size_t k) {
+    const Part& p = a.parts[order[k]];
+    impl_->trees[order[k]].emplace(p.V, p.F);
+    impl_->boxes[order[k]] = Eigen::AlignedBox3d(p.V.colwise().minCoeff().transpose(), p.V.colwise().maxCoeff().transpose());
+  });
 }
 
 ContactEngine::~ContactEngine() = default;

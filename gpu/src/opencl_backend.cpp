@@ -6,11 +6,15 @@
 #include "backend.h"
 #include "kernels/program_source.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cstdlib>
 #include <thread>
 #include <map>
 #include <mutex>
 #include <sstream>
+
+#include <sys/resource.h>
 
 namespace kx::gpu {
 namespace {
@@ -34,10 +38,32 @@ struct ClState {
   std::string error;  // why no device could be used, when that is so
 };
 
+// The address-space limit of this process (ulimit -v, or -d), in KiB; 0 when there is none.
+unsigned long long address_space_limit_kib() {
+  unsigned long long kib = 0;
+  for (int which : {RLIMIT_AS, RLIMIT_DATA}) {
+    rlimit r{};
+    if (::getrlimit(which, &r) == 0 && r.rlim_cur != RLIM_INFINITY) {
+      const unsigned long long k = static_cast<unsigned long long>(r.rlim_cur) / 1024;
+      kib = kib == 0 ? k : std::min(kib, k);
+    }
+  }
+  return kib;
+}
+
 ClState& state() {
   static ClState& s = *new ClState;  // never destroyed: a background start may still be running at exit
   static std::once_flag once;
   std::call_once(once, [] {
+    // PoCL compiles kernels with LLVM, which ends the process (abort, "LLVM ERROR: out of memory") when an
+    // allocation fails, at load time and at each kernel launch. Under an address-space limit that can happen
+    // with any input, so the driver is not loaded there: auto then runs the CPU backend.
+    if (const unsigned long long kib = address_space_limit_kib()) {
+      s.error = "an address-space limit is set (ulimit -v/-d " + std::to_string(kib) +
+                " KiB); the OpenCL driver is not started under one, since it aborts the process when it runs out of memory "
+                "(raise the limit with ulimit -v unlimited, or use --backend cpu)";
+      return;
+    }
     cl_uint np = 0;
     if (clGetPlatformIDs(0, nullptr, &np) != CL_SUCCESS || np == 0) {
       s.error = "no OpenCL platform is installed (an ICD such as pocl-opencl-icd)";
@@ -253,15 +279,21 @@ class ClBackend final : public PairBackend {
 
 }  // namespace
 
-void start_opencl() {
-  // Joined at exit, so the process never ends while the driver is being loaded.
-  struct Starter {
-    std::thread t{[] { state(); }};
-    ~Starter() {
-      if (t.joinable()) t.join();
-    }
-  };
-  static Starter starter;
+std::thread start_opencl() {
+  static std::atomic<bool> started{false};
+  if (started.exchange(true)) return {};
+  try {
+    return std::thread([] {
+      try {
+        state();
+      } catch (...) {
+        // Out of memory while loading the driver: state() is tried again, and fails with its reason, when an
+        // engine asks for the device.
+      }
+    });
+  } catch (const std::system_error&) {
+    return {};  // no thread to be had: the set-up runs when an engine first asks for the device
+  }
 }
 
 std::unique_ptr<PairBackend> make_opencl_backend(std::string& why) {

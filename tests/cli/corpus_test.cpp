@@ -7,7 +7,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cctype>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <mutex>
+#include <random>
+#include <thread>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -322,6 +330,64 @@ TEST(CorpusTable, CoversEveryEntry) {
   EXPECT_EQ(listed, present);
   EXPECT_GE(present.size(), 25u);
   EXPECT_TRUE(fs::is_symlink(kCorpus + "/dangling_symlink.stl")) << "the checkout must keep symbolic links";
+}
+
+// Every entry again and again, as a batch's workers meet bad files: several runs at a time on busy cores,
+// with the default backend (so the OpenCL set-up starts on a background thread while the input is read),
+// each entry's first run with a cold PoCL kernel cache and the rest with a warm one. Every run must end
+// with the entry's documented exit code: a run that prints its message and then dies at exit (the driver
+// still loading while static destructors run) shows here as a signal. KINEX_CORPUS_RUNS sets the runs per
+// bad entry (default 20; valid entries run a tenth as often, at least twice).
+TEST(CorpusRepeated, EveryRunEndsWithTheDocumentedExitCode) {
+  long runs = 20;
+  if (const char* v = std::getenv("KINEX_CORPUS_RUNS")) runs = std::max(1L, std::atol(v));
+  kxt::TempDir caches;
+  const std::string warm = caches.file("warm");
+  struct Job {
+    const Entry* e;
+    std::string cache;
+  };
+  std::vector<Job> jobs;
+  std::size_t cold = 0;
+  for (const Entry& e : corpus()) {
+    const long n = e.code == 0 ? std::max(2L, runs / 10) : runs;
+    for (long k = 0; k < n; ++k) jobs.push_back({&e, k == 0 ? caches.file("cold" + std::to_string(cold++)) : warm});
+  }
+  // Interleave the entries, so that cold and warm runs and slow and fast entries run beside each other.
+  std::mt19937 rng(17);
+  std::shuffle(jobs.begin(), jobs.end(), rng);
+  std::atomic<std::size_t> next{0};
+  std::mutex m;
+  std::map<std::string, std::map<int, long>> outcomes;  // entry -> exit code -> runs
+  std::vector<std::string> failures;
+  auto work = [&] {
+    for (std::size_t i; (i = next++) < jobs.size();) {
+      const Job& j = jobs[i];
+      kxt::TempDir out;
+      const kxt::Run r = kxt::run_kinex({"extract", kCorpus + "/" + j.e->name, "-o", out.file("m.json")}, {"POCL_CACHE_DIR=" + j.cache});
+      std::lock_guard<std::mutex> lock(m);
+      ++outcomes[j.e->name][r.code];
+      if (r.code != j.e->code && failures.size() < 20)
+        failures.push_back(j.e->name + ": exit " + std::to_string(r.code) + " (expected " + std::to_string(j.e->code) + "):\n" + r.err);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < 4; ++t) pool.emplace_back(work);
+  for (auto& t : pool) t.join();
+  long total = 0, wrong = 0;
+  for (const auto& [name, codes] : outcomes)
+    for (const auto& [code, n] : codes) {
+      total += n;
+      const Entry* e = nullptr;
+      for (const Entry& x : corpus())
+        if (x.name == name) e = &x;
+      if (e && code != e->code) wrong += n;
+    }
+  EXPECT_EQ(total, static_cast<long>(jobs.size()));
+  EXPECT_EQ(wrong, 0) << "of " << total << " runs";
+  for (const auto& f : failures) ADD_FAILURE() << f;
+  std::printf("%ld runs over %zu corpus entries (%zu with a cold kernel cache), %ld with another exit code than documented\n", total,
+              corpus().size(), cold, wrong);
 }
 
 // Entries that cannot be committed: made here, at run time.

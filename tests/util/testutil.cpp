@@ -59,32 +59,40 @@ std::string read_text(const std::string& path) {
   return s.str();
 }
 
-namespace {
-std::string quote(const std::string& a) {
+std::string shell_quote(const std::string& a) {
   std::string q = "'";
   for (char c : a) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
-}  // namespace
 
-Run run_kinex(const std::vector<std::string>& args) {
+Run run_shell(const std::string& command) {
   TempDir tmp;
-  std::string cmd = quote(KINEX_BINARY);
-  for (const auto& a : args) {
-    cmd += ' ';
-    cmd += quote(a);
-  }
-  cmd += " >";
-  cmd += quote(tmp.file("out"));
-  cmd += " 2>";
-  cmd += quote(tmp.file("err"));
-  cmd += " </dev/null";
+  const std::string cmd = "( " + command + " ) >" + shell_quote(tmp.file("out")) + " 2>" + shell_quote(tmp.file("err")) + " </dev/null";
   const int st = std::system(cmd.c_str());
   Run r;
   r.code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
   r.out = read_text(tmp.file("out"));
   r.err = read_text(tmp.file("err"));
   return r;
+}
+
+Run run_kinex(const std::vector<std::string>& args, const std::vector<std::string>& env) {
+  // exec: the shell's exit status is kinex's own (128 + signal when a signal ended it).
+  std::string cmd = "exec ";
+  if (!env.empty()) {
+    cmd.append("env");
+    for (const auto& e : env) {
+      cmd.push_back(' ');
+      cmd.append(shell_quote(e));
+    }
+    cmd.push_back(' ');
+  }
+  cmd.append(shell_quote(KINEX_BINARY));
+  for (const auto& a : args) {
+    cmd += ' ';
+    cmd += shell_quote(a);
+  }
+  return run_shell(cmd);
 }
 
 std::string shared_dir() {

@@ -38,8 +38,13 @@ struct Run {
   int code = -1;
   std::string out, err;
 };
-/// Runs the built kinex with the given arguments (each shell-quoted here).
-Run run_kinex(const std::vector<std::string>& args);
+/// Runs the built kinex with the given arguments (each shell-quoted here), and with the environment
+/// variables `env` (NAME=VALUE each) set for it alone. Safe to call from several threads at once.
+Run run_kinex(const std::vector<std::string>& args, const std::vector<std::string>& env = {});
+/// Runs a shell command line; its exit code (128 + signal when killed) and output.
+Run run_shell(const std::string& command);
+/// `a` quoted for the shell.
+std::string shell_quote(const std::string& a);
 
 /// The shared data folder (../shared), or empty when absent (as on a user's fresh clone).
 std::string shared_dir();

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace kx::gpu {
@@ -22,9 +23,22 @@ enum class Backend { Auto, OpenCL, Cpu };
 /// Parses auto|opencl|cpu; throws UsageError otherwise.
 Backend parse_backend(const std::string& s);
 
-/// Starts the OpenCL device and program in the background, so that their start-up overlaps reading the
-/// input; a later engine with backend auto or opencl uses them. Does nothing for Backend::Cpu.
-void prepare_backend(Backend b);
+/// Starts the OpenCL device and program in the background while it lives, so that their start-up
+/// overlaps reading the input; a later engine with backend auto or opencl uses them. Does nothing for
+/// Backend::Cpu, nor when the set-up has already been started. The destructor waits for the set-up it
+/// started: the process must not exit while the driver is being loaded (its libraries register static
+/// destructors from that thread, which exit() would run under it), so keep one in the scope that reads
+/// the input, and every way out of that scope, an exception included, waits.
+class BackendWarmup {
+ public:
+  explicit BackendWarmup(Backend b);
+  ~BackendWarmup();
+  BackendWarmup(const BackendWarmup&) = delete;
+  BackendWarmup& operator=(const BackendWarmup&) = delete;
+
+ private:
+  std::thread thread_;
+};
 
 struct ContactOptions {
   double tolerance = 0;            ///< model units; <= 0 takes default_tolerance() of the assembly
