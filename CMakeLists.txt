@@ -40,6 +40,7 @@ function(kx_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra)
 endfunction()
 
+add_subdirectory(core)
 add_subdirectory(mesh)
 add_subdirectory(gpu)
 add_subdirectory(fit)

@@ -4,6 +4,7 @@
 
 #include "input.h"
 
+#include "kx/core/parallel.h"
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
@@ -151,12 +152,6 @@ std::string format_duration(double secs) {
   return buf;
 }
 
-int number_of_cores() {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
-  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-}
 
 /// The formats in a fixed order (json, then urdf), each once.
 std::vector<std::string> normalised_formats(const std::vector<std::string>& formats) {
@@ -275,6 +270,14 @@ void remove_temporaries(const fs::path& dir) {
         fs::remove(it->path(), rm);
       }
   }
+}
+
+/// Removes the URDF mesh folder of a worker that did not finish its URDF (a worker killed between its
+/// meshes and its URDF leaves whole meshes that no URDF names).
+void remove_orphan_meshes(const fs::path& dir) {
+  std::error_code ec;
+  if (fs::exists(model_path(dir, "urdf"), ec) || !fs::is_directory(meshes_dir(dir), ec)) return;
+  fs::remove_all(meshes_dir(dir), ec);
 }
 
 // ---- rows and summaries -----------------------------------------------------------------------------
@@ -610,6 +613,7 @@ void settle(Row& r, Worker& w, int st, const fs::path& dir, const std::vector<st
   }
   if (r.status != "ok") {
     remove_temporaries(dir);
+    remove_orphan_meshes(dir);
     if (w.created_dir) {
       std::error_code ec;
       fs::remove(dir, ec);  // only when empty
@@ -702,7 +706,7 @@ int run_batch(const BatchArgs& a) {
   if (a.timeout < 0 || !std::isfinite(a.timeout)) throw UsageError("--timeout must be 0 or a positive number of seconds");
   const std::vector<std::string> formats = normalised_formats(a.formats);
   const auto [shard_k, shard_n] = a.shard.empty() ? std::pair<long, long>{1, 1} : parse_shard(a.shard);
-  const std::size_t jobs = static_cast<std::size_t>(a.jobs > 0 ? a.jobs : number_of_cores());
+  const std::size_t jobs = a.jobs > 0 ? static_cast<std::size_t>(a.jobs) : hardware_threads();
 
   // Inputs in sorted path order; names over the whole list, so an assembly keeps its folder in every shard.
   std::vector<std::string> inputs = a.inputs;
@@ -724,7 +728,8 @@ int run_batch(const BatchArgs& a) {
   const fs::path out(a.out);
   std::error_code ec;
   fs::create_directories(out, ec);
-  if (!fs::is_directory(out, ec)) throw InputError(a.out + ": cannot create the output folder" + (ec ? " (" + ec.message() + ")" : ""));
+  std::error_code is_dir;
+  if (!fs::is_directory(out, is_dir)) throw InputError(a.out + ": cannot create the output folder" + (ec ? " (" + ec.message() + ")" : ""));
   const std::map<std::string, Counts> earlier = earlier_counts(out);
 
   SignalScope signals;
@@ -769,6 +774,10 @@ int run_batch(const BatchArgs& a) {
       r.error = dir.string() + ": exists and is not a folder";
       return finish_row(r);
     }
+    // What a batch killed outright (SIGKILL, a lost node) left of this row: its workers' temporaries and
+    // meshes without their URDF.
+    remove_temporaries(dir);
+    remove_orphan_meshes(dir);
     w.created_dir = fs::create_directory(dir, e);
     if (e) {
       r.status = "failed";
@@ -783,67 +792,81 @@ int run_batch(const BatchArgs& a) {
     running.push_back(std::move(w));
   };
 
-  while (!g_stop) {
-    while (!g_stop && running.size() < jobs && next < rows.size()) start(next++);
-    if (running.empty() && next >= rows.size()) break;
-
-    const auto now = Clock::now();
-    int wait_ms = 200;
-    if (a.timeout > 0)
-      for (const Worker& w : running) {
-        const double left = a.timeout - std::chrono::duration<double>(now - w.start).count();
-        wait_ms = std::clamp(static_cast<int>(std::ceil(left * 1000)), 0, wait_ms);
-      }
-    std::vector<pollfd> fds;
-    for (const Worker& w : running)
-      for (int fd : {w.fd_out, w.fd_err})
-        if (fd >= 0) fds.push_back(pollfd{fd, POLLIN, 0});
-    ::poll(fds.data(), fds.size(), wait_ms);
+  // Stops every running worker and removes what it had begun: on an interrupt, and before an error (such
+  // as a full disk under the summaries) leaves this function.
+  auto stop_workers = [&] {
     for (Worker& w : running) {
-      drain(w.fd_out, w.out, 0);
-      drain(w.fd_err, w.err, kKeepStderr);
+      ::kill(-w.pid, SIGKILL);
+      reap(w.pid);
+      close_fd(w.fd_out);
+      close_fd(w.fd_err);
+      const fs::path dir = out / rows[w.row].name;
+      remove_temporaries(dir);
+      remove_orphan_meshes(dir);
+      std::error_code e;
+      if (w.created_dir) fs::remove(dir, e);
     }
+    running.clear();
+  };
 
-    const auto t = Clock::now();
-    for (Worker& w : running)
-      if (!w.timed_out && a.timeout > 0 && std::chrono::duration<double>(t - w.start).count() >= a.timeout) {
-        ::kill(-w.pid, SIGKILL);
-        w.timed_out = true;
+  try {
+    while (!g_stop) {
+      while (!g_stop && running.size() < jobs && next < rows.size()) start(next++);
+      if (running.empty() && next >= rows.size()) break;
+
+      const auto now = Clock::now();
+      int wait_ms = 200;
+      if (a.timeout > 0)
+        for (const Worker& w : running) {
+          const double left = a.timeout - std::chrono::duration<double>(now - w.start).count();
+          wait_ms = std::clamp(static_cast<int>(std::ceil(left * 1000)), 0, wait_ms);
+        }
+      std::vector<pollfd> fds;
+      for (const Worker& w : running)
+        for (int fd : {w.fd_out, w.fd_err})
+          if (fd >= 0) fds.push_back(pollfd{fd, POLLIN, 0});
+      ::poll(fds.data(), fds.size(), wait_ms);
+      for (Worker& w : running) {
+        drain(w.fd_out, w.out, 0);
+        drain(w.fd_err, w.err, kKeepStderr);
       }
-    for (auto it = running.begin(); it != running.end();) {
-      if (!has_exited(it->pid)) {
-        ++it;
-        continue;
+
+      const auto t = Clock::now();
+      for (Worker& w : running)
+        if (!w.timed_out && a.timeout > 0 && std::chrono::duration<double>(t - w.start).count() >= a.timeout) {
+          ::kill(-w.pid, SIGKILL);
+          w.timed_out = true;
+        }
+      for (auto it = running.begin(); it != running.end();) {
+        if (!has_exited(it->pid)) {
+          ++it;
+          continue;
+        }
+        ::kill(-it->pid, SIGKILL);  // anything the worker left running in its group
+        const int st = reap(it->pid);
+        drain(it->fd_out, it->out, 0);
+        drain(it->fd_err, it->err, kKeepStderr);
+        close_fd(it->fd_out);
+        close_fd(it->fd_err);
+        Row& r = rows[it->row];
+        settle(r, *it, st, out / r.name, formats, a.timeout);
+        finish_row(r);
+        it = running.erase(it);
       }
-      ::kill(-it->pid, SIGKILL);  // anything the worker left running in its group
-      const int st = reap(it->pid);
-      drain(it->fd_out, it->out, 0);
-      drain(it->fd_err, it->err, kKeepStderr);
-      close_fd(it->fd_out);
-      close_fd(it->fd_err);
-      Row& r = rows[it->row];
-      settle(r, *it, st, out / r.name, formats, a.timeout);
-      finish_row(r);
-      it = running.erase(it);
+      progress.tick();
+      if (dirty && Clock::now() - last_write >= std::chrono::milliseconds(250)) {
+        write_summaries(out, rows);
+        last_write = Clock::now();
+        dirty = false;
+      }
     }
-    progress.tick();
-    if (dirty && Clock::now() - last_write >= std::chrono::milliseconds(250)) {
-      write_summaries(out, rows);
-      last_write = Clock::now();
-      dirty = false;
-    }
+  } catch (...) {
+    stop_workers();
+    throw;
   }
 
   const bool interrupted = g_stop != 0;
-  for (Worker& w : running) {
-    ::kill(-w.pid, SIGKILL);
-    reap(w.pid);
-    close_fd(w.fd_out);
-    close_fd(w.fd_err);
-    const fs::path dir = out / rows[w.row].name;
-    remove_temporaries(dir);
-    if (w.created_dir) fs::remove(dir, ec);
-  }
+  stop_workers();
   write_summaries(out, rows);
 
   std::size_t n_ok = 0, n_skipped = 0, n_failed = 0, n_timeout = 0, n_done = 0;

@@ -23,7 +23,7 @@ endfunction()
 
 kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp mesh/urdf_test.cpp)
 target_include_directories(mesh_test PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
-kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp)
+kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp)
 add_dependencies(cli_test kinex)
 
 kx_add_test(gpu_test gpu/contacts_test.cpp)

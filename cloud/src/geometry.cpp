@@ -1,4 +1,5 @@
 // fit::Geometry over point clouds: FLANN k-d trees, local planes, point-based trial motions.
+#include "kx/core/parallel.h"
 #include "kx/cloud/geometry.h"
 
 #include <flann/algorithms/dist.h>
@@ -69,20 +70,16 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-// Runs f(i) for i in [0, n) over the machine's cores.
+// Runs f(i) for i in [0, n) over the machine's cores, in contiguous chunks (one call per chunk).
 template <class F>
-void parallel_for(std::size_t n, F&& f) {
-  const std::size_t threads = std::clamp<std::size_t>(std::thread::hardware_concurrency(), 1, 16);
-  if (n < 2048 || threads == 1) {
+void parallel_points(std::size_t n, F&& f) {
+  if (n < 2048) {
     for (std::size_t i = 0; i < n; ++i) f(i);
     return;
   }
-  std::vector<std::thread> pool;
-  for (std::size_t t = 0; t < threads; ++t)
-    pool.emplace_back([&, t] {
-      for (std::size_t i = t * n / threads, e = (t + 1) * n / threads; i < e; ++i) f(i);
-    });
-  for (auto& th : pool) th.join();
+  parallel_ranges(n, [&](std::size_t lo, std::size_t hi) {
+    for (std::size_t i = lo; i < hi; ++i) f(i);
+  });
 }
 
 struct Plane {
@@ -106,7 +103,7 @@ class CloudGeometry final : public fit::Geometry {
       d.area.assign(n, 0);
       d.variation.assign(n, 0);
       std::vector<double> nn(n, 0), resid(n, 0);
-      parallel_for(n, [&](std::size_t j) {
+      parallel_points(n, [&](std::size_t j) {
         std::size_t idx[kDensity + 1];
         double d2[kDensity + 1];
         const Eigen::Vector3d q = p.P.row(static_cast<long>(j)).transpose();
@@ -208,7 +205,7 @@ class CloudGeometry final : public fit::Geometry {
     const Tree sub(copy_rows(p.P, &elems));
     const double reach2 = std::pow(3 * pd(part).spacing, 2);
     std::vector<std::vector<std::size_t>> nb(elems.size());
-    parallel_for(elems.size(), [&](std::size_t i) {
+    parallel_points(elems.size(), [&](std::size_t i) {
       std::size_t idx[kPlane + 1];
       double d2[kPlane + 1];
       const int got = sub.knn(p.P.row(elems[i]).transpose(), kPlane + 1, idx, d2);
@@ -255,7 +252,7 @@ class CloudGeometry final : public fit::Geometry {
     const Eigen::Vector3d u = nz.unitOrthogonal(), v = nz.cross(u);
     constexpr int kRing = 16;
     std::vector<std::uint8_t> boundary(elems.size(), 0);
-    parallel_for(elems.size(), [&](std::size_t i) {
+    parallel_points(elems.size(), [&](std::size_t i) {
       std::size_t idx[kRing + 1];
       double d2[kRing + 1];
       const Eigen::Vector3d q = p.P.row(elems[i]).transpose();
@@ -336,7 +333,7 @@ class CloudGeometry final : public fit::Geometry {
     for (const Side& sd : sides) {
       const Tracked& tr = *sd.tr;
       std::vector<double> here(tr.idx.size(), 0);
-      parallel_for(tr.idx.size(), [&](std::size_t i) {
+      parallel_points(tr.idx.size(), [&](std::size_t i) {
         const Eigen::Vector3d x0 = cp(sd.from).P.row(tr.idx[i]).transpose(), n0 = cp(sd.from).N.row(tr.idx[i]).transpose();
         const Eigen::Vector3d x = sd.obstacle_side ? Eigen::Vector3d(Rt * (x0 - t)) : Eigen::Vector3d(R * x0 + t);
         const Eigen::Vector3d n = sd.obstacle_side ? Eigen::Vector3d(Rt * n0) : Eigen::Vector3d(R * n0);
@@ -457,7 +454,7 @@ class CloudGeometry final : public fit::Geometry {
     box.max() += Eigen::Vector3d::Constant(4 * tol);
     const double lat = std::max(2 * pd(to).spacing, tol);
     std::vector<std::uint8_t> hit(static_cast<std::size_t>(p.P.rows()), 0);
-    parallel_for(hit.size(), [&](std::size_t i) {
+    parallel_points(hit.size(), [&](std::size_t i) {
       const Eigen::Vector3d x = p.P.row(static_cast<long>(i)).transpose();
       if (!box.contains(x)) return;
       const Eigen::Vector3d nx = p.N.row(static_cast<long>(i)).transpose();
@@ -480,7 +477,7 @@ class CloudGeometry final : public fit::Geometry {
     box.min() -= Eigen::Vector3d::Constant(reach_);
     box.max() += Eigen::Vector3d::Constant(reach_);
     std::vector<double> dist(static_cast<std::size_t>(p.P.rows()), INFINITY), dep(dist.size(), 0);
-    parallel_for(dist.size(), [&](std::size_t i) {
+    parallel_points(dist.size(), [&](std::size_t i) {
       const Eigen::Vector3d x = p.P.row(static_cast<long>(i)).transpose();
       if (!box.contains(x)) return;
       const Plane pl = plane(to, x);

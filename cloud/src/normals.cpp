@@ -7,6 +7,7 @@
 // OpenMP parallel region for every single query in Debian's build, which costs about 4 us a query, three
 // times the search itself. The normal of each neighbourhood is pcl::computePointNormal, the routine
 // NormalEstimation applies to the same neighbours.
+#include "kx/core/parallel.h"
 #include "kx/cloud/cloud.h"
 
 #include <flann/algorithms/dist.h>
@@ -26,19 +27,16 @@
 namespace kx::cloud {
 namespace {
 
-unsigned threads() { return std::max(1u, std::thread::hardware_concurrency()); }
-
-// Runs body(i) for i in [0, n) on every core, in contiguous chunks.
+// Runs body(i) for i in [0, n) on every core, in contiguous chunks of at least 1024.
 template <class F>
-void parallel_for(std::size_t n, F&& body) {
-  const unsigned nt = static_cast<unsigned>(std::min<std::size_t>(threads(), std::max<std::size_t>(1, n / 1024)));
-  auto run = [&](unsigned t) {
-    for (std::size_t i = n * t / nt, e = n * (t + 1) / nt; i < e; ++i) body(i);
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < nt; ++t) pool.emplace_back(run, t);
-  run(0);
-  for (auto& th : pool) th.join();
+void parallel_points(std::size_t n, F&& body) {
+  const std::size_t chunks = std::min<std::size_t>(hardware_threads(), std::max<std::size_t>(1, n / 1024));
+  parallel_ranges(
+      n,
+      [&](std::size_t lo, std::size_t hi) {
+        for (std::size_t i = lo; i < hi; ++i) body(i);
+      },
+      chunks);
 }
 
 using Cloud = pcl::PointCloud<pcl::PointXYZ>;
@@ -108,7 +106,7 @@ std::vector<int> all_knn(const Cloud& cloud, int k, std::vector<float>* d2 = nul
   std::vector<int> nbr(n * kk, -1);
   if (d2) d2->assign(n * kk, std::numeric_limits<float>::infinity());
   const flann::SearchParams params(-1, 0, false);
-  parallel_for(n, [&](std::size_t i) {
+  parallel_points(n, [&](std::size_t i) {
     thread_local std::vector<std::size_t> idx;
     thread_local std::vector<float> dist;
     idx.resize(kk);
@@ -255,7 +253,7 @@ void estimate_normals(CloudPart& part, int k) {
   const std::vector<int> nbr = all_knn(cloud, k);
   // Each point's normal: the least-squares plane of its neighbours (a zero row where they give none).
   Vertices N(n, 3);
-  parallel_for(static_cast<std::size_t>(n), [&](std::size_t i) {
+  parallel_points(static_cast<std::size_t>(n), [&](std::size_t i) {
     thread_local pcl::Indices idx;
     idx.clear();
     for (int a = 0; a < k; ++a)

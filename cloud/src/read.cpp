@@ -1,5 +1,6 @@
 // Reading point-cloud assemblies: each file is checked byte by byte first (check.h), then read by PCL's
 // PCD and PLY readers into a pcl::PCLPointCloud2, which is converted field by field into plain arrays.
+#include "kx/core/parallel.h"
 #include "kx/cloud/cloud.h"
 
 #include "check.h"
@@ -295,24 +296,8 @@ CloudAssembly read_cloud_assembly(const std::string& path) {
   // uses every core itself).
   a.parts.resize(files.size());
   std::vector<std::vector<std::string>> warn(files.size());
-  std::vector<std::exception_ptr> errors(files.size());
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t k; (k = next.fetch_add(1)) < files.size();) {
-      try {
-        a.parts[k] = read_cloud_file(files[k], warn[k]);
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
-    }
-  };
-  const unsigned nt = std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), static_cast<unsigned>(files.size()));
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);  // the first file in sorted order that failed
+  // The first file in sorted order that fails is the one reported.
+  parallel_for(files.size(), [&](std::size_t k) { a.parts[k] = read_cloud_file(files[k], warn[k]); });
   for (auto& w : warn) a.warnings.insert(a.warnings.end(), w.begin(), w.end());
   for (auto& p : a.parts)
     if (!p.normals_from_file) estimate_normals(p);

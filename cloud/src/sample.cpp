@@ -90,12 +90,12 @@ std::string pcd_bytes(const CloudPart& part, bool with_normals) {
 bool write_whole(const fs::path& path, const std::string& content) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) return false;
-  const bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size() && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
-  const int err = errno;
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed) {
+  int err = 0;
+  if (std::fwrite(content.data(), 1, content.size(), f) != content.size() || std::fflush(f) != 0 || ::fsync(fileno(f)) != 0) err = errno;
+  if (std::fclose(f) != 0 && err == 0) err = errno;
+  if (err != 0) {
     std::remove(path.c_str());
-    errno = ok ? errno : err;
+    errno = err;
     return false;
   }
   return true;
@@ -194,7 +194,7 @@ std::vector<std::string> write_cloud_assembly(const CloudAssembly& c, const std:
     if (!write_whole(tmp, bytes)) {
       const int err = errno;
       cleanup();
-      throw InputError(final_paths[i].string() + ": write failed (" + std::strerror(err) + ")");
+      throw_write_error(final_paths[i].string(), "write failed", err);
     }
     temp_paths.push_back(tmp);
   }
@@ -203,7 +203,7 @@ std::vector<std::string> write_cloud_assembly(const CloudAssembly& c, const std:
     if (std::rename(temp_paths[i].c_str(), final_paths[i].c_str()) != 0) {
       const int err = errno;
       for (std::size_t j = i; j < temp_paths.size(); ++j) std::remove(temp_paths[j].c_str());
-      throw InputError(final_paths[i].string() + ": cannot rename into place (" + std::strerror(err) + ")");
+      throw_write_error(final_paths[i].string(), "cannot rename into place", err);
     }
     written.push_back(final_paths[i].string());
   }

@@ -1,4 +1,5 @@
 // CPU reference backend: the same kx_pair_in_contact as the OpenCL kernel, over threads.
+#include "kx/core/parallel.h"
 #include "backend.h"
 #include "kernels/trimath.h"
 
@@ -11,7 +12,7 @@ namespace {
 
 class CpuBackend final : public PairBackend {
  public:
-  CpuBackend() : threads_(std::max(1u, std::thread::hardware_concurrency())) {}
+  CpuBackend() : threads_(hardware_threads()) {}
   const std::string& name() const override { return name_; }
 
   void begin(const MeshView& A, const MeshView& B, const double* Rt, double tol, double cos_facing) override {
@@ -39,9 +40,7 @@ class CpuBackend final : public PairBackend {
     };
     const std::size_t t = n < 4096 ? 1 : threads_;
     if (t == 1) return work(0, n);
-    std::vector<std::thread> pool;
-    for (std::size_t k = 0; k < t; ++k) pool.emplace_back(work, n * k / t, n * (k + 1) / t);
-    for (auto& th : pool) th.join();
+    parallel_ranges(n, work, t);
   }
 
   void finish(std::vector<std::uint8_t>& flags_a, std::vector<std::uint8_t>& flags_b) override {

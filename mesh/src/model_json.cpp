@@ -166,26 +166,4 @@ Model model_from_json(const std::string& text, const std::string& origin) {
   }
 }
 
-void write_file_atomic(const std::string& path, const std::string& content) {
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  std::random_device rd;
-  const fs::path tmp = target.parent_path() / (".kinex-tmp-" + std::to_string(::getpid()) + "-" + std::to_string(rd()) + "-" + target.filename().string());
-  {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw InputError(path + ": cannot write (" + std::strerror(errno) + ")");
-    const bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size() && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
-    const bool closed = std::fclose(f) == 0;
-    if (!ok || !closed) {
-      std::remove(tmp.c_str());
-      throw InputError(path + ": write failed (" + std::strerror(errno) + ")");
-    }
-  }
-  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
-    const int err = errno;
-    std::remove(tmp.c_str());
-    throw InputError(path + ": cannot rename into place (" + std::strerror(err) + ")");
-  }
-}
-
 }  // namespace kx

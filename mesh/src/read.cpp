@@ -1,6 +1,7 @@
 // Readers: STL (binary and ASCII) and OBJ (with groups) are parsed here, so every malformation gets a
 // precise message and the parsers can be fuzzed; PLY and OFF go through OpenMesh's readers into a
 // triangle-soup importer (no half-edge structure, so no face is dropped for being non-manifold).
+#include "kx/core/parallel.h"
 #include "kx/mesh/io.h"
 
 #include <Eigen/Geometry>
@@ -227,23 +228,11 @@ Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
     std::vector<std::vector<std::string>> warn(files.size());
     std::vector<std::exception_ptr> errors(files.size());
     std::atomic<std::size_t> next{0};
-    auto work = [&] {
-      for (std::size_t k; (k = next.fetch_add(1)) < files.size();) {
-        try {
-          a.parts[k] = read_mesh_file(files[k]);
-          a.reports[k] = check_part(a.parts[k], warn[k]);
-        } catch (...) {
-          errors[k] = std::current_exception();
-        }
-      }
-    };
-    const unsigned nt = std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), static_cast<unsigned>(files.size()));
-    std::vector<std::thread> pool;
-    for (unsigned t = 1; t < nt; ++t) pool.emplace_back(work);
-    work();
-    for (auto& t : pool) t.join();
-    for (auto& e : errors)
-      if (e) std::rethrow_exception(e);  // the first file in sorted order that failed
+    // The first file in sorted order that fails is the one reported.
+    parallel_for(files.size(), [&](std::size_t k) {
+      a.parts[k] = read_mesh_file(files[k]);
+      a.reports[k] = check_part(a.parts[k], warn[k]);
+    });
     check_unique_names(a.parts);
     for (auto& w : warn) a.warnings.insert(a.warnings.end(), w.begin(), w.end());
     return a;

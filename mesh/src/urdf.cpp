@@ -275,26 +275,6 @@ std::string robot_name(const std::string& source) {
 
 }  // namespace
 
-std::string safe_file_name(const std::string& name) {
-  std::string s;
-  s.reserve(std::min(name.size(), kMaxFileName));
-  for (const char c : name) {
-    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '.' ||
-                    c == '_' || c == '-';
-    s += ok ? c : '_';
-  }
-  if (s.empty()) s = "_";
-  if (s.front() == '.' || s.front() == '-') s.front() = '_';
-  const std::string device = lower_ascii(s.substr(0, s.find('.')));
-  static const std::set<std::string> devices{"con",  "prn",  "aux",  "nul",  "com1", "com2", "com3", "com4",
-                                             "com5", "com6", "com7", "com8", "com9", "lpt1", "lpt2", "lpt3",
-                                             "lpt4", "lpt5", "lpt6", "lpt7", "lpt8", "lpt9"};
-  if (devices.count(device)) s = "_" + s;
-  if (s.size() > kMaxFileName) s.resize(kMaxFileName);
-  if (s.back() == '.') s.back() = '_';
-  return s;
-}
-
 UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path) {
   UrdfResult result;
   const double scale = unit_scale(m.units);

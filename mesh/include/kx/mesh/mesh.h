@@ -3,6 +3,8 @@
 // No OpenMesh type crosses this boundary: a part is vertex and face arrays.
 #pragma once
 
+#include "kx/core/errors.h"
+
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -43,24 +45,6 @@ struct Assembly {
   std::vector<Part> parts;
   std::vector<MeshReport> reports;     ///< one per part, same order as parts
   std::vector<std::string> warnings;   ///< human-readable, one line each, naming part and problem
-};
-
-/// Bad input: the message names the file (and part) and says what is wrong. Maps to exit code 1.
-class InputError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-/// Bad usage of the library or CLI (invalid option value). Maps to exit code 2.
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-/// Could not run (no OpenCL device when one was demanded, internal failure). Maps to exit code 3.
-class RuntimeFailure : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
 };
 
 /// Axis-aligned bounds of all vertices of all parts.

@@ -1,6 +1,8 @@
 // The kinetic model (`kinex-model/1`, see MODEL.md): links, roots, joints, and what could not be decided.
 #pragma once
 
+#include "kx/core/files.h"
+
 #include <Eigen/Core>
 
 #include <array>
@@ -73,8 +75,5 @@ struct Model {
 std::string to_json(const Model& m);
 /// Parses a kinex-model/1 document; throws InputError naming `origin` on malformed input.
 Model model_from_json(const std::string& text, const std::string& origin);
-
-/// Writes `content` to `path` atomically: a temporary file beside it, then rename. Throws InputError.
-void write_file_atomic(const std::string& path, const std::string& content);
 
 }  // namespace kx

@@ -1,6 +1,8 @@
 // URDF output of a kinetic model: one tree of links with meshes, joints and inertials, in metres.
 #pragma once
 
+#include "kx/core/files.h"
+
 #include "kx/mesh/mesh.h"
 #include "kx/mesh/model.h"
 
@@ -57,10 +59,5 @@ struct UrdfResult {
 /// name, a part not in the assembly, a joint of unknown type or naming an unknown link, a non-finite
 /// axis or limit, a zero axis direction, lower limit above upper, an unknown unit.
 UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path);
-
-/// A file name made of [A-Za-z0-9._-] only for an untrusted name: every other byte becomes '_', a
-/// leading '.' or '-' and a trailing '.' become '_', an empty name "_", a Windows device name (CON, NUL, COM1...)
-/// gets a leading '_'; at most 100 characters.
-std::string safe_file_name(const std::string& name);
 
 }  // namespace kx
