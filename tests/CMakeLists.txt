@@ -21,6 +21,8 @@ function(kx_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${KINEX_TEST_ENV}")
 endfunction()
 
+kx_add_test(core_test core/core_test.cpp)
+
 kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp mesh/urdf_test.cpp)
 target_include_directories(mesh_test PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
 kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp)

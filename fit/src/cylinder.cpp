@@ -1,4 +1,5 @@
 // Least-squares cylinder: the axis on ceres::LineManifold<3>, radius free, Cauchy loss per sample.
+#include "kx/core/angles.h"
 #include "kx/fit/axis.h"
 
 #include "anneal.h"
@@ -19,7 +20,6 @@ namespace kx::fit {
 
 namespace {
 
-constexpr double kDeg = 180.0 / M_PI;
 /// Unknowns of the fit: 4 for the line, 1 for the radius.
 constexpr int kParameters = 5;
 
@@ -177,7 +177,7 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
     const Eigen::Matrix3d Cd = C.bottomRightCorner<3, 3>();
     const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cd).eigenvalues().maxCoeff();
     const double s2 = detail::robust_residual_variance(e, w, ar.scale, kParameters);
-    out.direction_sigma_deg = std::sqrt(std::max(lmax, 0.0) * s2) * kDeg;
+    out.direction_sigma_deg = std::sqrt(std::max(lmax, 0.0) * s2) * kDegPerRad;
     break;
   }
   out.ok = true;

@@ -1,3 +1,4 @@
+#include "kx/core/angles.h"
 #include "kx/fit/extract.h"
 
 #include "kx/fit/axis.h"
@@ -19,7 +20,6 @@
 namespace kx::fit {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 // A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
 // a press fit: rigid.
 constexpr double kPressedShare = 0.25;
@@ -87,7 +87,7 @@ Eigen::Vector3d canonical(Eigen::Vector3d d) {
 }
 
 double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) / kDeg;
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * kDegPerRad;
 }
 
 // Distance of point q from the line (p, d).
@@ -193,7 +193,7 @@ class Extractor {
   // ---- reading one link pair ---------------------------------------------------------------------
   std::vector<Patch> patches(int part, const std::vector<std::int32_t>& elems) {
     // Region growing over neighbouring elements, while their normals stay within patch_angle.
-    const double cos_limit = std::cos(opt_.patch_angle_deg * kDeg);
+    const double cos_limit = std::cos(opt_.patch_angle_deg * kRadPerDeg);
     const auto nb = g_.adjacency(part, elems);
     std::vector<Eigen::Vector3d> nrm(elems.size());
     for (std::size_t i = 0; i < elems.size(); ++i) nrm[i] = g_.normal(part, elems[i]);

@@ -1,4 +1,5 @@
 // Samples of a contact, the Gauss map of their normals, sliding directions.
+#include "kx/core/angles.h"
 #include "kx/fit/axis.h"
 
 #include "robust.h"
@@ -13,7 +14,6 @@ namespace kx::fit {
 
 namespace {
 
-constexpr double kDeg = 180.0 / M_PI;
 
 void check_sizes(const OrientedPoints& s, const char* what) {
   if (s.n.size() != s.p.size() || s.w.size() != s.p.size() ||
@@ -176,7 +176,7 @@ SlideDirection slide_direction(const OrientedPoints& s, const SlideOptions& opt)
   std::vector<std::size_t> order(s.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return s.w[a] > s.w[b]; });
-  const double cos_join = std::cos(opt.cluster_deg / kDeg);
+  const double cos_join = std::cos(opt.cluster_deg * kRadPerDeg);
   std::vector<Cluster> clusters;
   double total = 0;
   for (std::size_t i : order) {
@@ -224,10 +224,10 @@ SlideDirection slide_direction(const OrientedPoints& s, const SlideOptions& opt)
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
   out.direction = detail::canonical_sign(es.eigenvectors().col(0));
   for (const Eigen::Vector3d& n : normals)
-    out.spread_deg = std::max(out.spread_deg, std::asin(std::min(1.0, std::abs(n.dot(out.direction)))) * kDeg);
-  if (widest * kDeg < opt.min_angle_deg) {
+    out.spread_deg = std::max(out.spread_deg, std::asin(std::min(1.0, std::abs(n.dot(out.direction)))) * kDegPerRad);
+  if (widest * kDegPerRad < opt.min_angle_deg) {
     out.reason = "the plane normals do not span two directions (" + std::to_string(out.planes) +
-                 " plane(s), widest " + std::to_string(widest * kDeg) + " degrees apart)";
+                 " plane(s), widest " + std::to_string(widest * kDegPerRad) + " degrees apart)";
     return out;
   }
   if (out.spread_deg > opt.max_spread_deg) {

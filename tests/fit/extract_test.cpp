@@ -6,6 +6,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cstdio>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,8 +19,10 @@
 
 namespace {
 
+// The angle between two lines (either sense), resolved down to rounding (acos is not, near 0).
 double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * 180.0 / std::numbers::pi;
+  const Eigen::Vector3d u = a.normalized(), v = b.normalized();
+  return std::atan2(u.cross(v).norm(), std::abs(u.dot(v))) * 180.0 / std::numbers::pi;
 }
 double line_offset(const kx::ModelJoint& j, const Eigen::Vector3d& p) {
   const Eigen::Vector3d d = j.direction.normalized(), v = p - j.point;
@@ -36,12 +43,19 @@ const kx::ModelJoint* matching(const kx::Model& got, const kx::Model& truth, con
   return nullptr;
 }
 
+// Measured here (gcc 12, Release): worst axis angle 7.7e-13 degrees, worst offset 1.2e-14 mm, rounding
+// level. The bounds are about a hundred times that, room for another compiler's rounding, and eight orders
+// of magnitude inside the promise.
+constexpr double kGeneratedDeg = 1e-10;
+constexpr double kGeneratedOffset = 1e-12;
+
 }  // namespace
 
-// Acceptance on clean generated meshes: axis within 0.01 degrees and 0.01 mm. The meshes are exact
-// polygons of the true surfaces in double precision, so the fit's error is far below that; the bound is
-// the product's promise, not a measured margin.
+// Clean generated meshes, exact polygons of the true surfaces in double precision: the product promises
+// 0.01 degrees and 0.01 mm; the bounds here are a few times what the code reaches (worst axis angle and
+// offset printed at the end), so that a regression far inside the promise still fails.
 TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
+  double worst_deg = 0, worst_offset = 0;
   for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"})
     for (std::uint64_t seed : {1, 2, 3}) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
@@ -58,14 +72,17 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         const kx::ModelJoint* j = matching(r.model, s.truth, tj);
         ASSERT_NE(j, nullptr) << kx::fit::joint_table(r.model);
         EXPECT_EQ(j->type, tj.type) << j->reason;
-        EXPECT_LT(angle_deg(j->direction, tj.direction), 0.01);
+        worst_deg = std::max(worst_deg, angle_deg(j->direction, tj.direction));
+        EXPECT_LT(angle_deg(j->direction, tj.direction), kGeneratedDeg);
         if (tj.type != "prismatic") {
-          EXPECT_LT(line_offset(*j, tj.point), 0.01);
+          worst_offset = std::max(worst_offset, line_offset(*j, tj.point));
+          EXPECT_LT(line_offset(*j, tj.point), kGeneratedOffset);
           ASSERT_TRUE(j->radius.has_value());
           EXPECT_NEAR(*j->radius, *tj.radius, 0.011);  // the clearance kind's two sides differ by 0.01 mm
         }
       }
     }
+  std::printf("generated mechanisms: worst axis angle %.3g degrees, worst axis offset %.3g mm\n", worst_deg, worst_offset);
 }
 
 // Real-CAD-like mechanisms (servo horns on flat rings with short bosses in non-round holes, a stop, a link

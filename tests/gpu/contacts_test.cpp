@@ -2,6 +2,7 @@
 #include "kx/gpu/contacts.h"
 #include "kernels/trimath.h"
 #include "obbtree.h"
+#include "penetration.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -138,17 +139,20 @@ TEST_P(Backends, FacingAngleDecides) {
   EXPECT_EQ(r.pairs[0].tris_a.size(), 2u);  // both triangles of a's x = 1 side meet the edge
 }
 
-TEST_P(Backends, CpuAndOpenClAgreeOnRandomPose) {
-  // Same contact sets from both backends on a posed, finely tessellated pair.
+// The OpenCL backend against the CPU reference: the same contact sets, areas and centroids on a posed,
+// finely tessellated pair.
+TEST(BackendAgreement, OpenClAgreesWithCpuOnRandomPose) {
   kx::Assembly a = two_cubes(0.0, 0.3);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.9, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
   for (auto& p : a.parts)
     for (Eigen::Index v = 0; v < p.V.rows(); ++v) p.V.row(v) = (R * p.V.row(v).transpose()).transpose();
   kx::gpu::ContactEngine ref(a, kx::gpu::Backend::Cpu);
-  kx::gpu::ContactEngine e(a, GetParam());
+  kx::gpu::ContactEngine e(a, kx::gpu::Backend::OpenCL);
+  ASSERT_EQ(ref.backend_name(), "cpu");
+  ASSERT_NE(e.backend_name().find("opencl"), std::string::npos) << e.backend_name();
   const auto x = ref.contacts(1e-6), y = e.contacts(1e-6);
   ASSERT_EQ(x.pairs.size(), 1u);
-  EXPECT_EQ(x.pairs, y.pairs);
+  EXPECT_EQ(x.pairs, y.pairs);  // triangles, area and centroid
   EXPECT_NEAR(y.pairs[0].area, 1.0, 1e-9);  // whole triangles count: both of each side touch the 1 x 0.7 overlap
 }
 
@@ -212,12 +216,30 @@ Trial trial_motion(const std::string& kind, std::uint64_t seed) {
 
 }  // namespace
 
+// The mating chords of the shaft and its bore cut into each other in the given pose (samples of each lie
+// inside the other, by up to the chords' sagitta); none of that counts, while the same query sees the shaft
+// pushed sideways into its bore by four tolerances.
 TEST(Collision, GivenPoseIsBaseline) {
   kx::synth::Options o;
   const auto s = kx::synth::make("revolute", o);
+  const int bracket = part_index(s.assembly, "bracket"), shaft = part_index(s.assembly, "shaft");
+  ASSERT_GE(bracket, 0);
+  ASSERT_GE(shaft, 0);
+  const kx::Part& pb = s.assembly.parts[static_cast<std::size_t>(bracket)];
+  const kx::Part& ps = s.assembly.parts[static_cast<std::size_t>(shaft)];
+  const kx::gpu::ObbTree tree(pb.V, pb.F);
+  std::size_t inside = 0;
+  for (const Eigen::Vector3d& q : kx::gpu::surface_samples(ps.V, ps.F)) {
+    const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, q, 1.0);
+    inside += n.found && n.inside && n.dist > 1e-6;
+  }
+  EXPECT_GT(inside, 10u) << "no overlap in the given pose: the test shows nothing";
   kx::gpu::ContactEngine e(s.assembly, kx::gpu::Backend::Cpu);
-  // Mating chords cut into each other by their sagitta in the given pose; none of it counts.
-  EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), {0}), 0.0);
+  EXPECT_EQ(e.penetration_increase(shaft, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), {bracket}), 0.0);
+  const double t = kx::gpu::default_tolerance(s.assembly);
+  const Eigen::Vector3d axis = s.truth.joints.at(0).direction.normalized();
+  const Eigen::Vector3d side = axis.unitOrthogonal();
+  EXPECT_GT(e.penetration_increase(shaft, Eigen::Matrix3d::Identity(), 4 * t * side, {bracket}), 2 * t);
 }
 
 TEST(Collision, TrialMotionsMatchTheTruth) {

@@ -56,9 +56,9 @@ struct PairContact {
   double area_a = 0, area_b = 0;           ///< summed area of each side's contact triangles
   double area = 0;                         ///< contact area: the smaller of area_a, area_b
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< area-weighted, over the smaller side
-  bool operator==(const PairContact& o) const {
-    return a == o.a && b == o.b && tris_a == o.tris_a && tris_b == o.tris_b;
-  }
+  /// Every field, the area and centroid exactly (both are summed on the host from the triangle sets, in
+  /// one order, whichever backend found them).
+  bool operator==(const PairContact& o) const = default;
 };
 
 struct ContactResult {
