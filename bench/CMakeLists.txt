@@ -15,10 +15,10 @@ add_dependencies(kx_bench_contacts kinex kx_fcl_peer)
 kx_warnings(kx_bench_contacts)
 
 add_executable(kx_bench_extract extract_accuracy.cpp)
-target_link_libraries(kx_bench_extract PRIVATE kx::fit kx::mesh kx::gpu)
+target_link_libraries(kx_bench_extract PRIVATE kx::fit kx::mesh kx::synth kx::gpu)
 target_compile_definitions(kx_bench_extract PRIVATE KX_BENCH_SHARED="${PROJECT_SOURCE_DIR}/../shared")
 kx_warnings(kx_bench_extract)
 
 add_executable(kx_bench_cloud cloud_accuracy.cpp)
-target_link_libraries(kx_bench_cloud PRIVATE kx::cloud kx::fit kx::mesh)
+target_link_libraries(kx_bench_cloud PRIVATE kx::cloud kx::fit kx::mesh kx::synth)
 kx_warnings(kx_bench_cloud)

@@ -23,8 +23,8 @@
 #include "kx/fit/extract.h"
 #include "kx/fit/geometry.h"
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -217,7 +217,7 @@ KxRun run_kinex(const kx::cloud::CloudAssembly& c, Case& cs, std::unique_ptr<kx:
   if (hit == m.joints.size()) return k;
   const kx::ModelJoint& j = m.joints[hit];
   k.found = true;
-  k.type = j.type;
+  k.type = kx::to_string(j.type);
   k.reason = j.reason;
   k.type_right = j.type == cs.truth.type;
   k.angle = angle_deg(j.direction, cs.truth.direction);
@@ -508,7 +508,7 @@ std::vector<std::string> misses(const Case& c, const KxRun& k, bool below_target
     w.push_back("extraction threw: " + k.error);
     return w;
   }
-  const std::string truth = c.truth.type + " " + c.truth.child + " on " + c.truth.parent;
+  const std::string truth = std::string(kx::to_string(c.truth.type)) + " " + c.truth.child + " on " + c.truth.parent;
   if (!k.found)
     w.push_back("missing " + truth + " (" + std::to_string(k.model.joints.size()) + " joints reported)");
   else if (!k.type_right)
@@ -522,7 +522,7 @@ std::vector<std::string> misses(const Case& c, const KxRun& k, bool below_target
 void print_case(const Case& c, const Options& o) {
   std::printf("## %s seed %llu, noise %s of r = %.4f mm (sigma %.4g mm), %ld points per part\n\n", c.kind.c_str(),
               static_cast<unsigned long long>(c.seed), pct(c.level).c_str(), c.r, c.sigma, o.points);
-  std::printf("truth: %s %s on %s, point (%.4f, %.4f, %.4f), direction (%.5f, %.5f, %.5f)%s\n", c.truth.type.c_str(),
+  std::printf("truth: %s %s on %s, point (%.4f, %.4f, %.4f), direction (%.5f, %.5f, %.5f)%s\n", kx::to_string(c.truth.type),
               c.truth.child.c_str(), c.truth.parent.c_str(), c.truth.point.x(), c.truth.point.y(), c.truth.point.z(),
               c.truth.direction.x(), c.truth.direction.y(), c.truth.direction.z(),
               c.truth.radius ? fmt(", radius %.4f", *c.truth.radius).c_str() : "");
@@ -534,7 +534,7 @@ void print_case(const Case& c, const Options& o) {
       std::printf("extraction threw: %s\n", k.error.c_str());
       continue;
     }
-    std::printf("tolerance %.4g mm, %.2f s\n\n%s\n", k.tolerance, k.seconds, kx::fit::joint_table(k.model).c_str());
+    std::printf("tolerance %.4g mm, %.2f s\n\n%s\n", k.tolerance, k.seconds, kx::joint_table(k.model).c_str());
     if (k.found)
       std::printf("matched: %s (%s), angle %s°, offset %s r, radius error %s r, %d extra\n", k.type.c_str(),
                   k.type_right ? "right" : "WRONG", err(k.angle).c_str(), err(k.offset).c_str(), err(k.radius).c_str(), k.extra);

@@ -13,8 +13,8 @@
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -120,7 +120,7 @@ std::set<PartSet> partition(const kx::Model& m) {
 }
 
 std::string describe(const kx::Model& m, const kx::ModelJoint& j) {
-  std::string s = j.type + " " + join(link_parts(m, j.child)) + " on " + join(link_parts(m, j.parent));
+  std::string s = std::string(kx::to_string(j.type)) + " " + join(link_parts(m, j.child)) + " on " + join(link_parts(m, j.parent));
   if (j.radius) s += ", r " + fmt("%.4f", *j.radius);
   if (j.needs_check) s += ", needs_check";
   return s;
@@ -195,7 +195,7 @@ void run_generated(const std::string& kind, std::uint64_t seed, const Options& o
     const PartSet tp = link_parts(s.truth, tj.parent), tc = link_parts(s.truth, tj.child);
     std::size_t k = 0;
     while (k < m.joints.size() && (used[k] || !same_sides(sides(m, m.joints[k]), tp, tc))) ++k;
-    const std::string label = tj.type + " " + join(tc) + " on " + join(tp);
+    const std::string label = std::string(kx::to_string(tj.type)) + " " + join(tc) + " on " + join(tp);
     if (k == m.joints.size()) {
       ++st.missed;
       fail("missing " + label);
@@ -207,11 +207,11 @@ void run_generated(const std::string& kind, std::uint64_t seed, const Options& o
     if (j.type == tj.type)
       ++st.right_type;
     else
-      fail("type " + j.type + ", expected " + label + " (" + j.reason + ")");
+      fail("type " + std::string(kx::to_string(j.type)) + ", expected " + label + " (" + j.reason + ")");
     const double ang = angle_deg(j.direction, tj.direction);
     st.angle.push_back(ang);
     std::string off_text;
-    if (tj.type != "prismatic") {
+    if (tj.type != kx::JointType::Prismatic) {
       const double off = line_offset(j, tj.point);
       st.offset.push_back(off);
       if (off > kGenOffsetMm) off_text = ", offset " + err(off) + " mm";
@@ -363,10 +363,10 @@ void run_real(const RealCase& c, const fs::path& root, const Options& o, std::ve
         row.offset = err(off);
         sum.worst_angle = std::max(sum.worst_angle, ang);
         sum.worst_offset = std::max(sum.worst_offset, off);
-        if (j.type != e.type) {
+        if (kx::to_string(j.type) != e.type) {
           ++sum.types_wrong;
           row.ok = false;
-          notes.push_back(c.name + " (tolerance " + tol_used + "): " + j.type + " where " + e.type + " was expected: " + j.reason);
+          notes.push_back(c.name + " (tolerance " + tol_used + "): " + kx::to_string(j.type) + " where " + e.type + " was expected: " + j.reason);
         }
         if (ang > kRealAngleDeg || off > kRealOffsetMm) row.ok = false;
         if (e.needs_check && j.needs_check != *e.needs_check) {

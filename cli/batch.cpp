@@ -9,8 +9,8 @@
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/urdf.h"
+#include "kx/model/model.h"
+#include "kx/export/urdf.h"
 
 #include <nlohmann/json.hpp>
 
@@ -75,9 +75,9 @@ Counts counts_of(const Model& m) {
   c.links = static_cast<long>(m.links.size());
   c.joints = static_cast<long>(m.joints.size());
   for (const ModelJoint& j : m.joints) {
-    if (j.type == "revolute") ++c.revolute;
-    else if (j.type == "prismatic") ++c.prismatic;
-    else if (j.type == "cylindrical") ++c.cylindrical;
+    if (j.type == JointType::Revolute) ++c.revolute;
+    else if (j.type == JointType::Prismatic) ++c.prismatic;
+    else if (j.type == JointType::Cylindrical) ++c.cylindrical;
     else ++c.other;
     if (j.needs_check) ++c.needs_check;
     if (std::isfinite(j.rms)) c.worst_rms = std::max(c.worst_rms.value_or(j.rms), j.rms);

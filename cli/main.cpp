@@ -2,15 +2,15 @@
 #include "batch.h"
 #include "input.h"
 #include "kx/cloud/cloud.h"
-#include "kx/fit/compare.h"
+#include "kx/model/compare.h"
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
-#include "kx/mesh/urdf.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
+#include "kx/export/urdf.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -144,7 +144,7 @@ int cmd_extract(const ExtractArgs& x) {
     if (x.out.empty()) std::cout << text;
     else kx::write_file_atomic(x.out, text);
   } else {
-    std::cout << kx::fit::joint_table(r.model);
+    std::cout << kx::joint_table(r.model);
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s\n", r.model.joints.size(), r.model.links.size(),
@@ -167,8 +167,8 @@ int cmd_compare(const std::string& path_a, const std::string& path_b, double deg
   // Axes within twice the contact tolerance are as close as the contacts can tell.
   if (dist <= 0) dist = 2 * std::max(a.tolerance, b.tolerance);
   if (dist <= 0) throw kx::UsageError("neither model states its tolerance: give --dist");
-  const kx::fit::Comparison c = kx::fit::compare(a, b, deg, dist);
-  std::cout << (format == "json" ? kx::fit::comparison_json(c) : kx::fit::comparison_table(c));
+  const kx::Comparison c = kx::compare(a, b, deg, dist);
+  std::cout << (format == "json" ? kx::comparison_json(c) : kx::comparison_table(c));
   return c.all_within ? kOk : kModelsDiffer;
 }
 

@@ -4,7 +4,7 @@ include(GoogleTest)
 # Shared test helpers: temporary folders, small mesh builders, file writers.
 add_library(kx_testutil STATIC util/testutil.cpp)
 target_include_directories(kx_testutil PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/util)
-target_link_libraries(kx_testutil PUBLIC kx::mesh GTest::gtest nlohmann_json::nlohmann_json)
+target_link_libraries(kx_testutil PUBLIC kx::mesh kx::model kx::synth GTest::gtest nlohmann_json::nlohmann_json)
 target_compile_definitions(kx_testutil PUBLIC
   KINEX_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   KINEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -23,8 +23,17 @@ endfunction()
 
 kx_add_test(core_test core/core_test.cpp)
 
-kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp mesh/model_test.cpp mesh/synth_test.cpp mesh/urdf_test.cpp)
+kx_add_test(mesh_test mesh/read_test.cpp mesh/check_test.cpp)
 target_include_directories(mesh_test PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
+
+kx_add_test(model_test model/model_test.cpp model/compare_test.cpp)
+target_link_libraries(model_test PRIVATE kx::model kx::synth)
+
+kx_add_test(synth_test synth/synth_test.cpp)
+target_link_libraries(synth_test PRIVATE kx::synth kx::gpu)
+
+kx_add_test(export_test export/urdf_test.cpp)
+target_link_libraries(export_test PRIVATE kx::export kx::synth kx::fit)
 kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp)
 add_dependencies(cli_test kinex)
 
@@ -32,7 +41,7 @@ kx_add_test(gpu_test gpu/contacts_test.cpp)
 target_link_libraries(gpu_test PRIVATE kx::gpu)
 target_include_directories(gpu_test PRIVATE ${PROJECT_SOURCE_DIR}/gpu/src)
 
-kx_add_test(fit_test fit/axis_test.cpp fit/compare_test.cpp fit/circles_test.cpp)
+kx_add_test(fit_test fit/axis_test.cpp fit/circles_test.cpp)
 target_link_libraries(fit_test PRIVATE kx::fit)
 
 # Extraction end to end (generated mechanisms, and the real assemblies where ../shared is present).

@@ -1,8 +1,7 @@
 // Clouds sampled from meshes, and writing clouds as binary PCD.
 #include "kx/cloud/cloud.h"
 
-#include "kx/mesh/model.h"
-#include "kx/mesh/urdf.h"
+#include "kx/core/files.h"
 
 #include <Eigen/Geometry>
 

@@ -39,6 +39,31 @@ struct Patch {
 };
 
 // What one pair of links' contact says, before and after trial motion.
+// What the reading of a pair of links decided: a joint of one of three types, or none.
+enum class Outcome { Revolute, Prismatic, Cylindrical, Fixed, Stop, Unresolved };
+
+bool is_joint(Outcome o) { return o == Outcome::Revolute || o == Outcome::Prismatic || o == Outcome::Cylindrical; }
+
+JointType joint_type(Outcome o) {
+  switch (o) {
+    case Outcome::Prismatic: return JointType::Prismatic;
+    case Outcome::Cylindrical: return JointType::Cylindrical;
+    default: return JointType::Revolute;
+  }
+}
+
+const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::Revolute: return "revolute";
+    case Outcome::Prismatic: return "prismatic";
+    case Outcome::Cylindrical: return "cylindrical";
+    case Outcome::Fixed: return "fixed";
+    case Outcome::Stop: return "stop";
+    case Outcome::Unresolved: return "unresolved";
+  }
+  return "?";
+}
+
 struct PairReading {
   enum Kind { Axis, Ring, Slide, Locked, Stop, Unclear } kind = Unclear;
   std::string cue;  // cylinder | planes
@@ -56,7 +81,7 @@ struct PairReading {
   int part_a = -1, part_b = -1;       // the part pair with the largest contact area
   // trial motion: does the motion of link a (in +/- direction) penetrate link b?
   bool slide_pos = false, slide_neg = false, turn_pos = false, turn_neg = false;
-  std::string type;                   // revolute | prismatic | cylindrical | fixed | stop | unresolved
+  Outcome type = Outcome::Unresolved;
   std::string reason;
 };
 
@@ -131,7 +156,7 @@ class Extractor {
     for (int round = 0; round < 64; ++round) {
       bool changed = false;
       for (auto& [key, r] : readings())
-        if (r.type == "fixed") changed |= uf_.unite(key.first, key.second);
+        if (r.type == Outcome::Fixed) changed |= uf_.unite(key.first, key.second);
       if (changed) continue;
       if (merge_pins(m)) continue;
       if (fasten_floating(m)) continue;
@@ -336,7 +361,7 @@ class Extractor {
     if (overlap > 0 && overlap >= kPressedShare * r.area) {
       std::ostringstream why;
       why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
-      r.type = "fixed";
+      r.type = Outcome::Fixed;
       r.reason = why.str();
       r.surface = "mixed";
       return r;
@@ -503,7 +528,7 @@ class Extractor {
         r.slide_neg = blocked(I, -step * r.direction);
         try_turn();
         const bool slide = r.slide_pos && r.slide_neg, turn = r.turn_pos && r.turn_neg;
-        r.type = slide ? (turn ? "fixed" : "revolute") : (turn ? "prismatic" : "cylindrical");
+        r.type = slide ? (turn ? Outcome::Fixed : Outcome::Revolute) : (turn ? Outcome::Prismatic : Outcome::Cylindrical);
         r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
                    ", turn " + (turn ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
         break;
@@ -512,7 +537,7 @@ class Extractor {
         // Lift-off and in-plane slip do not count (the holding shaft is seldom modelled): the turn decides.
         try_turn();
         r.slide_pos = r.slide_neg = true;
-        r.type = (r.turn_pos && r.turn_neg) ? "fixed" : "revolute";
+        r.type = (r.turn_pos && r.turn_neg) ? Outcome::Fixed : Outcome::Revolute;
         r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " +
                    (r.turn_pos && r.turn_neg ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
         break;
@@ -521,7 +546,7 @@ class Extractor {
         r.slide_pos = blocked(I, step * r.direction);
         r.slide_neg = blocked(I, -step * r.direction);
         r.turn_pos = r.turn_neg = true;  // plane pairs across the direction hold the turn
-        r.type = (r.slide_pos && r.slide_neg) ? "fixed" : "prismatic";
+        r.type = (r.slide_pos && r.slide_neg) ? Outcome::Fixed : Outcome::Prismatic;
         r.reason = std::string("planes meet along a common direction; slide ") +
                    (r.slide_pos && r.slide_neg ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free"));
         break;
@@ -538,16 +563,16 @@ class Extractor {
           all_blocked = blocked(I, step * d) && blocked(I, -step * d) && blocked(Rp, r.centroid - Rp * r.centroid) &&
                         blocked(Rp.transpose(), r.centroid - Rp.transpose() * r.centroid);
         }
-        r.type = all_blocked ? "fixed" : "unresolved";
+        r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
         r.reason = all_blocked ? "planes facing every way hold every motion" : "planar contact in several directions with no common axis";
         break;
       }
       case PairReading::Stop:
-        r.type = "stop";
+        r.type = Outcome::Stop;
         r.reason = "one plane: blocks one direction and defines no axis";
         break;
       case PairReading::Unclear:
-        r.type = "unresolved";
+        r.type = Outcome::Unresolved;
         r.reason = "contact has no cylinder or plane patch large enough to read an axis";
         break;
     }
@@ -567,7 +592,7 @@ class Extractor {
       bool coaxial = true;
       const PairReading* first = nb.front().second;
       for (const auto& [other, r] : nb) {
-        coaxial &= r->kind == PairReading::Axis && (r->type == "cylindrical" || r->type == "revolute" || r->type == "prismatic");
+        coaxial &= r->kind == PairReading::Axis && is_joint(r->type);
         if (!coaxial) break;
         coaxial &= angle_deg(r->direction, first->direction) <= opt_.coaxial_deg &&
                    line_distance(first->point, first->direction, r->point) <= std::max(10 * tol_, 0.05 * first->radius.value_or(0));
@@ -598,7 +623,6 @@ class Extractor {
   }
 
   // ---- links held by a face only ----------------------------------------------------------------
-  static bool is_joint(const PairReading& r) { return r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical"; }
 
   // The root of each group of touching links: a --base part's link, else the largest by volume.
   std::map<int, int> roots_by_group(std::map<std::pair<int, int>, PairReading>& rs, UnionFind& groups) {
@@ -634,14 +658,14 @@ class Extractor {
     for (const auto& [g, r] : roots) reached.insert(r), queue.push_back(r);
     for (std::size_t qi = 0; qi < queue.size(); ++qi)
       for (const auto& [k, r] : rs) {
-        if (!is_joint(r) || (k.first != queue[qi] && k.second != queue[qi])) continue;
+        if (!is_joint(r.type) || (k.first != queue[qi] && k.second != queue[qi])) continue;
         const int other = k.first == queue[qi] ? k.second : k.first;
         if (reached.insert(other).second) queue.push_back(other);
       }
     const PairReading* best = nullptr;
     std::pair<int, int> best_key;
     for (const auto& [k, r] : rs) {
-      if (r.type != "stop" || reached.count(k.first) == reached.count(k.second)) continue;
+      if (r.type != Outcome::Stop || reached.count(k.first) == reached.count(k.second)) continue;
       if (!best || r.area > best->area) best = &r, best_key = k;
     }
     if (!best) return false;
@@ -720,7 +744,7 @@ class Extractor {
         for (const auto& [k, r] : rs) {
           if (k.first != here && k.second != here) continue;
           const int other = k.first == here ? k.second : k.first;
-          const bool joint = r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical";
+          const bool joint = is_joint(r.type);
           if (!joint) continue;
           if (seen.count(other)) continue;  // a second path to a link: reported as a loop below
           seen.insert(other);
@@ -731,12 +755,12 @@ class Extractor {
       // Joint edges not in the tree close loops.
       for (const auto& [k, r] : rs) {
         if (!seen.count(k.first) || !seen.count(k.second)) continue;
-        const bool joint = r.type == "revolute" || r.type == "prismatic" || r.type == "cylindrical";
+        const bool joint = is_joint(r.type);
         if (!joint) continue;
         const std::string pa = names[k.first], pb = names[k.second];
         bool in_tree = false;
         for (const auto& j : m.joints) in_tree |= (j.parent == pa && j.child == pb) || (j.parent == pb && j.child == pa);
-        if (!in_tree) m.loops.push_back({{pa, pb}, "a " + r.type + " contact between links already joined through others: closed loop"});
+        if (!in_tree) m.loops.push_back({{pa, pb}, "a " + std::string(to_string(r.type)) + " contact between links already joined through others: closed loop"});
       }
       for (int l : g.links)
         if (!seen.count(l)) {
@@ -751,8 +775,8 @@ class Extractor {
     }
     for (const auto& [k, r] : rs) {
       const std::vector<std::string> parts{info_[static_cast<std::size_t>(r.part_a)].name, info_[static_cast<std::size_t>(r.part_b)].name};
-      if (r.type == "stop") m.stops.push_back({parts, r.reason});
-      if (r.type == "unresolved") {
+      if (r.type == Outcome::Stop) m.stops.push_back({parts, r.reason});
+      if (r.type == Outcome::Unresolved) {
         m.unresolved.push_back({parts, r.reason});
         warnings.push_back("contact " + parts[0] + " / " + parts[1] + ": " + r.reason);
       }
@@ -764,7 +788,7 @@ class Extractor {
     j.parent = names[parent];
     j.child = names[child];
     j.name = j.parent + "__" + j.child;
-    j.type = r.type;
+    j.type = joint_type(r.type);
     j.point = r.point;
     j.direction = r.direction;
     // Trial motions moved link a; seen from the child moving, the signs flip when the child is b.
@@ -777,9 +801,9 @@ class Extractor {
       else l.lower = 0.0;
       return l;
     };
-    if (r.type == "revolute") j.limits = one_way(tp, tn);
-    if (r.type == "prismatic") j.limits = one_way(sp, sn);
-    if (r.type == "cylindrical") {
+    if (r.type == Outcome::Revolute) j.limits = one_way(tp, tn);
+    if (r.type == Outcome::Prismatic) j.limits = one_way(sp, sn);
+    if (r.type == Outcome::Cylindrical) {
       j.limits = one_way(sp, sn);
       j.turn_limits = one_way(tp, tn);
     }
@@ -831,44 +855,6 @@ ExtractResult extract(const Assembly& a, const ExtractOptions& opt) {
   if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
   const auto g = mesh_geometry(a, opt.backend);
   return Extractor(*g, opt).run();
-}
-
-std::string joint_table(const Model& m) {
-  std::ostringstream s;
-  char line[512];
-  std::snprintf(line, sizeof line, "%zu parts, %zu links, %zu joints, tolerance %.6g %s\n", m.parts.size(), m.links.size(), m.joints.size(),
-                m.tolerance, m.units.c_str());
-  s << line;
-  std::snprintf(line, sizeof line, "%-30s %-12s %-20s %-20s %-30s %-26s %10s %10s\n", "joint", "type", "parent", "child", "axis point",
-                "axis direction", "radius", "rms");
-  s << line;
-  for (const auto& j : m.joints) {
-    char pt[64], dir[64], rad[32];
-    // + 0.0 prints a negative zero as 0.
-    std::snprintf(pt, sizeof pt, "(%.4f, %.4f, %.4f)", j.point.x() + 0.0, j.point.y() + 0.0, j.point.z() + 0.0);
-    std::snprintf(dir, sizeof dir, "(%.5f, %.5f, %.5f)", j.direction.x() + 0.0, j.direction.y() + 0.0, j.direction.z() + 0.0);
-    if (j.radius) std::snprintf(rad, sizeof rad, "%.4f", *j.radius);
-    else std::snprintf(rad, sizeof rad, "-");
-    std::snprintf(line, sizeof line, "%-30s %-12s %-20s %-20s %-30s %-26s %10s %10.2g%s\n", j.name.c_str(), j.type.c_str(), j.parent.c_str(),
-                  j.child.c_str(), pt, dir, rad, j.rms, j.needs_check ? "  needs check" : "");
-    s << line;
-  }
-  for (const auto& l : m.links)
-    if (l.parts.size() > 1) {
-      s << "link " << l.name << ":";
-      for (const auto& p : l.parts) s << " " << p;
-      s << "\n";
-    }
-  for (const auto& e : m.merged) s << "merged " << e.part << " into " << e.into << ": " << e.reason << "\n";
-  for (const auto& e : m.stops) s << "stop " << e.parts[0] << " / " << e.parts[1] << ": " << e.reason << "\n";
-  for (const auto& e : m.loops) s << "loop " << e.parts[0] << " / " << e.parts[1] << ": " << e.reason << "\n";
-  for (const auto& e : m.unresolved) {
-    s << "unresolved";
-    for (const auto& p : e.parts) s << " " << p;
-    s << ": " << e.reason << "\n";
-  }
-  for (const auto& p : m.isolated) s << "isolated: " << p << " touches nothing at tolerance " << m.tolerance << "\n";
-  return s.str();
 }
 
 }  // namespace kx::fit

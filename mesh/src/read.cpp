@@ -7,7 +7,7 @@
 #include <Eigen/Geometry>
 
 #include "kx/mesh/check.h"
-#include "kx/mesh/model.h"
+#include "kx/core/files.h"
 #include "files.h"
 #include "parse.h"
 

@@ -1,6 +1,6 @@
 // kinex batch (CLI.md, "kinex batch"): one worker per assembly, summaries, resume, shards, names, time limits.
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -80,7 +80,7 @@ void write_mechanism(const std::string& kind, const fs::path& dir, std::uint64_t
 
 std::map<std::string, int> types_of(const kx::Model& m) {
   std::map<std::string, int> n;
-  for (const auto& j : m.joints) ++n[j.type];
+  for (const auto& j : m.joints) ++n[kx::to_string(j.type)];
   return n;
 }
 

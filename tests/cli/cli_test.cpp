@@ -59,8 +59,8 @@ TEST(Cli, InfoPrintsPartsAndWarnsOnStderr) {
 
 // ---- contacts and extract ---------------------------------------------------------------------------
 
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 
 #include <filesystem>
 #include <fstream>
@@ -99,7 +99,7 @@ TEST(Cli, ExtractTableJsonAndTruth) {
   ASSERT_EQ(js.code, 0) << js.err;
   const kx::Model m = kx::model_from_json(js.out, "stdout");
   ASSERT_EQ(m.joints.size(), 1u);
-  EXPECT_EQ(m.joints[0].type, "revolute");
+  EXPECT_EQ(m.joints[0].type, kx::JointType::Revolute);
   EXPECT_GT(m.tolerance, 0.0);
   // -o with the format from the extension; the file equals what stdout carried.
   auto o = run_kinex({"extract", d.file("mech"), "-o", d.file("model.json"), "--backend", "cpu"});

@@ -2,7 +2,7 @@
 // with its exact outcome. Bad input: exit code 1, one line on stderr naming the file and the problem,
 // nothing on stdout, nothing written. Odd but valid input: the model, with the parts, isolated parts,
 // joints and warnings it should have.
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -139,7 +139,7 @@ const std::vector<Entry>& corpus() {
              ASSERT_EQ(truth.joints.size(), 1u);
              const auto& j = m.joints[0];
              const auto& t = truth.joints[0];
-             EXPECT_EQ(j.type, "revolute");
+             EXPECT_EQ(j.type, kx::JointType::Revolute);
              EXPECT_EQ(j.parent, "bracket");
              EXPECT_EQ(j.child, "shaft");
              EXPECT_GT(std::abs(j.direction.dot(t.direction)), std::cos(1e-3 * std::numbers::pi / 180));

@@ -1,8 +1,8 @@
 // Faults around a run, each as a user or a cluster meets it: a batch worker killed while it writes, the
 // batch itself killed and resumed, a full disk, a memory limit too small for the input, an output folder
 // that cannot be written. None may crash, lose a finished result, redo one, or leave a half-written file.
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>

@@ -2,9 +2,9 @@
 // normals estimated as for a scan, through the same fitting and trial motions as meshes.
 #include "kx/cloud/cloud.h"
 #include "kx/cloud/geometry.h"
-#include "kx/fit/compare.h"
+#include "kx/model/compare.h"
 #include "kx/fit/extract.h"
-#include "kx/mesh/synth.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -42,16 +42,16 @@ TEST(CloudExtract, GeneratedMechanismsAtHalfAPercentNoise) {
     const auto s = kx::synth::make(kind, o);
     kx::cloud::CloudStats st;
     const auto r = from_cloud(s, 30000, 0.005, &st);
-    ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+    ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
     EXPECT_EQ(r.model.links.size(), s.truth.links.size());
-    const auto c = kx::fit::compare(s.truth, r.model, 0.1, 1e9);
+    const auto c = kx::compare(s.truth, r.model, 0.1, 1e9);
     for (const auto& row : c.joints) {
-      EXPECT_TRUE(row.types_agree) << row.type_a << " read as " << row.type_b;
+      EXPECT_TRUE(row.types_agree) << (row.type_a ? kx::to_string(*row.type_a) : "-") << " read as " << (row.type_b ? kx::to_string(*row.type_b) : "-");
       ASSERT_TRUE(row.angle_deg.has_value());
       EXPECT_LT(*row.angle_deg, 0.1);
     }
     for (const auto& tj : s.truth.joints)
-      if (tj.type != "prismatic")
+      if (tj.type != kx::JointType::Prismatic)
         for (const auto& row : c.joints) {
           ASSERT_TRUE(row.offset.has_value());
           EXPECT_LT(*row.offset, 0.05 * *tj.radius);

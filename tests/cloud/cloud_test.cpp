@@ -1,7 +1,7 @@
 // Point clouds: PCD round trips, sampling (area-uniform, reproducible, noise), estimated normals against
 // the true ones, the input checks.
 #include "kx/cloud/cloud.h"
-#include "kx/mesh/synth.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>

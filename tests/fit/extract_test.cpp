@@ -1,7 +1,7 @@
 // Joint extraction end to end: generated mechanisms against their truth, real assemblies against theirs.
 #include "kx/fit/extract.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/synth.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -65,16 +65,16 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
       kx::fit::ExtractOptions opt;
       opt.backend = kx::gpu::Backend::Cpu;
       const auto r = kx::fit::extract(s.assembly, opt);
-      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
       EXPECT_EQ(r.model.links.size(), s.truth.links.size());
       EXPECT_EQ(r.model.roots, s.truth.roots);
       for (const auto& tj : s.truth.joints) {
         const kx::ModelJoint* j = matching(r.model, s.truth, tj);
-        ASSERT_NE(j, nullptr) << kx::fit::joint_table(r.model);
+        ASSERT_NE(j, nullptr) << kx::joint_table(r.model);
         EXPECT_EQ(j->type, tj.type) << j->reason;
         worst_deg = std::max(worst_deg, angle_deg(j->direction, tj.direction));
         EXPECT_LT(angle_deg(j->direction, tj.direction), kGeneratedDeg);
-        if (tj.type != "prismatic") {
+        if (tj.type != kx::JointType::Prismatic) {
           worst_offset = std::max(worst_offset, line_offset(*j, tj.point));
           EXPECT_LT(line_offset(*j, tj.point), kGeneratedOffset);
           ASSERT_TRUE(j->radius.has_value());
@@ -98,21 +98,21 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
       kx::fit::ExtractOptions opt;
       opt.backend = kx::gpu::Backend::Cpu;
       const auto r = kx::fit::extract(s.assembly, opt);
-      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
-      ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::fit::joint_table(r.model);
+      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
+      ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::joint_table(r.model);
       for (const auto& tl : s.truth.links) {
         bool same = false;
         for (const auto& l : r.model.links) same |= std::set<std::string>(l.parts.begin(), l.parts.end()) == std::set<std::string>(tl.parts.begin(), tl.parts.end());
-        EXPECT_TRUE(same) << "link " << tl.name << "\n" << kx::fit::joint_table(r.model);
+        EXPECT_TRUE(same) << "link " << tl.name << "\n" << kx::joint_table(r.model);
       }
       for (const auto& tj : s.truth.joints) {
         const kx::ModelJoint* j = matching(r.model, s.truth, tj);
-        ASSERT_NE(j, nullptr) << kx::fit::joint_table(r.model);
+        ASSERT_NE(j, nullptr) << kx::joint_table(r.model);
         EXPECT_EQ(j->type, tj.type) << j->reason;
         EXPECT_LT(angle_deg(j->direction, tj.direction), 0.05);
         EXPECT_LT(line_offset(*j, tj.point), 0.05);
       }
-      EXPECT_TRUE(r.model.unresolved.empty()) << kx::fit::joint_table(r.model);
+      EXPECT_TRUE(r.model.unresolved.empty()) << kx::joint_table(r.model);
     }
 }
 
@@ -124,9 +124,9 @@ TEST(Extract, LinkAtItsStopHasAOneSidedLimit) {
   kx::fit::ExtractOptions opt;
   opt.backend = kx::gpu::Backend::Cpu;
   const auto r = kx::fit::extract(s.assembly, opt);
-  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
   const auto& j = r.model.joints[0];
-  EXPECT_EQ(j.type, "revolute");
+  EXPECT_EQ(j.type, kx::JointType::Revolute);
   ASSERT_TRUE(j.limits.has_value()) << j.reason;
   EXPECT_NE(j.limits->lower.has_value(), j.limits->upper.has_value());
 }
@@ -139,7 +139,7 @@ TEST(Extract, SceneOfSeveralMechanisms) {
   opt.backend = kx::gpu::Backend::Cpu;
   const auto r = kx::fit::extract(s.assembly, opt);
   EXPECT_EQ(r.model.roots, s.truth.roots);
-  ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::fit::joint_table(r.model);
+  ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
   for (const auto& tj : s.truth.joints) {
     const kx::ModelJoint* j = matching(r.model, s.truth, tj);
     ASSERT_NE(j, nullptr) << tj.name;
@@ -179,9 +179,9 @@ TEST(ExtractReal, FlatHingeZeroClearance) {
   kx::fit::ExtractOptions opt;
   opt.backend = kx::gpu::Backend::Cpu;
   const auto r = kx::fit::extract(a, opt);
-  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
   const auto& j = r.model.joints[0];
-  EXPECT_EQ(j.type, "revolute") << j.reason;
+  EXPECT_EQ(j.type, kx::JointType::Revolute) << j.reason;
   const std::set<std::string> sides{*link_parts(r.model, j.parent).begin(), *link_parts(r.model, j.child).begin()};
   EXPECT_TRUE(link_parts(r.model, j.parent).count("hinge_male") || link_parts(r.model, j.child).count("hinge_male"));
   EXPECT_TRUE(link_parts(r.model, j.parent).count("hinge_female") || link_parts(r.model, j.child).count("hinge_female"));
@@ -203,13 +203,13 @@ TEST(ExtractReal, FlatHingeWithClearanceReportsIsolatedLeaf) {
   const auto r = kx::fit::extract(a, opt);
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"hinge_female"}));
   // The pin touches only the male leaf: never merged; the bare geometry lets it slide and turn.
-  ASSERT_EQ(r.model.joints.size(), 1u) << kx::fit::joint_table(r.model);
-  EXPECT_EQ(r.model.joints[0].type, "cylindrical");
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+  EXPECT_EQ(r.model.joints[0].type, kx::JointType::Cylindrical);
   // Past the 0.2 mm clearance the female leaf joins: one revolute joint between the leaves.
   opt.tolerance = 0.25;
   const auto wide = kx::fit::extract(a, opt);
-  ASSERT_EQ(wide.model.joints.size(), 1u) << kx::fit::joint_table(wide.model);
-  EXPECT_EQ(wide.model.joints[0].type, "revolute");
+  ASSERT_EQ(wide.model.joints.size(), 1u) << kx::joint_table(wide.model);
+  EXPECT_EQ(wide.model.joints[0].type, kx::JointType::Revolute);
   EXPECT_LT(angle_deg(wide.model.joints[0].direction, {1, 0, 0}), 0.05);
   EXPECT_LT(line_offset(wide.model.joints[0], {0, -3.5, 3.5}), 0.05);
 }
@@ -224,8 +224,8 @@ TEST(ExtractReal, LinearBearingIsCylindricalOnTheRod) {
   const kx::ModelJoint* bearing = nullptr;
   for (const auto& j : r.model.joints)
     if (link_parts(r.model, j.child).count("lm8uu_bearing") || link_parts(r.model, j.parent).count("lm8uu_bearing")) bearing = &j;
-  ASSERT_NE(bearing, nullptr) << kx::fit::joint_table(r.model);
-  EXPECT_EQ(bearing->type, "cylindrical") << bearing->reason;
+  ASSERT_NE(bearing, nullptr) << kx::joint_table(r.model);
+  EXPECT_EQ(bearing->type, kx::JointType::Cylindrical) << bearing->reason;
   EXPECT_LT(angle_deg(bearing->direction, {0, 0, 1}), 0.05);
   EXPECT_LT(line_offset(*bearing, {0, 0, 0}), 0.05);
   EXPECT_FALSE(bearing->needs_check);  // 0.008 mm bearing gap against 0.003 mm in the supports
@@ -235,14 +235,14 @@ TEST(ExtractReal, LinearBearingIsCylindricalOnTheRod) {
   ASSERT_EQ(r.model.joints.size(), 2u);
   for (const auto& j : r.model.joints)
     if (&j != bearing) {
-      EXPECT_EQ(j.type, "cylindrical");
+      EXPECT_EQ(j.type, kx::JointType::Cylindrical);
       EXPECT_TRUE(j.needs_check);
     }
   // Both supports as base: the rod is fixed to them and only the bearing moves.
   opt.base = {"sk8_bracket_zminus", "sk8_bracket_zplus"};
   const auto based = kx::fit::extract(a, opt);
-  ASSERT_EQ(based.model.joints.size(), 1u) << kx::fit::joint_table(based.model);
-  EXPECT_EQ(based.model.joints[0].type, "cylindrical");
+  ASSERT_EQ(based.model.joints.size(), 1u) << kx::joint_table(based.model);
+  EXPECT_EQ(based.model.joints[0].type, kx::JointType::Cylindrical);
   EXPECT_EQ(link_parts(based.model, based.model.roots[0]),
             (std::set<std::string>{"rod_8x120", "sk8_bracket_zminus", "sk8_bracket_zplus"}));
 }
@@ -279,14 +279,14 @@ TEST(ExtractReal, ArmJointsMatchTheUrdf) {
       {"gripper_bar_link__wx250s_9_gripper_bar", "left_finger_link__wx250s_10_gripper_finger", "prismatic", {0, 1, 0}, {0, 0, 0}},
       {"gripper_bar_link__wx250s_9_gripper_bar", "right_finger_link__wx250s_10_gripper_finger", "prismatic", {0, 1, 0}, {0, 0, 0}},
   };
-  EXPECT_EQ(r.model.joints.size(), std::size(truth)) << kx::fit::joint_table(r.model);
+  EXPECT_EQ(r.model.joints.size(), std::size(truth)) << kx::joint_table(r.model);
   for (const auto& t : truth) {
     SCOPED_TRACE(t.child);
     const kx::ModelJoint* found = nullptr;
     for (const auto& j : r.model.joints)
       if (link_parts(r.model, j.parent).count(t.parent) && link_parts(r.model, j.child).count(t.child)) found = &j;
-    ASSERT_NE(found, nullptr) << kx::fit::joint_table(r.model);
-    EXPECT_EQ(found->type, t.type) << found->reason;
+    ASSERT_NE(found, nullptr) << kx::joint_table(r.model);
+    EXPECT_STREQ(kx::to_string(found->type), t.type) << found->reason;
     EXPECT_LT(angle_deg(found->direction, t.axis), 0.1);
     if (std::string(t.type) != "prismatic") {
       EXPECT_LT(line_offset(*found, t.point), 1e-4);
@@ -297,7 +297,7 @@ TEST(ExtractReal, ArmJointsMatchTheUrdf) {
     const std::set<std::string> ps(l.parts.begin(), l.parts.end());
     bar_with_gripper |= ps.count("gripper_link__wx250s_7_gripper") && ps.count("gripper_bar_link__wx250s_9_gripper_bar");
   }
-  EXPECT_TRUE(bar_with_gripper) << kx::fit::joint_table(r.model);
+  EXPECT_TRUE(bar_with_gripper) << kx::joint_table(r.model);
   EXPECT_EQ(r.model.links.size(), 10u);
 }
 
@@ -314,7 +314,7 @@ TEST(Extract, SunkPartIsReportedNotGuessed) {
   const auto r = kx::fit::extract(a, opt);
   EXPECT_TRUE(r.model.joints.empty());
   EXPECT_EQ(r.model.isolated, std::vector<std::string>{"apart"});
-  ASSERT_EQ(r.model.unresolved.size(), 1u) << kx::fit::joint_table(r.model);
+  ASSERT_EQ(r.model.unresolved.size(), 1u) << kx::joint_table(r.model);
   EXPECT_EQ(r.model.unresolved[0].parts, (std::vector<std::string>{"sunk", "block"}));
   EXPECT_NE(r.model.unresolved[0].reason.find("lies inside block (100 %"), std::string::npos) << r.model.unresolved[0].reason;
 }

@@ -166,7 +166,7 @@ TEST(Backend, ParseAndExplicitOpenCLFailureIsRuntimeFailure) {
 
 // ---- the collision query on generated mechanisms -------------------------------------------------
 
-#include "kx/mesh/synth.h"
+#include "kx/synth/synth.h"
 
 namespace {
 

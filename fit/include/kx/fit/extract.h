@@ -10,7 +10,8 @@
 #include "kx/fit/geometry.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
+#include "kx/model/table.h"
 
 #include <string>
 #include <vector>
@@ -36,8 +37,5 @@ struct ExtractResult {
 ExtractResult extract(const Assembly& a, const ExtractOptions& opt = {});
 /// The same through any geometry (a mesh's, a point cloud's); opt.backend is the geometry's business.
 ExtractResult extract(Geometry& g, const ExtractOptions& opt = {});
-
-/// The human-readable table: joint, type, parts, axis, radius, residual (and what was not decided).
-std::string joint_table(const Model& m);
 
 }  // namespace kx::fit

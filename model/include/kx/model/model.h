@@ -1,13 +1,16 @@
 // The kinetic model (`kinex-model/1`, see MODEL.md): links, roots, joints, and what could not be decided.
 #pragma once
 
+#include "kx/core/errors.h"
 #include "kx/core/files.h"
 
 #include <Eigen/Core>
 
 #include <array>
+#include <iosfwd>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace kx {
@@ -17,9 +20,17 @@ struct Limits {
   bool operator==(const Limits&) const = default;
 };
 
+/// MODEL.md's joint types.
+enum class JointType { Revolute, Prismatic, Cylindrical, Spherical, Planar };
+/// "revolute", "prismatic", "cylindrical", "spherical", "planar".
+const char* to_string(JointType t);
+/// The type a name means; nullopt for any other name.
+std::optional<JointType> parse_joint_type(std::string_view name);
+std::ostream& operator<<(std::ostream& o, JointType t);
+
 struct ModelJoint {
   std::string name;
-  std::string type;    ///< revolute | prismatic | cylindrical | spherical | planar
+  JointType type = JointType::Revolute;
   std::string parent;  ///< link name, nearer its root
   std::string child;   ///< link name
   Eigen::Vector3d point{0, 0, 0};      ///< a point of the axis (nearest the contact's centroid)

@@ -1,4 +1,4 @@
-// Tests of the mechanism generator (kx/mesh/synth.h): mesh validity, truth against geometry, poses,
+// Tests of the mechanism generator (kx/synth/synth.h): mesh validity, truth against geometry, poses,
 // tessellation of mating surfaces, determinism, scene layout, files written.
 //
 // Tolerances: every coordinate is at most a few hundred mm and is computed with a handful of double
@@ -9,8 +9,8 @@
 
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -345,7 +345,7 @@ TEST(Synth, TruthPerKind) {
     SCOPED_TRACE(e.kind);
     ASSERT_EQ(s.truth.joints.size(), 1u);
     const kx::ModelJoint& j = s.truth.joints[0];
-    EXPECT_EQ(j.type, e.type);
+    EXPECT_EQ(kx::to_string(j.type), e.type);
     EXPECT_EQ(j.surface, e.surface);
     EXPECT_EQ(j.parent, e.parent);
     EXPECT_EQ(j.child, e.child);
@@ -380,7 +380,7 @@ TEST(Synth, TruthPerKind) {
   ASSERT_EQ(r.truth.joints.size(), 2u);
   EXPECT_EQ(r.truth.joints[0].name, "servo__yoke");
   EXPECT_EQ(r.truth.joints[1].name, "servo__lever");
-  EXPECT_EQ(r.truth.joints[1].type, "revolute");
+  EXPECT_EQ(r.truth.joints[1].type, kx::JointType::Revolute);
   EXPECT_EQ(r.truth.joints[1].surface, "cylinder");
   EXPECT_EQ(r.truth.links.size(), 3u);
   EXPECT_EQ(r.truth.roots, std::vector<std::string>{"servo"});
@@ -398,7 +398,7 @@ TEST(Synth, TruthPerKind) {
     const kx::ModelJoint& j = ch.truth.joints[k];
     EXPECT_EQ(j.parent, names[k]);
     EXPECT_EQ(j.child, names[k + 1]);
-    EXPECT_EQ(j.type, "revolute");
+    EXPECT_EQ(j.type, kx::JointType::Revolute);
     EXPECT_EQ(j.surface, "mixed");
     EXPECT_EQ(j.contact_parts[0], k == 0 ? "servo1" : names[k]);
     EXPECT_EQ(j.contact_parts[1], names[k + 1]);
@@ -1352,7 +1352,7 @@ TEST(Synth, WriteSceneWritesStlsAndTruth) {
   EXPECT_EQ(text, kx::to_json(s.truth));
   const kx::Model back = kx::model_from_json(text, truth.string());
   ASSERT_EQ(back.joints.size(), 1u);
-  EXPECT_EQ(back.joints[0].type, "revolute");
+  EXPECT_EQ(back.joints[0].type, kx::JointType::Revolute);
   EXPECT_NEAR((back.joints[0].direction - s.truth.joints[0].direction).norm(), 0, 1e-9);
   EXPECT_EQ(back.roots, s.truth.roots);
   // The STL reads back as the same triangles (float32 coordinates: within 1e-4 mm at ~300 mm).

@@ -2,18 +2,17 @@
 // result against its truth.
 #pragma once
 
-#include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 
 #include <optional>
 #include <string>
 #include <vector>
 
-namespace kx::fit {
+namespace kx {
 
 struct JointComparison {
   std::string name_a, name_b;  ///< empty on the side that lacks the joint
-  std::string type_a, type_b;
+  std::optional<JointType> type_a, type_b;  ///< absent on the side that lacks the joint
   bool matched = false;        ///< found on both sides
   bool types_agree = false;
   /// Angle between the axis directions, degrees (0..90: an axis and its reverse are one axis).
@@ -42,4 +41,4 @@ std::string comparison_table(const Comparison& c);
 /// The comparison as JSON (for scripts).
 std::string comparison_json(const Comparison& c);
 
-}  // namespace kx::fit
+}  // namespace kx

@@ -1,4 +1,4 @@
-#include "kx/mesh/urdf.h"
+#include "kx/export/urdf.h"
 
 #include "kx/mesh/io.h"
 
@@ -303,16 +303,14 @@ UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path
     if (it == link_index.end()) throw InputError("model: joint " + display(j.name) + ": unknown link " + display(link));
     return it->second;
   };
-  static const std::set<std::string> types{"revolute", "prismatic", "cylindrical", "spherical", "planar"};
   constexpr std::size_t kNone = static_cast<std::size_t>(-1);
   std::vector<std::size_t> parent_joint(m.links.size(), kNone);
   std::vector<bool> accepted(m.joints.size(), false);
   for (std::size_t k = 0; k < m.joints.size(); ++k) {
     const ModelJoint& j = m.joints[k];
-    if (!types.count(j.type)) throw InputError("model: joint " + display(j.name) + ": unknown type " + display(j.type));
     const std::size_t p = index_of(j.parent, j), c = index_of(j.child, j);
     if (!finite(j.point)) throw InputError("model: joint " + display(j.name) + ": non-finite axis point");
-    if (j.type != "spherical" && (!finite(j.direction) || j.direction.norm() == 0))
+    if (j.type != JointType::Spherical && (!finite(j.direction) || j.direction.norm() == 0))
       throw InputError("model: joint " + display(j.name) + ": axis direction is zero or non-finite");
     check_limits(j.limits, j.name, "limits");
     check_limits(j.turn_limits, j.name, "turn limits");
@@ -347,7 +345,7 @@ UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path
 
   // Joint names: the model's own (clean, then cleaned) before any made up for expanded or fixed joints.
   Names joint_names(false);
-  auto single = [&](const ModelJoint& j) { return j.type == "revolute" || j.type == "prismatic" || j.type == "planar"; };
+  auto single = [&](const ModelJoint& j) { return j.type == JointType::Revolute || j.type == JointType::Prismatic || j.type == JointType::Planar; };
   std::vector<std::string> jname(m.joints.size());
   for (int pass = 0; pass < 2; ++pass)
     for (std::size_t k = 0; k < m.joints.size(); ++k) {
@@ -373,21 +371,21 @@ UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path
     const std::string& P = lname[p];
     const std::string& C = lname[c];
     const Vec3 xyz = (origin[c] - origin[p]) * scale;
-    const Vec3 dir = j.type == "spherical" ? Vec3(0, 0, 1) : Vec3(j.direction.normalized());
-    if (j.type == "revolute") {
+    const Vec3 dir = j.type == JointType::Spherical ? Vec3(0, 0, 1) : Vec3(j.direction.normalized());
+    if (j.type == JointType::Revolute) {
       const auto lim = turn_limit(j.limits, j.name, result.warnings);
       joints.push_back({own_name(k, P, C), lim ? "revolute" : "continuous", P, C, xyz, dir, lim});
-    } else if (j.type == "prismatic") {
+    } else if (j.type == JointType::Prismatic) {
       const auto lim = slide_limit(j.limits, scale, diagonal_m, j.name, result.warnings);
       joints.push_back({own_name(k, P, C), "prismatic", P, C, xyz, dir, lim});
-    } else if (j.type == "cylindrical") {
+    } else if (j.type == JointType::Cylindrical) {
       const std::string S = add_link(C + "__slide");
       const auto slide = slide_limit(j.limits, scale, diagonal_m, j.name, result.warnings);
       const auto turn = turn_limit(j.turn_limits, j.name, result.warnings);
       const std::string base = xml_clean(j.name).empty() ? P + "__" + C : j.name;
       joints.push_back({joint_name(base + "__slide", P, S), "prismatic", P, S, xyz, dir, slide});
       joints.push_back({joint_name(base + "__turn", S, C), turn ? "revolute" : "continuous", S, C, Vec3::Zero(), dir, turn});
-    } else if (j.type == "spherical") {
+    } else if (j.type == JointType::Spherical) {
       const std::string X = add_link(C + "__x"), Y = add_link(C + "__y");
       const std::string base = xml_clean(j.name).empty() ? P + "__" + C : j.name;
       joints.push_back({joint_name(base + "__x", P, X), "continuous", P, X, xyz, Vec3(1, 0, 0), std::nullopt});

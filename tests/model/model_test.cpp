@@ -1,5 +1,5 @@
 // The kinetic-model document: serialisation round trip and atomic writes.
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 #include "kx/mesh/mesh.h"
 #include "testutil.h"
 
@@ -17,7 +17,7 @@ TEST(ModelJson, RoundTrip) {
   m.roots = {"bracket"};
   kx::ModelJoint j;
   j.name = "bracket__shaft";
-  j.type = "cylindrical";
+  j.type = kx::JointType::Cylindrical;
   j.parent = "bracket";
   j.child = "shaft";
   j.point = {2.97, -185.0, -26.5};
@@ -52,6 +52,33 @@ TEST(ModelJson, MalformedNamesOrigin) {
   } catch (const kx::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("b.json"), std::string::npos);
   }
+}
+
+// Joint types are MODEL.md's five; any other name is refused with the file and the joint named.
+TEST(ModelJson, UnknownJointTypeIsRefused) {
+  kx::Model m;
+  m.parts.push_back({"a", "a.stl", 12, -1});
+  m.parts.push_back({"b", "b.stl", 12, -1});
+  m.links = {{"a", {"a"}}, {"b", {"b"}}};
+  m.roots = {"a"};
+  kx::ModelJoint j;
+  j.name = "a__b";
+  j.parent = "a";
+  j.child = "b";
+  j.type = kx::JointType::Planar;
+  m.joints.push_back(j);
+  const std::string text = kx::to_json(m);
+  EXPECT_EQ(kx::model_from_json(text, "m.json").joints.at(0).type, kx::JointType::Planar);
+  std::string bad = text;
+  bad.replace(bad.find("\"planar\""), 8, "\"screw\"");
+  try {
+    kx::model_from_json(bad, "m.json");
+    FAIL() << "accepted";
+  } catch (const kx::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("joint 'a__b': unknown type 'screw'"), std::string::npos) << e.what();
+  }
+  for (const char* t : {"revolute", "prismatic", "cylindrical", "spherical", "planar"}) EXPECT_STREQ(kx::to_string(*kx::parse_joint_type(t)), t);
 }
 
 TEST(AtomicWrite, ReplacesWholeAndLeavesNoTemporary) {

@@ -1,4 +1,4 @@
-// URDF output (kx/mesh/urdf.h): validity by check_urdf, frames composed back to the model's axes, meshes
+// URDF output (kx/export/urdf.h): validity by check_urdf, frames composed back to the model's axes, meshes
 // back to the input vertices, units, joint types and limits, inertials, untrusted names, I/O failures.
 //
 // Tolerances: axis points are at most a few hundred mm (a few tenths of a metre) and pass through one
@@ -7,9 +7,9 @@
 // is within half an ulp of float (2^-24 relative) of the exact value.
 
 #include "kx/mesh/io.h"
-#include "kx/mesh/model.h"
-#include "kx/mesh/synth.h"
-#include "kx/mesh/urdf.h"
+#include "kx/model/model.h"
+#include "kx/synth/synth.h"
+#include "kx/export/urdf.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -258,7 +258,7 @@ double scale_of(const std::string& u) { return u == "mm" ? 0.001 : u == "in" ? 0
 
 std::size_t expected_links(const kx::Model& m) {
   std::size_t n = m.links.size() + 1;
-  for (const kx::ModelJoint& j : m.joints) n += j.type == "cylindrical" ? 1 : j.type == "spherical" ? 2 : 0;
+  for (const kx::ModelJoint& j : m.joints) n += j.type == kx::JointType::Cylindrical ? 1 : j.type == kx::JointType::Spherical ? 2 : 0;
   return n;
 }
 
@@ -272,7 +272,7 @@ kx::ModelJoint make_joint(const std::string& name, const std::string& type, cons
                           const std::string& child, const Vec3& point, const Vec3& dir) {
   kx::ModelJoint j;
   j.name = name;
-  j.type = type;
+  j.type = *kx::parse_joint_type(type);
   j.parent = parent;
   j.child = child;
   j.point = point;
@@ -328,7 +328,7 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
   for (const kx::ModelJoint& mj : m.joints) {
     SCOPED_TRACE(mj.name);
     std::vector<const XJoint*> chain;
-    if (mj.type == "cylindrical") {
+    if (mj.type == kx::JointType::Cylindrical) {
       chain = {u.joint(mj.name + "__slide"), u.joint(mj.name + "__turn")};
       ASSERT_NE(chain[0], nullptr);
       ASSERT_NE(chain[1], nullptr);
@@ -338,7 +338,7 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
       EXPECT_EQ(chain[1]->type, mj.turn_limits ? "revolute" : "continuous");
       EXPECT_EQ(chain[1]->parent, mj.child + "__slide");
       EXPECT_EQ(chain[1]->child, mj.child);
-    } else if (mj.type == "spherical") {
+    } else if (mj.type == kx::JointType::Spherical) {
       chain = {u.joint(mj.name + "__x"), u.joint(mj.name + "__y"), u.joint(mj.name + "__z")};
       for (const XJoint* j : chain) {
         ASSERT_NE(j, nullptr);
@@ -351,8 +351,8 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
       ASSERT_NE(chain[0], nullptr);
       EXPECT_EQ(chain[0]->parent, mj.parent);
       EXPECT_EQ(chain[0]->child, mj.child);
-      const std::string want = mj.type == "revolute" ? (mj.limits && (mj.limits->lower || mj.limits->upper) ? "revolute" : "continuous")
-                                                     : mj.type;
+      const std::string want = mj.type == kx::JointType::Revolute ? (mj.limits && (mj.limits->lower || mj.limits->upper) ? "revolute" : "continuous")
+                                                     : std::string(kx::to_string(mj.type));
       EXPECT_EQ(chain[0]->type, want);
     }
     const Eigen::Isometry3d child = f.at(mj.child);
@@ -360,7 +360,7 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
     for (std::size_t k = 0; k < chain.size(); ++k) {
       const Eigen::Isometry3d frame = f.at(chain[k]->child);  // a joint's axis is in its child's frame
       const Vec3 axis = frame.linear() * *chain[k]->axis;
-      const Vec3 want = mj.type == "spherical" ? Vec3::Unit(static_cast<Eigen::Index>(k)) : mj.direction;
+      const Vec3 want = mj.type == kx::JointType::Spherical ? Vec3::Unit(static_cast<Eigen::Index>(k)) : mj.direction;
       EXPECT_LT((axis - want).norm(), 1e-9) << chain[k]->name;
       EXPECT_LT((frame.translation() - mj.point * s).norm(), 1e-9) << chain[k]->name;
     }
@@ -505,7 +505,7 @@ TEST(Urdf, PrismaticWithoutLimitsWarnsAndSpansTheDiagonal) {
   o.resolution = 0.5;
   kx::synth::Scene s = kx::synth::make("channel", o);
   ASSERT_EQ(s.truth.joints.size(), 1u);
-  ASSERT_EQ(s.truth.joints[0].type, "prismatic");
+  ASSERT_EQ(s.truth.joints[0].type, kx::JointType::Prismatic);
   const double diag = kx::bounds(s.assembly).diagonal() * 0.001;
   kxt::TempDir tmp;
   const std::string path = tmp.file("m.urdf");
@@ -832,11 +832,6 @@ TEST(Urdf, ModelErrors) {
   {
     Fixture fx = base();
     fx.m.links[1].name = "";
-    EXPECT_THROW(kx::write_urdf(fx.m, fx.a, path), kx::InputError);
-  }
-  {
-    Fixture fx = base();
-    fx.m.joints[0].type = "screw";
     EXPECT_THROW(kx::write_urdf(fx.m, fx.a, path), kx::InputError);
   }
   {

@@ -21,7 +21,7 @@
 //   the outline, ears clipped, edges flipped to constrained Delaunay). Features stacked on a face lie
 //   strictly inside it, so every edge is shared by exactly two faces.
 
-#include "kx/mesh/synth.h"
+#include "kx/synth/synth.h"
 
 #include "kx/mesh/io.h"
 
@@ -584,7 +584,7 @@ std::vector<ModelLink> own_links(const std::vector<LocalPart>& parts) {
 }
 
 /// A joint about the local z axis through the origin.
-ModelJoint joint(const std::string& parent, const std::string& child, const std::string& type,
+ModelJoint joint(const std::string& parent, const std::string& child, JointType type,
                  std::optional<double> radius, const std::string& surface, double area) {
   ModelJoint j;
   j.name = parent + "__" + child;
@@ -634,7 +634,7 @@ Mechanism revolute(Rng& rng, const Res& res, double clearance) {
   m.links = own_links(m.parts);
   m.root = "bracket";
   const double area = kTwoPi * rs * t + 2 * kPi * (R * R - r * r);
-  m.joints.push_back(joint("bracket", "shaft", "revolute", rs, "cylinder", area));
+  m.joints.push_back(joint("bracket", "shaft", JointType::Revolute, rs, "cylinder", area));
   return m;
 }
 
@@ -656,7 +656,7 @@ Mechanism cylindrical(Rng& rng, const Res& res) {
   m.parts.push_back({"rod", revolve({{0, z0}, {r, z0}, {r, z1}, {0, z1}}, ns, ps, res.step(3.0))});
   m.links = own_links(m.parts);
   m.root = "tube";
-  m.joints.push_back(joint("tube", "rod", "cylindrical", r, "cylinder", kTwoPi * r * len));
+  m.joints.push_back(joint("tube", "rod", JointType::Cylindrical, r, "cylinder", kTwoPi * r * len));
   return m;
 }
 
@@ -680,7 +680,7 @@ Mechanism dshaft(Rng& rng, const Res& res) {
   m.links = own_links(m.parts);
   m.root = "block";
   const double alpha = std::acos(d / r);
-  m.joints.push_back(joint("block", "dshaft", "prismatic", r, "mixed", (r * (kTwoPi - 2 * alpha) + flat) * t));
+  m.joints.push_back(joint("block", "dshaft", JointType::Prismatic, r, "mixed", (r * (kTwoPi - 2 * alpha) + flat) * t));
   return m;
 }
 
@@ -702,7 +702,7 @@ Mechanism channel(Rng& rng, const Res& res) {
   m.parts.push_back({"bar", solid_prism(rectangle(a, b, bx, by), -len / 2 - e1, len / 2 + e2, res.step(3.0))});
   m.links = own_links(m.parts);
   m.root = "channel";
-  m.joints.push_back(joint("channel", "bar", "prismatic", std::nullopt, "plane", 2 * (a + b) * len));
+  m.joints.push_back(joint("channel", "bar", JointType::Prismatic, std::nullopt, "plane", 2 * (a + b) * len));
   return m;
 }
 
@@ -1079,7 +1079,7 @@ Loop stop_block(Builder& b, const Servo& s, const Polygon& footprint, double z_t
 }
 
 ModelJoint servo_joint(const std::string& parent, const std::string& child, const Servo& s, const Res& res) {
-  return joint(parent, child, "revolute", s.Rh, "mixed", servo_contact_area(s, res));
+  return joint(parent, child, JointType::Revolute, s.Rh, "mixed", servo_contact_area(s, res));
 }
 
 /// Servo in its yoke (`servo`); with `stop`, a block on the servo's top face against the edge of the yoke's
@@ -1157,7 +1157,7 @@ Mechanism rest(Rng& rng, const Res& res) {
   m.links = own_links(m.parts);
   m.root = "servo";
   m.joints.push_back(servo_joint("servo", "yoke", s, res));
-  ModelJoint lever = joint("servo", "lever", "revolute", rpin, "cylinder", kTwoPi * rpin * tl + 2 * kPi * (Rc * Rc - rpin * rpin));
+  ModelJoint lever = joint("servo", "lever", JointType::Revolute, rpin, "cylinder", kTwoPi * rpin * tl + 2 * kPi * (Rc * Rc - rpin * rpin));
   lever.point = Vec3(0, yp, (z1 + z2) / 2);
   m.joints.push_back(lever);
   m.stops.push_back({{"yoke", "lever"}, "lever rests on yoke, which is not its joint partner"});

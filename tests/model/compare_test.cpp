@@ -1,4 +1,4 @@
-#include "kx/fit/compare.h"
+#include "kx/model/compare.h"
 
 #include <gtest/gtest.h>
 
@@ -15,7 +15,7 @@ kx::ModelJoint joint(const std::string& parent, const std::string& child, const 
   j.name += child;
   j.parent = parent;
   j.child = child;
-  j.type = type;
+  j.type = *kx::parse_joint_type(type);
   j.point = point;
   j.direction = dir.normalized();
   j.radius = radius;
@@ -34,7 +34,7 @@ kx::Model two_joints() {
 
 TEST(Compare, IdenticalModelsMatch) {
   const kx::Model a = two_joints();
-  const auto c = kx::fit::compare(a, a, 0.1, 0.04);
+  const auto c = kx::compare(a, a, 0.1, 0.04);
   ASSERT_EQ(c.joints.size(), 2u);
   EXPECT_TRUE(c.all_within);
   EXPECT_DOUBLE_EQ(*c.joints[0].angle_deg, 0.0);
@@ -51,14 +51,14 @@ TEST(Compare, MeasuresAngleOffsetAndRadius) {
   b.joints[0].direction = -Eigen::Vector3d(0, -std::sin(t), std::cos(t));
   b.joints[0].point = {0, 0.03, 0};
   b.joints[0].radius = 5.01;
-  const auto c = kx::fit::compare(a, b, 0.1, 0.04);
+  const auto c = kx::compare(a, b, 0.1, 0.04);
   EXPECT_NEAR(*c.joints[0].angle_deg, 0.05, 1e-9);
   // Distance of (0, 0.03, 0) from the z axis is 0.03; of the origin from the tilted line through it, 0.03 cos(t).
   EXPECT_NEAR(*c.joints[0].offset, 0.03, 1e-9);
   EXPECT_NEAR(*c.joints[0].radius_diff, 0.01, 1e-12);
   EXPECT_TRUE(c.all_within);
-  EXPECT_FALSE(kx::fit::compare(a, b, 0.04, 0.04).all_within);  // angle beyond 0.04 deg
-  EXPECT_FALSE(kx::fit::compare(a, b, 0.1, 0.02).all_within);   // offset beyond 0.02
+  EXPECT_FALSE(kx::compare(a, b, 0.04, 0.04).all_within);  // angle beyond 0.04 deg
+  EXPECT_FALSE(kx::compare(a, b, 0.1, 0.02).all_within);   // offset beyond 0.02
 }
 
 TEST(Compare, MatchesByPartsNotByLinkNames) {
@@ -70,7 +70,7 @@ TEST(Compare, MatchesByPartsNotByLinkNames) {
   b.joints[0].child = "bolt";
   b.joints[0].name = "arm__bolt";
   std::swap(b.joints[0], b.joints[1]);
-  const auto c = kx::fit::compare(a, b, 0.1, 0.04);
+  const auto c = kx::compare(a, b, 0.1, 0.04);
   ASSERT_EQ(c.joints.size(), 2u);
   EXPECT_EQ(c.joints[0].name_b, "arm__bolt");
   EXPECT_TRUE(c.all_within);
@@ -79,22 +79,22 @@ TEST(Compare, MatchesByPartsNotByLinkNames) {
 TEST(Compare, TypeDifferenceAndMissingJointsFail) {
   const kx::Model a = two_joints();
   kx::Model b = a;
-  b.joints[0].type = "cylindrical";
+  b.joints[0].type = kx::JointType::Cylindrical;
   b.joints.pop_back();
-  const auto c = kx::fit::compare(a, b, 0.1, 0.04);
+  const auto c = kx::compare(a, b, 0.1, 0.04);
   ASSERT_EQ(c.joints.size(), 2u);
   EXPECT_TRUE(c.joints[0].matched);
   EXPECT_FALSE(c.joints[0].types_agree);
   EXPECT_FALSE(c.joints[1].matched);
   EXPECT_EQ(c.joints[1].name_a, "arm__slider");
   EXPECT_FALSE(c.all_within);
-  EXPECT_NE(kx::fit::comparison_table(c).find("only in a"), std::string::npos);
+  EXPECT_NE(kx::comparison_table(c).find("only in a"), std::string::npos);
 }
 
 TEST(Compare, DifferentUnitsAreRefused) {
   kx::Model a = two_joints(), b = two_joints();
   b.units = std::string(1, 'm');  // (GCC 12 warns falsely on assigning a short literal here)
-  EXPECT_THROW(kx::fit::compare(a, b, 0.1, 0.04), kx::InputError);
+  EXPECT_THROW(kx::compare(a, b, 0.1, 0.04), kx::InputError);
 }
 
 }  // namespace

@@ -1,4 +1,6 @@
-#include "kx/fit/compare.h"
+#include "kx/model/compare.h"
+
+#include "kx/core/errors.h"
 
 #include <nlohmann/json.hpp>
 
@@ -12,7 +14,7 @@
 #include <set>
 #include <sstream>
 
-namespace kx::fit {
+namespace kx {
 namespace {
 
 using PartSet = std::set<std::string>;
@@ -78,7 +80,7 @@ Comparison compare(const Model& a, const Model& b, double max_deg, double max_di
       r.matched = true;
       r.types_agree = ja.type == jb.type;
       r.angle_deg = axis_angle_deg(ja.direction, jb.direction);
-      if (ja.type != "prismatic" && jb.type != "prismatic")
+      if (ja.type != JointType::Prismatic && jb.type != JointType::Prismatic)
         r.offset = std::max(line_distance(ja.point, ja.direction, jb.point), line_distance(jb.point, jb.direction, ja.point));
       if (ja.radius && jb.radius) r.radius_diff = *jb.radius - *ja.radius;
       r.within = r.types_agree && *r.angle_deg <= max_deg && (!r.offset || *r.offset <= max_dist);
@@ -112,8 +114,8 @@ std::string comparison_table(const Comparison& c) {
                           : r.within ? "ok"
                                      : "beyond limits";
     std::snprintf(line, sizeof line, "%-32s %-32s %-12s %-12s %10s %12s %12s  %s\n", r.name_a.empty() ? "-" : r.name_a.c_str(),
-                  r.name_b.empty() ? "-" : r.name_b.c_str(), r.type_a.empty() ? "-" : r.type_a.c_str(),
-                  r.type_b.empty() ? "-" : r.type_b.c_str(), ang, off, rad, verdict);
+                  r.name_b.empty() ? "-" : r.name_b.c_str(), r.type_a ? to_string(*r.type_a) : "-",
+                  r.type_b ? to_string(*r.type_b) : "-", ang, off, rad, verdict);
     s << line;
   }
   std::snprintf(line, sizeof line, "%s: limits %.4g deg, %.4g in offset\n", c.all_within ? "match" : "no match", c.max_deg, c.max_dist);
@@ -129,11 +131,12 @@ std::string comparison_json(const Comparison& c) {
   j["joints"] = nlohmann::ordered_json::array();
   auto opt = [](const std::optional<double>& v) { return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr); };
   auto str = [](const std::string& v) { return v.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(v); };
+  auto type = [](const std::optional<JointType>& t) { return t ? nlohmann::ordered_json(to_string(*t)) : nlohmann::ordered_json(nullptr); };
   for (const auto& r : c.joints)
     j["joints"].push_back({{"a", str(r.name_a)},
                            {"b", str(r.name_b)},
-                           {"type_a", str(r.type_a)},
-                           {"type_b", str(r.type_b)},
+                           {"type_a", type(r.type_a)},
+                           {"type_b", type(r.type_b)},
                            {"matched", r.matched},
                            {"types_agree", r.types_agree},
                            {"angle_deg", opt(r.angle_deg)},
@@ -143,4 +146,4 @@ std::string comparison_json(const Comparison& c) {
   return j.dump(2) + "\n";
 }
 
-}  // namespace kx::fit
+}  // namespace kx

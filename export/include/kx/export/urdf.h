@@ -4,7 +4,7 @@
 #include "kx/core/files.h"
 
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 
 #include <string>
 #include <vector>

@@ -6,7 +6,7 @@
 #pragma once
 
 #include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 
 #include <cstdint>
 #include <string>

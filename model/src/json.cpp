@@ -1,5 +1,4 @@
-#include "kx/mesh/mesh.h"
-#include "kx/mesh/model.h"
+#include "kx/model/model.h"
 
 #include <nlohmann/json.hpp>
 
@@ -8,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <ostream>
 #include <random>
 #include <unistd.h>
 
@@ -67,12 +67,12 @@ std::string to_json(const Model& m) {
   for (const auto& jt : m.joints) {
     ordered_json e;
     e["name"] = jt.name;
-    e["type"] = jt.type;
+    e["type"] = to_string(jt.type);
     e["parent"] = jt.parent;
     e["child"] = jt.child;
     e["axis"] = {{"point", vec(jt.point)}, {"direction", vec(jt.direction)}};
     e["limits"] = limits_json(jt.limits);
-    if (jt.type == "cylindrical") e["turn_limits"] = limits_json(jt.turn_limits);
+    if (jt.type == JointType::Cylindrical) e["turn_limits"] = limits_json(jt.turn_limits);
     e["contact"] = {{"parts", jt.contact_parts},
                     {jt.contact_points ? "points" : "triangles", jt.contact_triangles},
                     {"area", jt.contact_area},
@@ -99,6 +99,25 @@ std::string to_json(const Model& m) {
   return j.dump(2) + "\n";
 }
 
+const char* to_string(JointType t) {
+  switch (t) {
+    case JointType::Revolute: return "revolute";
+    case JointType::Prismatic: return "prismatic";
+    case JointType::Cylindrical: return "cylindrical";
+    case JointType::Spherical: return "spherical";
+    case JointType::Planar: return "planar";
+  }
+  return "?";
+}
+
+std::optional<JointType> parse_joint_type(std::string_view name) {
+  for (JointType t : {JointType::Revolute, JointType::Prismatic, JointType::Cylindrical, JointType::Spherical, JointType::Planar})
+    if (name == to_string(t)) return t;
+  return std::nullopt;
+}
+
+std::ostream& operator<<(std::ostream& o, JointType t) { return o << to_string(t); }
+
 Model model_from_json(const std::string& text, const std::string& origin) {
   try {
     const ordered_json j = ordered_json::parse(text);
@@ -120,7 +139,10 @@ Model model_from_json(const std::string& text, const std::string& origin) {
     for (const auto& e : j.at("joints")) {
       ModelJoint jt;
       jt.name = e.at("name").get<std::string>();
-      jt.type = e.at("type").get<std::string>();
+      const std::string type = e.at("type").get<std::string>();
+      const std::optional<JointType> t = parse_joint_type(type);
+      if (!t) throw std::runtime_error("joint '" + jt.name + "': unknown type '" + type + "'");
+      jt.type = *t;
       jt.parent = e.at("parent").get<std::string>();
       jt.child = e.at("child").get<std::string>();
       jt.point = vec_from(e.at("axis").at("point"));

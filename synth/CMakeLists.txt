@@ -1,0 +1,4 @@
+# The generator: mechanisms with their true model, in random poses, tessellated as CAD exporters do.
+kx_add_library(synth
+  SOURCES src/synth.cpp
+  DEPS kx::model kx::mesh)
