@@ -74,6 +74,11 @@ struct ContactEngine::Impl {
   struct Baseline {
     std::vector<Eigen::Vector3d> pts;
     std::vector<double> dist0, depth0;
+    // Where each sample was when last looked at, and a lower bound of its clearance from the other part's
+    // surface there (0: inside or unknown). A sample that has moved less than that since is still outside:
+    // a sweep's consecutive poses skip most of their distance queries (conservative advancement).
+    std::vector<Eigen::Vector3d> last_x;
+    std::vector<double> last_clear;
   };
   mutable std::vector<std::optional<std::vector<Eigen::Vector3d>>> samples;
   mutable std::map<std::pair<int, int>, Baseline> baselines;
@@ -89,12 +94,17 @@ struct ContactEngine::Impl {
     box.min().array() -= reach;
     box.max().array() += reach;
     const Part& pq = a.parts[static_cast<std::size_t>(q)];
+    // Distances are looked up to a probe radius only (1 % of q's size, at most the reach); a sample
+    // farther than that keeps the probe radius as a lower bound of its distance, which is all the
+    // queries need (a sample cannot reach q before it has moved that far), and is looked up when it has.
+    const double probe = std::min(reach, 0.01 * boxes[static_cast<std::size_t>(q)].diagonal().norm());
     std::vector<std::pair<double, std::size_t>> near;
     std::vector<Nearest> info(sp->size());
     for (std::size_t i = 0; i < sp->size(); ++i) {
       if (!box.contains((*sp)[i])) continue;
-      info[i] = closest(pq.V, pq.F, *trees[static_cast<std::size_t>(q)], (*sp)[i], reach);
+      info[i] = closest(pq.V, pq.F, *trees[static_cast<std::size_t>(q)], (*sp)[i], probe);
       if (info[i].found) near.emplace_back(info[i].inside ? 0.0 : info[i].dist, i);
+      else if (probe < reach) near.emplace_back(probe, i);
     }
     std::sort(near.begin(), near.end());
     Baseline b;
@@ -103,12 +113,14 @@ struct ContactEngine::Impl {
       b.dist0.push_back(d);
       b.depth0.push_back(info[i].inside ? info[i].dist : 0.0);
     }
+    b.last_x = b.pts;
+    b.last_clear = b.dist0;
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
 
   // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q.
   double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above) const {
-    const Baseline& b = baseline(p, q);
+    Baseline& b = const_cast<Baseline&>(baseline(p, q));
     if (b.pts.empty()) return 0.0;
     // A rigid motion's displacement is convex in x: its largest over p's box is at a corner.
     const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];
@@ -127,9 +139,12 @@ struct ContactEngine::Impl {
       const Eigen::Vector3d x = R * b.pts[i] + t;
       const double moved = (x - b.pts[i]).norm();
       if (b.dist0[i] > moved) continue;
+      if (b.last_clear[i] > 0 && (x - b.last_x[i]).norm() < b.last_clear[i]) continue;  // still outside
       const double radius = b.depth0[i] + moved + 1e-12;
       const Nearest n = closest(pq.V, pq.F, tq, x, radius);
       const double depth = n.found && n.inside ? n.dist : 0.0;
+      b.last_x[i] = x;
+      b.last_clear[i] = !n.found ? radius : n.inside ? 0.0 : n.dist;
       worst = std::max(worst, depth - b.depth0[i]);
       if (worst > stop_above) break;
     }

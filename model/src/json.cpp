@@ -26,6 +26,21 @@ ordered_json limits_json(const std::optional<Limits>& l) {
   return j;
 }
 
+ordered_json reasons_json(const LimitReasons& r) {
+  ordered_json j;
+  j["lower"] = r.lower ? ordered_json(*r.lower) : ordered_json(nullptr);
+  j["upper"] = r.upper ? ordered_json(*r.upper) : ordered_json(nullptr);
+  return j;
+}
+
+std::optional<LimitReasons> reasons_from(const ordered_json& j) {
+  if (!j.is_object()) return std::nullopt;
+  LimitReasons r;
+  if (j.contains("lower") && j["lower"].is_string()) r.lower = j["lower"].get<std::string>();
+  if (j.contains("upper") && j["upper"].is_string()) r.upper = j["upper"].get<std::string>();
+  return r;
+}
+
 std::optional<Limits> limits_from(const ordered_json& j) {
   if (j.is_null()) return std::nullopt;
   Limits l;
@@ -73,6 +88,8 @@ std::string to_json(const Model& m) {
     e["axis"] = {{"point", vec(jt.point)}, {"direction", vec(jt.direction)}};
     e["limits"] = limits_json(jt.limits);
     if (jt.type == JointType::Cylindrical) e["turn_limits"] = limits_json(jt.turn_limits);
+    if (jt.limit_reasons) e["limit_reasons"] = reasons_json(*jt.limit_reasons);
+    if (jt.turn_limit_reasons) e["turn_limit_reasons"] = reasons_json(*jt.turn_limit_reasons);
     e["contact"] = {{"parts", jt.contact_parts},
                     {jt.contact_points ? "points" : "triangles", jt.contact_triangles},
                     {"area", jt.contact_area},
@@ -149,6 +166,8 @@ Model model_from_json(const std::string& text, const std::string& origin) {
       jt.direction = vec_from(e.at("axis").at("direction"));
       if (e.contains("limits")) jt.limits = limits_from(e["limits"]);
       if (e.contains("turn_limits")) jt.turn_limits = limits_from(e["turn_limits"]);
+      if (e.contains("limit_reasons")) jt.limit_reasons = reasons_from(e["limit_reasons"]);
+      if (e.contains("turn_limit_reasons")) jt.turn_limit_reasons = reasons_from(e["turn_limit_reasons"]);
       if (e.contains("contact")) {
         const auto& c = e["contact"];
         if (c.contains("parts") && c["parts"].size() == 2) jt.contact_parts = {c["parts"][0].get<std::string>(), c["parts"][1].get<std::string>()};

@@ -601,6 +601,17 @@ ModelJoint joint(const std::string& parent, const std::string& child, JointType 
   return j;
 }
 
+/// Limits of the truth, with their reasons: a side given as nullopt is free.
+void set_limits(ModelJoint& j, std::optional<double> lower, std::optional<double> upper, bool turn, const std::string& why_lower,
+                const std::string& why_upper) {
+  Limits l{lower, upper};
+  LimitReasons r;
+  if (lower) r.lower = why_lower;
+  if (upper) r.upper = why_upper;
+  (turn ? j.turn_limits : j.limits) = l;
+  if (lower || upper) (turn ? j.turn_limit_reasons : j.limit_reasons) = r;
+}
+
 /// Phases for two coaxial circles of n1 and n2 segments such that no vertex of one lies at the angle of
 /// a vertex of the other: angle differences between the two vertex sets form a lattice of spacing
 /// 2 pi gcd / (n1 n2), and the second phase sits between 1/4 and 3/4 of the way between lattice points.
@@ -635,6 +646,7 @@ Mechanism revolute(Rng& rng, const Res& res, double clearance) {
   m.root = "bracket";
   const double area = kTwoPi * rs * t + 2 * kPi * (R * R - r * r);
   m.joints.push_back(joint("bracket", "shaft", JointType::Revolute, rs, "cylinder", area));
+  set_limits(m.joints.back(), std::nullopt, std::nullopt, false, "", "");  // turns all the way round
   return m;
 }
 
@@ -657,6 +669,9 @@ Mechanism cylindrical(Rng& rng, const Res& res) {
   m.links = own_links(m.parts);
   m.root = "tube";
   m.joints.push_back(joint("tube", "rod", JointType::Cylindrical, r, "cylinder", kTwoPi * r * len));
+  // The rod slides until its end leaves the tube (the contact ends); it turns all the way round.
+  set_limits(m.joints.back(), -(len + e2), len + e1, false, "contact ends", "contact ends");
+  set_limits(m.joints.back(), std::nullopt, std::nullopt, true, "", "");
   return m;
 }
 
@@ -681,6 +696,7 @@ Mechanism dshaft(Rng& rng, const Res& res) {
   m.root = "block";
   const double alpha = std::acos(d / r);
   m.joints.push_back(joint("block", "dshaft", JointType::Prismatic, r, "mixed", (r * (kTwoPi - 2 * alpha) + flat) * t));
+  set_limits(m.joints.back(), -(t + e2), t + e1, false, "contact ends", "contact ends");
   return m;
 }
 
@@ -703,6 +719,7 @@ Mechanism channel(Rng& rng, const Res& res) {
   m.links = own_links(m.parts);
   m.root = "channel";
   m.joints.push_back(joint("channel", "bar", JointType::Prismatic, std::nullopt, "plane", 2 * (a + b) * len));
+  set_limits(m.joints.back(), -(len + e2), len + e1, false, "contact ends", "contact ends");
   return m;
 }
 

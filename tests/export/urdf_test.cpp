@@ -335,7 +335,7 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
       EXPECT_EQ(chain[0]->type, "prismatic");
       EXPECT_EQ(chain[0]->parent, mj.parent);
       EXPECT_EQ(chain[0]->child, mj.child + "__slide");
-      EXPECT_EQ(chain[1]->type, mj.turn_limits ? "revolute" : "continuous");
+      EXPECT_EQ(chain[1]->type, mj.turn_limits && (mj.turn_limits->lower || mj.turn_limits->upper) ? "revolute" : "continuous");
       EXPECT_EQ(chain[1]->parent, mj.child + "__slide");
       EXPECT_EQ(chain[1]->child, mj.child);
     } else if (mj.type == kx::JointType::Spherical) {
@@ -459,6 +459,10 @@ TEST(Urdf, CylindricalIsPrismaticIntoASlideLinkThenContinuous) {
   o.resolution = 0.5;
   kx::synth::Scene s = kx::synth::make("cylindrical", o);
   ASSERT_EQ(s.truth.joints.size(), 1u);
+  // Without the truth's limits: the URDF of a joint whose travel was not measured.
+  s.truth.joints[0].limits.reset();
+  s.truth.joints[0].limit_reasons.reset();
+  s.truth.joints[0].turn_limits.reset();
   const kx::ModelJoint& mj = s.truth.joints[0];
   kxt::TempDir tmp;
   const double diag = kx::bounds(s.assembly).diagonal() * 0.001;
@@ -506,6 +510,8 @@ TEST(Urdf, PrismaticWithoutLimitsWarnsAndSpansTheDiagonal) {
   kx::synth::Scene s = kx::synth::make("channel", o);
   ASSERT_EQ(s.truth.joints.size(), 1u);
   ASSERT_EQ(s.truth.joints[0].type, kx::JointType::Prismatic);
+  s.truth.joints[0].limits.reset();  // the travel not measured
+  s.truth.joints[0].limit_reasons.reset();
   const double diag = kx::bounds(s.assembly).diagonal() * 0.001;
   kxt::TempDir tmp;
   const std::string path = tmp.file("m.urdf");

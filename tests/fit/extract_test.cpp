@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <tuple>
 
 #include <cmath>
 #include <filesystem>
@@ -43,11 +44,32 @@ const kx::ModelJoint* matching(const kx::Model& got, const kx::Model& truth, con
   return nullptr;
 }
 
+// The truth's limits against the extracted ones, in the extracted joint's sense (a reversed axis swaps and
+// negates the sides); the largest difference, or a failure where one side is free and the other not.
+double limit_error(const std::optional<kx::Limits>& got, const std::optional<kx::Limits>& want, bool reversed, const std::string& what) {
+  if (!want) return 0;  // the truth does not say
+  EXPECT_TRUE(got.has_value()) << what << ": not swept";
+  if (!got) return INFINITY;
+  std::optional<double> lo = want->lower, hi = want->upper;
+  if (reversed) {
+    lo = want->upper ? std::optional<double>(-*want->upper) : std::nullopt;
+    hi = want->lower ? std::optional<double>(-*want->lower) : std::nullopt;
+  }
+  double e = 0;
+  for (const auto& [g, w, side] : {std::tuple{got->lower, lo, "lower"}, std::tuple{got->upper, hi, "upper"}}) {
+    EXPECT_EQ(g.has_value(), w.has_value()) << what << " " << side;
+    if (g && w) e = std::max(e, std::abs(*g - *w));
+  }
+  return e;
+}
+
 // Measured here (gcc 12, Release): worst axis angle 7.7e-13 degrees, worst offset 1.2e-14 mm, rounding
 // level. The bounds are about a hundred times that, room for another compiler's rounding, and eight orders
 // of magnitude inside the promise.
 constexpr double kGeneratedDeg = 1e-10;
 constexpr double kGeneratedOffset = 1e-12;
+// Slide limits where the contact ends: measured 2.6e-13 mm; MODEL.md promises 0.01 mm.
+constexpr double kGeneratedLimit = 1e-10;
 
 }  // namespace
 
@@ -55,7 +77,7 @@ constexpr double kGeneratedOffset = 1e-12;
 // 0.01 degrees and 0.01 mm; the bounds here are a few times what the code reaches (worst axis angle and
 // offset printed at the end), so that a regression far inside the promise still fails.
 TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
-  double worst_deg = 0, worst_offset = 0;
+  double worst_deg = 0, worst_offset = 0, worst_limit = 0;
   for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"})
     for (std::uint64_t seed : {1, 2, 3}) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
@@ -72,6 +94,12 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         const kx::ModelJoint* j = matching(r.model, s.truth, tj);
         ASSERT_NE(j, nullptr) << kx::joint_table(r.model);
         EXPECT_EQ(j->type, tj.type) << j->reason;
+        const bool reversed = j->direction.dot(tj.direction) < 0;
+        const double le = limit_error(j->limits, tj.limits, reversed, "limits");
+        const double te = limit_error(j->turn_limits, tj.turn_limits, reversed, "turn limits");
+        worst_limit = std::max(worst_limit, le);
+        EXPECT_LT(le, kGeneratedLimit) << "limits";
+        EXPECT_LT(te, kGeneratedLimit) << "turn limits";
         worst_deg = std::max(worst_deg, angle_deg(j->direction, tj.direction));
         EXPECT_LT(angle_deg(j->direction, tj.direction), kGeneratedDeg);
         if (tj.type != kx::JointType::Prismatic) {
@@ -82,7 +110,8 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         }
       }
     }
-  std::printf("generated mechanisms: worst axis angle %.3g degrees, worst axis offset %.3g mm\n", worst_deg, worst_offset);
+  std::printf("generated mechanisms: worst axis angle %.3g degrees, worst axis offset %.3g mm, worst slide limit %.3g mm\n", worst_deg,
+              worst_offset, worst_limit);
 }
 
 // Real-CAD-like mechanisms (servo horns on flat rings with short bosses in non-round holes, a stop, a link
@@ -128,7 +157,18 @@ TEST(Extract, LinkAtItsStopHasAOneSidedLimit) {
   const auto& j = r.model.joints[0];
   EXPECT_EQ(j.type, kx::JointType::Revolute);
   ASSERT_TRUE(j.limits.has_value()) << j.reason;
-  EXPECT_NE(j.limits->lower.has_value(), j.limits->upper.has_value());
+  ASSERT_TRUE(j.limit_reasons.has_value());
+  // The generator's stop blocks the negative turn about its axis; the sign follows the reported direction.
+  const bool same_sense = j.direction.dot(s.truth.joints.at(0).direction) > 0;
+  const std::optional<double>& at_stop = same_sense ? j.limits->lower : j.limits->upper;
+  const std::optional<double>& away = same_sense ? j.limits->upper : j.limits->lower;
+  ASSERT_TRUE(at_stop.has_value());
+  EXPECT_EQ(*at_stop, 0.0);
+  EXPECT_EQ((same_sense ? j.limit_reasons->lower : j.limit_reasons->upper).value_or(""), "blocked by servo");
+  // Turned away from its stop it goes a long way before anything else is in the way.
+  if (away) {
+    EXPECT_GT(std::abs(*away), 0.1);
+  }
 }
 
 TEST(Extract, SceneOfSeveralMechanisms) {

@@ -295,7 +295,12 @@ TEST(Synth, TruthIsConsistentWithTheAssembly) {
       EXPECT_TRUE(links.count(j.child)) << j.child;
       EXPECT_TRUE(names.count(j.contact_parts[0]) && names.count(j.contact_parts[1]));
       EXPECT_NEAR(j.direction.norm(), 1.0, 1e-12);
-      EXPECT_FALSE(j.limits.has_value());
+      // Limits, where the truth gives them, are relative to the pose as given: 0 lies within them.
+      for (const auto* l : {&j.limits, &j.turn_limits})
+        if (*l) {
+          EXPECT_LE((*l)->lower.value_or(0.0), 0.0);
+          EXPECT_GE((*l)->upper.value_or(0.0), 0.0);
+        }
       EXPECT_EQ(j.reason, "generator truth");
       EXPECT_GT(j.contact_area, 0.0);
       // The contact's parts belong to the joint's two links.

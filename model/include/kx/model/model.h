@@ -20,6 +20,12 @@ struct Limits {
   bool operator==(const Limits&) const = default;
 };
 
+/// Why each side of a limit is where it is: "blocked by <part>", "contact ends"; nullopt where that side is free.
+struct LimitReasons {
+  std::optional<std::string> lower, upper;
+  bool operator==(const LimitReasons&) const = default;
+};
+
 /// MODEL.md's joint types.
 enum class JointType { Revolute, Prismatic, Cylindrical, Spherical, Planar };
 /// "revolute", "prismatic", "cylindrical", "spherical", "planar".
@@ -37,6 +43,8 @@ struct ModelJoint {
   Eigen::Vector3d direction{0, 0, 1};  ///< unit axis direction in the input frame
   std::optional<Limits> limits;        ///< slide (or turn for revolute); nullopt = not measured
   std::optional<Limits> turn_limits;   ///< cylindrical only
+  std::optional<LimitReasons> limit_reasons;       ///< for limits
+  std::optional<LimitReasons> turn_limit_reasons;  ///< for turn_limits (cylindrical)
   // contact
   std::array<std::string, 2> contact_parts;
   std::array<long, 2> contact_triangles{0, 0};  ///< contact elements of each side: triangles, or points
