@@ -22,3 +22,7 @@ kx_warnings(kx_bench_extract)
 add_executable(kx_bench_cloud cloud_accuracy.cpp)
 target_link_libraries(kx_bench_cloud PRIVATE kx::cloud kx::fit kx::mesh kx::synth)
 kx_warnings(kx_bench_cloud)
+
+add_executable(kx_bench_limits limits_bench.cpp)
+target_link_libraries(kx_bench_limits PRIVATE kx::fit kx::mesh kx::synth kx::gpu)
+kx_warnings(kx_bench_limits)

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <chrono>
 #include <array>
 #include <tuple>
 #include <cmath>
@@ -171,7 +172,12 @@ class Extractor {
     build_model(m, out.warnings);
     // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
     // which would make its sweeps many times slower than the rest of its extraction.
-    if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) sweep_limits(m);
+    if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) {
+      const auto t0 = std::chrono::steady_clock::now();
+      sweep_limits(m);
+      out.limit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      out.sweeps = std::move(sweep_log_);
+    }
     return out;
   }
 
@@ -1033,8 +1039,7 @@ class Extractor {
           }
           so.step = std::max(h / so.rate, so.range / opt_.limit_max_steps);
           const detail::SweepSide side = detail::sweep(g_, pl.moving, pl.obstacles, mo, sign, so, names);
-          limit_queries_ += side.queries;
-          ++limit_count_;
+          sweep_log_.push_back({j.name, turn, sign, side.queries, side.limit.has_value()});
           if (!side.limit) {
             if (turn) break;  // free all the way round: free both ways
             continue;
@@ -1066,7 +1071,7 @@ class Extractor {
   std::vector<SweepInput> sweeps_;
   std::map<int, OrientedPoints> all_samples_;
   std::map<int, double> thickness_;
-  long limit_queries_ = 0, limit_count_ = 0;
+  std::vector<ExtractResult::Sweep> sweep_log_;
   std::vector<PartInfo> info_;
   UnionFind uf_;
   double tol_ = 0;

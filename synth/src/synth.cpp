@@ -1326,6 +1326,66 @@ Mechanism chain(Rng& rng, const Res& res) {
   return m;
 }
 
+/// A lever on a headed pin standing on a base plate, turning between two stop blocks on the plate: the
+/// lever's bottom face lies on the plate, the pin's head holds it from above, and its sides meet the blocks'
+/// faces square on at `upper` (turning the positive way about +z) and `lower`. Truth: a revolute joint
+/// with both limits, each blocked by the base.
+Mechanism lever(Rng& rng, const Res& res) {
+  const double rho = rng.uniform(5, 7);          // the arm's half width, the radius of its round end
+  const double len = rng.uniform(25, 35);        // the arm's length from the pivot
+  const double rpin = rng.uniform(2, 3), Rc = rpin + rng.uniform(1, 1.5);
+  const double tl = rng.uniform(4, 6), head = rng.uniform(1.5, 2.5), tp = rng.uniform(4, 6);
+  const double d = rng.uniform(3, 5);            // a block's depth across the arm's side
+  const double y1 = rho + rng.uniform(2, 4), y2 = len - rng.uniform(1, 3);  // along the arm
+  const double hb = tl * rng.uniform(0.4, 0.8);  // block height, below the lever's top
+  const double upper = rng.uniform(30, 70) * kPi / 180, lower = -rng.uniform(20, 70) * kPi / 180;
+  const double wp = len + rho + d + 2;           // half side of the plate
+  const int n_pin = res.circle(48), n_bore = distinct(res.circle(60), n_pin), n_head = res.circle(40);
+  const auto [p_pin, p_bore] = phases(rng, n_pin, n_bore);
+
+  Builder bb(res.step(2.5));
+  // The block met turning the positive way lies beyond the arm's -x side, the other beyond its +x side,
+  // each turned to the angle where the arm's side lies on its face.
+  const Loop k1_lo = bb.loop(turned(box(-rho - d, -rho, y1, y2, res, 1.0), upper), 0), k1_hi = bb.loop(k1_lo.poly, hb);
+  const Loop k2_lo = bb.loop(turned(box(rho, rho + d, y1, y2, res, 1.0), lower), 0), k2_hi = bb.loop(k2_lo.poly, hb);
+  for (const auto* k : {&k1_lo, &k2_lo}) {
+    const Loop& hi = k == &k1_lo ? k1_hi : k2_hi;
+    bb.wall(*k, hi);
+    bb.face(hi, {}, true);
+  }
+  const Polygon pin = circle(rpin, n_pin, p_pin), cap = circle(Rc, n_head, 0);
+  const Loop pin_lo = bb.loop(pin, 0), pin_hi = bb.loop(pin, tl);
+  bb.wall(pin_lo, pin_hi);
+  const Loop head_lo = bb.loop(cap, tl), head_hi = bb.loop(cap, tl + head);
+  bb.face(head_lo, {&pin_hi}, false);
+  bb.wall(head_lo, head_hi);
+  bb.face(head_hi, {}, true);
+  const Polygon plate = box(-wp, wp, -wp, wp, res, 2.5);
+  const Loop p_lo = bb.loop(plate, -tp), p_hi = bb.loop(plate, 0);
+  bb.wall(p_lo, p_hi);
+  bb.face(p_lo, {}, false);
+  bb.face(p_hi, {&pin_lo, &k1_lo, &k2_lo}, true);
+
+  Builder lb(res.step(2.5));
+  const Polygon outline = rounded_outline(rho, len, res.circle(48) / 2, res);
+  const Polygon bore = circle(rpin, n_bore, p_bore);
+  const Loop o_lo = lb.loop(outline, 0), o_hi = lb.loop(outline, tl), b_lo = lb.loop(bore, 0), b_hi = lb.loop(bore, tl);
+  lb.wall(o_lo, o_hi);
+  lb.wall(b_hi, b_lo);
+  lb.face(o_hi, {&b_hi}, true);
+  lb.face(o_lo, {&b_lo}, false);
+
+  Mechanism m;
+  m.parts.push_back({"base", bb.take()});
+  m.parts.push_back({"lever", lb.take()});
+  m.links = own_links(m.parts);
+  m.root = "base";
+  m.joints.push_back(joint("base", "lever", JointType::Revolute, rpin, "mixed", kTwoPi * rpin * tl + kPi * (Rc * Rc - rpin * rpin)));
+  m.joints.back().point = Vec3(0, 0, tl / 2);
+  set_limits(m.joints.back(), lower, upper, false, "blocked by base", "blocked by base");
+  return m;
+}
+
 Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "revolute") return revolute(rng, res, 0);
   if (kind == "clearance") return revolute(rng, res, 0.01);
@@ -1338,6 +1398,7 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "rest") return rest(rng, res);
   if (kind == "press") return press(rng, res);
   if (kind == "chain") return chain(rng, res);
+  if (kind == "lever") return lever(rng, res);
   throw UsageError("synth: unknown kind '" + kind + "'");
 }
 
@@ -1488,7 +1549,7 @@ Scene make_scene(const Options& opt, const Res& res) {
 
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
-          "servo", "stop", "rest", "press", "chain", "scene"};
+          "servo", "stop", "rest", "press", "chain", "lever", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {

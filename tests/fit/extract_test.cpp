@@ -70,6 +70,8 @@ constexpr double kGeneratedDeg = 1e-10;
 constexpr double kGeneratedOffset = 1e-12;
 // Slide limits where the contact ends: measured 2.6e-13 mm; MODEL.md promises 0.01 mm.
 constexpr double kGeneratedLimit = 1e-10;
+// Turn limits at the lever's stop blocks (radians): measured 1.8e-5 degrees; MODEL.md promises 0.01.
+constexpr double kGeneratedTurnLimit = 1e-4 * std::numbers::pi / 180;
 
 }  // namespace
 
@@ -77,8 +79,8 @@ constexpr double kGeneratedLimit = 1e-10;
 // 0.01 degrees and 0.01 mm; the bounds here are a few times what the code reaches (worst axis angle and
 // offset printed at the end), so that a regression far inside the promise still fails.
 TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
-  double worst_deg = 0, worst_offset = 0, worst_limit = 0;
-  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance"})
+  double worst_deg = 0, worst_offset = 0, worst_limit = 0, worst_turn = 0;
+  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "lever"})
     for (std::uint64_t seed : {1, 2, 3}) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
       kx::synth::Options o;
@@ -97,9 +99,14 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         const bool reversed = j->direction.dot(tj.direction) < 0;
         const double le = limit_error(j->limits, tj.limits, reversed, "limits");
         const double te = limit_error(j->turn_limits, tj.turn_limits, reversed, "turn limits");
-        worst_limit = std::max(worst_limit, le);
-        EXPECT_LT(le, kGeneratedLimit) << "limits";
-        EXPECT_LT(te, kGeneratedLimit) << "turn limits";
+        if (tj.type == kx::JointType::Revolute) {
+          worst_turn = std::max(worst_turn, le);
+          EXPECT_LT(le, kGeneratedTurnLimit) << "limits";
+        } else {
+          worst_limit = std::max(worst_limit, le);
+          EXPECT_LT(le, kGeneratedLimit) << "limits";
+        }
+        EXPECT_LT(te, kGeneratedTurnLimit) << "turn limits";
         worst_deg = std::max(worst_deg, angle_deg(j->direction, tj.direction));
         EXPECT_LT(angle_deg(j->direction, tj.direction), kGeneratedDeg);
         if (tj.type != kx::JointType::Prismatic) {
@@ -110,8 +117,9 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         }
       }
     }
-  std::printf("generated mechanisms: worst axis angle %.3g degrees, worst axis offset %.3g mm, worst slide limit %.3g mm\n", worst_deg,
-              worst_offset, worst_limit);
+  std::printf("generated mechanisms: worst axis angle %.3g degrees, worst axis offset %.3g mm, worst slide limit %.3g mm, worst turn limit %.3g "
+              "degrees\n",
+              worst_deg, worst_offset, worst_limit, worst_turn * 180 / std::numbers::pi);
 }
 
 // Real-CAD-like mechanisms (servo horns on flat rings with short bosses in non-round holes, a stop, a link

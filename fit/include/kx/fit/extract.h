@@ -32,6 +32,15 @@ struct ExtractOptions {
 struct ExtractResult {
   Model model;
   std::string backend;                  ///< which backend ran the contact tests
+  struct Sweep {
+    std::string joint;
+    bool turn = false;
+    int sign = 1;                       ///< +1: towards the upper limit
+    int queries = 0;                    ///< collision queries (poses) made
+    bool limited = false;               ///< ended at a limit (blocked, or the contact's end)
+  };
+  std::vector<Sweep> sweeps;            ///< every side of every joint motion swept for limits
+  double limit_seconds = 0;             ///< wall time of the sweeps
   std::vector<std::string> warnings;    ///< one line each, for stderr
 };
 
