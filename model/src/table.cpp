@@ -25,6 +25,26 @@ std::string joint_table(const Model& m) {
                   j.child.c_str(), pt, dir, rad, j.rms, j.needs_check ? "  needs check" : "");
     s << line;
   }
+  // Limits, where they were swept: each side, and why it is there.
+  for (const auto& j : m.joints) {
+    auto range = [&](const std::optional<Limits>& l, const std::optional<LimitReasons>& why, bool turn) {
+      if (!l) return std::string();
+      if (!l->lower && !l->upper) return std::string(turn ? "turn free all the way round" : "slide free");
+      auto side = [&](const std::optional<double>& v, const std::optional<std::string>& r) {
+        if (!v) return std::string("free");
+        char b[64];
+        std::snprintf(b, sizeof b, "%.4f", (turn ? *v * 180.0 / 3.14159265358979323846 : *v) + 0.0);
+        return std::string(b) + (r ? " (" + *r + ")" : std::string());
+      };
+      return std::string(turn ? "turn " : "slide ") + side(l->lower, why ? why->lower : std::nullopt) + " .. " +
+             side(l->upper, why ? why->upper : std::nullopt) + (turn ? " degrees" : " " + m.units);
+    };
+    const bool turn_only = j.type == JointType::Revolute;
+    const std::string a = range(j.limits, j.limit_reasons, turn_only);
+    const std::string b = j.type == JointType::Cylindrical ? range(j.turn_limits, j.turn_limit_reasons, true) : std::string();
+    if (a.empty() && b.empty()) continue;
+    s << "limits " << j.name << ": " << a << (a.empty() || b.empty() ? "" : "; ") << b << "\n";
+  }
   for (const auto& l : m.links)
     if (l.parts.size() > 1) {
       s << "link " << l.name << ":";
