@@ -8,7 +8,7 @@ endif()
 set(KX_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 
 add_library(kx_fuzz_mesh STATIC ${PROJECT_SOURCE_DIR}/mesh/src/parse.cpp ${PROJECT_SOURCE_DIR}/mesh/src/check.cpp)
-target_include_directories(kx_fuzz_mesh PUBLIC ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
+target_include_directories(kx_fuzz_mesh PUBLIC ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
 target_link_libraries(kx_fuzz_mesh PUBLIC Eigen3::Eigen)
 target_compile_options(kx_fuzz_mesh PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
 kx_warnings(kx_fuzz_mesh)
