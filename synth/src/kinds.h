@@ -1,0 +1,99 @@
+// A mechanism in its own frame, with its truth, and the generator's kinds that build one (basic.cpp: shafts,
+// rods and bars in bores, tubes and channels; servo.cpp: servo joints on flat rings, stops, rests, press
+// fits, the chain, the lever between stop blocks).
+#pragma once
+
+#include "mesher.h"
+
+#include "kx/model/model.h"
+
+namespace kx::synth::detail {
+
+// ---- mechanisms ----------------------------------------------------------------------------------
+
+/// A rigid motion x -> R x + t.
+struct Pose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Vec3 t = Vec3::Zero();
+};
+
+
+struct LocalPart {
+  std::string name;
+  Mesh mesh;
+};
+
+/// One mechanism in its own frame: parts (the root first), links, root link and joints.
+struct Mechanism {
+  std::vector<LocalPart> parts;
+  std::vector<ModelLink> links;
+  std::string root;
+  std::vector<ModelJoint> joints;
+  std::vector<Model::PartsReason> stops;
+};
+
+/// Each part its own link.
+inline std::vector<ModelLink> own_links(const std::vector<LocalPart>& parts) {
+  std::vector<ModelLink> l;
+  for (const LocalPart& p : parts) l.push_back({p.name, {p.name}});
+  return l;
+}
+
+/// A joint about the local z axis through the origin.
+inline ModelJoint joint(const std::string& parent, const std::string& child, JointType type,
+                 std::optional<double> radius, const std::string& surface, double area) {
+  ModelJoint j;
+  j.name = parent + "__" + child;
+  j.type = type;
+  j.parent = parent;
+  j.child = child;
+  j.point = Vec3(0, 0, 0);
+  j.direction = Vec3(0, 0, 1);
+  j.contact_parts = {parent, child};
+  j.contact_area = area;  // nominal area of the child's mating surfaces
+  j.surface = surface;
+  j.radius = radius;
+  j.reason = "generator truth";
+  return j;
+}
+
+/// Limits of the truth, with their reasons: a side given as nullopt is free.
+inline void set_limits(ModelJoint& j, std::optional<double> lower, std::optional<double> upper, bool turn, const std::string& why_lower,
+                const std::string& why_upper) {
+  Limits l{lower, upper};
+  LimitReasons r;
+  if (lower) r.lower = why_lower;
+  if (upper) r.upper = why_upper;
+  (turn ? j.turn_limits : j.limits) = l;
+  if (lower || upper) (turn ? j.turn_limit_reasons : j.limit_reasons) = r;
+}
+
+/// Phases for two coaxial circles of n1 and n2 segments such that no vertex of one lies at the angle of
+/// a vertex of the other: angle differences between the two vertex sets form a lattice of spacing
+/// 2 pi gcd / (n1 n2), and the second phase sits between 1/4 and 3/4 of the way between lattice points.
+inline std::pair<double, double> phases(Rng& rng, int n1, int n2) {
+  const double p1 = rng.uniform(0, kTwoPi / n1);
+  const double lattice = kTwoPi * std::gcd(n1, n2) / (static_cast<double>(n1) * n2);
+  return {p1, p1 + rng.uniform(0.25, 0.75) * lattice};
+}
+
+/// Shaft with two shoulders turning in the round bore of a block. `clearance`: radial gap between
+/// shaft and bore (0 for `revolute`). Volumes: the block is the larger for every draw (worst case
+/// 30 x 30 x 12 block with a 7 mm bore, 8950 mm^3, against a 7 mm shaft with 10 mm collars, 8070 mm^3).
+
+inline void move(Mesh& m, const Pose& p) {
+  for (Vec3& v : m.v) v = p.R * v + p.t;
+}
+
+Mechanism revolute(Rng& rng, const Res& res, double clearance);
+Mechanism cylindrical(Rng& rng, const Res& res);
+Mechanism dshaft(Rng& rng, const Res& res);
+Mechanism channel(Rng& rng, const Res& res);
+Mechanism captured(Rng& rng, const Res& res);
+Mechanism servo_pair(Rng& rng, const Res& res, bool stop);
+Mechanism rest(Rng& rng, const Res& res);
+Mechanism press(Rng& rng, const Res& res);
+Mechanism chain(Rng& rng, const Res& res);
+Mechanism lever(Rng& rng, const Res& res);
+
+}  // namespace kx::synth::detail
