@@ -386,6 +386,17 @@ Mechanism servo_pair(Rng& rng, const Res& res, bool stop) {
 
 /// Servo in its yoke, and a lever turning on a shouldered pin that stands on the servo's top face beyond the
 /// yoke: the lever lies with its bottom face on the yoke's top cheek, a part that is not its joint partner.
+/// A plate between heights z0 and z1 of the given outline with a through bore (a lever on its pin).
+Mesh bored_plate(const Polygon& outline, const Polygon& bore, double z0, double z1, const Res& res) {
+  Builder b(res.step(2.5));
+  const Loop o_lo = b.loop(outline, z0), o_hi = b.loop(outline, z1), b_lo = b.loop(bore, z0), b_hi = b.loop(bore, z1);
+  b.wall(o_lo, o_hi);
+  b.wall(b_hi, b_lo);
+  b.face(o_hi, {&b_hi}, true);
+  b.face(o_lo, {&b_lo}, false);
+  return b.take();
+}
+
 /// Truth: two revolute joints from the servo, the lever-yoke contact a stop.
 Mechanism rest(Rng& rng, const Res& res) {
   const Servo s = draw_servo(rng, res);
@@ -416,19 +427,13 @@ Mechanism rest(Rng& rng, const Res& res) {
   Builder yb(res.step(2.5));
   yoke(yb, s, res, false);
 
-  Builder lb(res.step(2.5));
   const Polygon outline = shifted(turned(rounded_outline(Rl, yp + tail - tip, res.circle(48) / 2, res), kPi), Vec2(0, yp + tail));
-  const Polygon bore = shifted(circle(rpin, n_bore, p_bore), c);
-  const Loop o_lo = lb.loop(outline, z1), o_hi = lb.loop(outline, z2), b_lo = lb.loop(bore, z1), b_hi = lb.loop(bore, z2);
-  lb.wall(o_lo, o_hi);
-  lb.wall(b_hi, b_lo);
-  lb.face(o_hi, {&b_hi}, true);
-  lb.face(o_lo, {&b_lo}, false);
+  Mesh lever_mesh = bored_plate(outline, shifted(circle(rpin, n_bore, p_bore), c), z1, z2, res);
 
   Mechanism m;
   m.parts.push_back({"servo", sb.take()});
   m.parts.push_back({"yoke", yb.take()});
-  m.parts.push_back({"lever", lb.take()});
+  m.parts.push_back({"lever", std::move(lever_mesh)});
   m.links = own_links(m.parts);
   m.root = "servo";
   m.joints.push_back(servo_joint("servo", "yoke", s, res));
@@ -621,18 +626,11 @@ Mechanism lever(Rng& rng, const Res& res) {
   bb.face(p_lo, {}, false);
   bb.face(p_hi, {&pin_lo, &k1_lo, &k2_lo}, true);
 
-  Builder lb(res.step(2.5));
-  const Polygon outline = rounded_outline(rho, len, res.circle(48) / 2, res);
-  const Polygon bore = circle(rpin, n_bore, p_bore);
-  const Loop o_lo = lb.loop(outline, 0), o_hi = lb.loop(outline, tl), b_lo = lb.loop(bore, 0), b_hi = lb.loop(bore, tl);
-  lb.wall(o_lo, o_hi);
-  lb.wall(b_hi, b_lo);
-  lb.face(o_hi, {&b_hi}, true);
-  lb.face(o_lo, {&b_lo}, false);
+  Mesh lever_mesh = bored_plate(rounded_outline(rho, len, res.circle(48) / 2, res), circle(rpin, n_bore, p_bore), 0, tl, res);
 
   Mechanism m;
   m.parts.push_back({"base", bb.take()});
-  m.parts.push_back({"lever", lb.take()});
+  m.parts.push_back({"lever", std::move(lever_mesh)});
   m.links = own_links(m.parts);
   m.root = "base";
   m.joints.push_back(joint("base", "lever", JointType::Revolute, rpin, "mixed", kTwoPi * rpin * tl + kPi * (Rc * Rc - rpin * rpin)));
