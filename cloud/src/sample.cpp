@@ -85,21 +85,6 @@ std::string pcd_bytes(const CloudPart& part, bool with_normals) {
   return out;
 }
 
-// Writes a whole file, flushed to disk; false (with errno) on failure, the file then removed.
-bool write_whole(const fs::path& path, const std::string& content) {
-  std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) return false;
-  int err = 0;
-  if (std::fwrite(content.data(), 1, content.size(), f) != content.size() || std::fflush(f) != 0 || ::fsync(fileno(f)) != 0) err = errno;
-  if (std::fclose(f) != 0 && err == 0) err = errno;
-  if (err != 0) {
-    std::remove(path.c_str());
-    errno = err;
-    return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 CloudAssembly sample(const Assembly& a, const SampleOptions& opt) {
@@ -190,8 +175,7 @@ std::vector<std::string> write_cloud_assembly(const CloudAssembly& c, const std:
       cleanup();
       throw;
     }
-    if (!write_whole(tmp, bytes)) {
-      const int err = errno;
+    if (const int err = write_whole_file(tmp.string(), bytes)) {
       cleanup();
       throw_write_error(final_paths[i].string(), "write failed", err);
     }

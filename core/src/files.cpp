@@ -31,22 +31,26 @@ void throw_write_error(const std::string& path, const std::string& what, int err
   throw InputError(path + ": " + what + " (" + std::strerror(err) + ")");
 }
 
+int write_whole_file(const std::string& path, const std::string& content, bool* opened) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (opened) *opened = f != nullptr;
+  if (!f) return errno;
+  int err = 0;
+  if (std::fwrite(content.data(), 1, content.size(), f) != content.size() || std::fflush(f) != 0 || ::fsync(fileno(f)) != 0) err = errno;
+  if (std::fclose(f) != 0 && err == 0) err = errno;
+  if (err != 0) std::remove(path.c_str());
+  return err;
+}
+
 void write_file_atomic(const std::string& path, const std::string& content) {
   namespace fs = std::filesystem;
   const fs::path target(path);
   std::random_device rd;
   const fs::path tmp = target.parent_path() / (".kinex-tmp-" + std::to_string(::getpid()) + "-" + std::to_string(rd()) + "-" + target.filename().string());
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw_write_error(path, "cannot write", errno);
-  int err = 0;
-  if (std::fwrite(content.data(), 1, content.size(), f) != content.size() || std::fflush(f) != 0 || ::fsync(fileno(f)) != 0) err = errno;
-  if (std::fclose(f) != 0 && err == 0) err = errno;
-  if (err != 0) {
-    std::remove(tmp.c_str());
-    throw_write_error(path, "write failed", err);
-  }
+  bool opened = false;
+  if (const int err = write_whole_file(tmp.string(), content, &opened)) throw_write_error(path, opened ? "write failed" : "cannot write", err);
   if (std::rename(tmp.c_str(), target.c_str()) != 0) {
-    err = errno;
+    const int err = errno;
     std::remove(tmp.c_str());
     throw_write_error(path, "cannot rename into place", err);
   }

@@ -904,6 +904,15 @@ class Extractor {
     return {lo, hi};
   }
 
+  // A part's bounding box (cached).
+  const Eigen::AlignedBox3d& part_box(int part) {
+    auto it = part_box_.find(part);
+    if (it != part_box_.end()) return it->second;
+    Eigen::AlignedBox3d b;
+    for (const auto& x : all_samples(part).p) b.extend(x);
+    return part_box_.emplace(part, b).first->second;
+  }
+
   // The smallest extent of a part's principal box: how thin a wall of it can be at most.
   double thickness(int part) {
     auto it = thickness_.find(part);
@@ -932,11 +941,8 @@ class Extractor {
   // every other part is an obstacle.
   void sweep_limits(Model& m) {
     if (sweeps_.empty()) return;
-    std::map<std::string, int> link_id;
-    for (int i = 0; i < static_cast<int>(info_.size()); ++i)
-      if (uf_.find(i) == i) link_id[link_name(i)] = i;
-    std::map<int, std::vector<int>> children;
-    for (const auto& j : m.joints) children[link_id.at(j.parent)].push_back(link_id.at(j.child));
+    std::map<int, std::vector<int>> children;  // the joint tree, by link
+    for (const SweepInput& in : sweeps_) children[in.parent].push_back(in.child);
     std::vector<std::string> names;
     for (const auto& p : info_) names.push_back(p.name);
 
@@ -975,8 +981,7 @@ class Extractor {
       // Only what the moving parts can reach is in the way: their box swept round the axis (a turn) or
       // along it to the contact's ends (a slide), grown by the tolerance.
       Eigen::AlignedBox3d moving_box;
-      for (int p : pl.moving)
-        for (const auto& x : all_samples(p).p) moving_box.extend(x);
+      for (int p : pl.moving) moving_box.extend(part_box(p));
       Eigen::AlignedBox3d swept = moving_box;
       const Eigen::Vector3d d = j.direction.normalized();
       if (j.type != JointType::Prismatic) {
@@ -997,11 +1002,8 @@ class Extractor {
       swept.min().array() -= 2 * tol_;
       swept.max().array() += 2 * tol_;
       std::vector<int> in_the_way;
-      for (int q : pl.obstacles) {
-        Eigen::AlignedBox3d b;
-        for (const auto& x : all_samples(q).p) b.extend(x);
-        if (b.intersects(swept)) in_the_way.push_back(q);
-      }
+      for (int q : pl.obstacles)
+        if (part_box(q).intersects(swept)) in_the_way.push_back(q);
       pl.obstacles = std::move(in_the_way);
       plans.push_back(std::move(pl));
     }
@@ -1071,6 +1073,7 @@ class Extractor {
   std::vector<SweepInput> sweeps_;
   std::map<int, OrientedPoints> all_samples_;
   std::map<int, double> thickness_;
+  std::map<int, Eigen::AlignedBox3d> part_box_;
   std::vector<ExtractResult::Sweep> sweep_log_;
   std::vector<PartInfo> info_;
   UnionFind uf_;

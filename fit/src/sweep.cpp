@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 
 namespace kx::fit::detail {
@@ -46,12 +45,6 @@ struct Sweeper {
     ++out.queries;
     return increase(x, stop_above, obstacles);
   }
-  void note(const char* what, double x, double inc) {
-    char line[160];
-    std::snprintf(line, sizeof line, "%s %s%.6g %s: penetration increase %.3g", what, sign > 0 ? "+" : "-", motion.turn ? x * 180 / M_PI : x,
-                  motion.turn ? "deg" : "", inc);
-    out.log.emplace_back(line);
-  }
 };
 
 }  // namespace
@@ -66,7 +59,6 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
     const double nx = std::min(x + opt.step, opt.range);
     const double inc = s.increase(nx, tol);
     if (inc > tol) {
-      s.note("step to", nx, inc);
       lo = x;
       hi = nx;
       break;
@@ -77,7 +69,6 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
     if (opt.range_is_contact_end) {
       s.out.limit = opt.range;
       s.out.reason = "contact ends";
-      s.note("contact ends at", opt.range, 0);
     }
     return s.out;
   }
@@ -94,7 +85,6 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
   const double i2 = s.increase(hi + dx, std::numeric_limits<double>::infinity());
   double touch = lo;
   if (i2 > i1 && i1 > 0) touch = std::clamp(hi - i1 * dx / (i2 - i1), 0.0, hi);
-  s.note("blocked at", hi, i1);
   // The part it runs into: the obstacle that alone blocks the pose just past the bracket.
   std::string blocker;
   double deepest = 0;
@@ -104,7 +94,6 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
   }
   s.out.limit = touch;
   s.out.reason = "blocked by " + (blocker.empty() ? std::string("another part") : blocker);
-  s.note("touching at", touch, 0);
   return s.out;
 }
 

@@ -39,7 +39,6 @@ struct SweepSide {
   std::optional<double> limit;  ///< the parameter where it stops (>= 0); none: free over the whole range
   std::string reason;           ///< "blocked by <part> (...)" or "contact ends", empty when free
   int queries = 0;              ///< collision queries made (one pose against every obstacle each)
-  std::vector<std::string> log;  ///< the poses looked at and what they gave, for kinex explain
 };
 
 /// Sweeps `motion` from 0 towards +range (sign +1) or -range (sign -1): the `moving` parts against the

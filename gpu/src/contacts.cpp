@@ -85,7 +85,7 @@ struct ContactEngine::Impl {
 
   explicit Impl(const Assembly& as) : a(as) {}
 
-  const Baseline& baseline(int p, int q) const {
+  Baseline& baseline(int p, int q) const {
     auto it = baselines.find({p, q});
     if (it != baselines.end()) return it->second;
     auto& sp = samples[static_cast<std::size_t>(p)];
@@ -120,7 +120,7 @@ struct ContactEngine::Impl {
 
   // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q.
   double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above) const {
-    Baseline& b = const_cast<Baseline&>(baseline(p, q));
+    Baseline& b = baseline(p, q);
     if (b.pts.empty()) return 0.0;
     // A rigid motion's displacement is convex in x: its largest over p's box is at a corner.
     const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];

@@ -1,5 +1,7 @@
 #include "kx/model/table.h"
 
+#include "kx/core/angles.h"
+
 #include <cstdio>
 #include <sstream>
 
@@ -33,7 +35,7 @@ std::string joint_table(const Model& m) {
       auto side = [&](const std::optional<double>& v, const std::optional<std::string>& r) {
         if (!v) return std::string("free");
         char b[64];
-        std::snprintf(b, sizeof b, "%.4f", (turn ? *v * 180.0 / 3.14159265358979323846 : *v) + 0.0);
+        std::snprintf(b, sizeof b, "%.4f", (turn ? *v * kDegPerRad : *v) + 0.0);
         return std::string(b) + (r ? " (" + *r + ")" : std::string());
       };
       return std::string(turn ? "turn " : "slide ") + side(l->lower, why ? why->lower : std::nullopt) + " .. " +

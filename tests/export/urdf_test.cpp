@@ -268,6 +268,14 @@ const kx::Part& find_part(const kx::Assembly& a, const std::string& name) {
   throw std::runtime_error("no part " + name);
 }
 
+/// A truth joint as if its limits had not been measured.
+void forget_limits(kx::ModelJoint& j) {
+  j.limits.reset();
+  j.limit_reasons.reset();
+  j.turn_limits.reset();
+  j.turn_limit_reasons.reset();
+}
+
 kx::ModelJoint make_joint(const std::string& name, const std::string& type, const std::string& parent,
                           const std::string& child, const Vec3& point, const Vec3& dir) {
   kx::ModelJoint j;
@@ -459,10 +467,7 @@ TEST(Urdf, CylindricalIsPrismaticIntoASlideLinkThenContinuous) {
   o.resolution = 0.5;
   kx::synth::Scene s = kx::synth::make("cylindrical", o);
   ASSERT_EQ(s.truth.joints.size(), 1u);
-  // Without the truth's limits: the URDF of a joint whose travel was not measured.
-  s.truth.joints[0].limits.reset();
-  s.truth.joints[0].limit_reasons.reset();
-  s.truth.joints[0].turn_limits.reset();
+  forget_limits(s.truth.joints[0]);  // the URDF of a joint whose travel was not measured
   const kx::ModelJoint& mj = s.truth.joints[0];
   kxt::TempDir tmp;
   const double diag = kx::bounds(s.assembly).diagonal() * 0.001;
@@ -510,8 +515,7 @@ TEST(Urdf, PrismaticWithoutLimitsWarnsAndSpansTheDiagonal) {
   kx::synth::Scene s = kx::synth::make("channel", o);
   ASSERT_EQ(s.truth.joints.size(), 1u);
   ASSERT_EQ(s.truth.joints[0].type, kx::JointType::Prismatic);
-  s.truth.joints[0].limits.reset();  // the travel not measured
-  s.truth.joints[0].limit_reasons.reset();
+  forget_limits(s.truth.joints[0]);  // the travel not measured
   const double diag = kx::bounds(s.assembly).diagonal() * 0.001;
   kxt::TempDir tmp;
   const std::string path = tmp.file("m.urdf");
