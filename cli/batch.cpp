@@ -20,6 +20,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -269,6 +270,26 @@ void remove_temporaries(const fs::path& dir) {
         std::error_code rm;
         fs::remove(it->path(), rm);
       }
+  }
+}
+
+/// Removes what a batch killed outright left of its own summaries in OUT: temporaries of `summary.csv` and
+/// `summary.json` whose writer (the process id in the temporary's name) no longer runs.
+void remove_stale_summary_temporaries(const fs::path& out) {
+  std::error_code ec;
+  for (fs::directory_iterator it(out, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string f = it->path().filename().string();
+    if (f.rfind(kTempPrefix, 0) != 0) continue;
+    const bool summary = f.size() > 12 && (f.compare(f.size() - 12, 12, "-summary.csv") == 0 ||
+                                           (f.size() > 13 && f.compare(f.size() - 13, 13, "-summary.json") == 0));
+    if (!summary) continue;
+    const std::string rest = f.substr(std::char_traits<char>::length(kTempPrefix));
+    char* stop = nullptr;
+    const long pid = std::strtol(rest.c_str(), &stop, 10);
+    if (pid <= 0 || stop == rest.c_str() || *stop != '-') continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // its writer still runs
+    std::error_code rm;
+    fs::remove(it->path(), rm);
   }
 }
 
@@ -731,6 +752,7 @@ int run_batch(const BatchArgs& a) {
   std::error_code is_dir;
   if (!fs::is_directory(out, is_dir)) throw InputError(a.out + ": cannot create the output folder" + (ec ? " (" + ec.message() + ")" : ""));
   const std::map<std::string, Counts> earlier = earlier_counts(out);
+  remove_stale_summary_temporaries(out);
 
   SignalScope signals;
   g_stop = 0;

@@ -237,6 +237,29 @@ TEST(Faults, KilledBatchResumesWithNothingLostAndNothingRedone) {
   EXPECT_FALSE(any_temporary(out)) << "temporaries of the killed workers are left";
 }
 
+// A batch killed while it renames its summaries leaves a temporary of one of them in OUT: the next batch in
+// that folder removes it when its writer is gone, and leaves a live writer's alone.
+TEST(Faults, StaleSummaryTemporariesAreRemovedLiveOnesKept) {
+  kxt::TempDir tmp;
+  write_mechanism("revolute", tmp.path() / "in" / "hinge", 3, 2.5);
+  const fs::path out = tmp.path() / "out";
+  fs::create_directories(out);
+  // A process id that is surely gone: a child that has exited and been reaped.
+  const pid_t gone = ::fork();
+  if (gone == 0) ::_exit(0);
+  ASSERT_GT(gone, 0);
+  ::waitpid(gone, nullptr, 0);
+  const fs::path stale = out / (".kinex-tmp-" + std::to_string(gone) + "-12345-summary.json");
+  const fs::path live = out / (".kinex-tmp-" + std::to_string(::getpid()) + "-678-summary.csv");
+  kxt::write_text(stale.string(), "{\"rows\": [");
+  kxt::write_text(live.string(), "assembly,status");
+  const kxt::Run r = kxt::run_kinex({"batch", "--each", (tmp.path() / "in").string(), "--out", out.string(), "--backend", "cpu"});
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(stale)) << "a dead writer's temporary is left";
+  EXPECT_TRUE(fs::exists(live)) << "a live writer's temporary was removed";
+  EXPECT_EQ(statuses(out).at("hinge").first, "ok");
+}
+
 // A full disk: exit 3 with "no space left on device" naming the file, and no half-written file, for extract
 // and for batch (whose rows say the same). The disk is a small tmpfs, filled, in a mount namespace of the
 // test's own.
