@@ -1,5 +1,6 @@
 // kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
 #include "batch.h"
+#include "explain.h"
 #include "input.h"
 #include "kx/cloud/cloud.h"
 #include "kx/model/compare.h"
@@ -270,6 +271,8 @@ int main(int argc, char** argv) {
 
   kx::cli::BatchArgs batch_args;
   auto* batch = kx::cli::add_batch_subcommand(app, batch_args);
+  kx::cli::ExplainArgs explain_args;
+  auto* explain = kx::cli::add_explain_subcommand(app, explain_args);
   kx::cli::WorkerArgs worker_args;
   auto* batch_worker = kx::cli::add_worker_subcommand(app, worker_args);
 
@@ -294,6 +297,7 @@ int main(int argc, char** argv) {
     if (*sample) return cmd_sample(sample_in, sample_out, sample_opt);
     if (*compare) return cmd_compare(cmp_a, cmp_b, cmp_deg, cmp_dist, cmp_format);
     if (*batch) return kx::cli::run_batch(batch_args);
+    if (*explain) return kx::cli::run_explain(explain_args);
     if (*batch_worker) return kx::cli::run_worker(worker_args);
   } catch (const kx::InputError& e) {
     std::cerr << "kinex: error: " << e.what() << "\n";

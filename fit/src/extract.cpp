@@ -33,6 +33,17 @@ constexpr double kRadialCos = 0.94;
 // Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
 // (the mesh geometry's interference window).
 constexpr double kPressDepthTolerances = 20;
+// A free motion keeps the contact (is a joint motion, not a lift-off) when at least this share of the
+// contact's area slides on itself: its normals within 15 degrees of square to the motion.
+constexpr double kKeepShare = 0.2;
+constexpr double kTangentialSin = 0.26;  // sin(15 degrees)
+
+// Plane patches of a contact that face one way (as seen from link a), merged.
+struct FaceGroup {
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double area = 0;
+};
 
 // Contact triangles of one side of one part pair, split into smooth patches.
 struct Patch {
@@ -70,7 +81,7 @@ const char* to_string(Outcome o) {
 }
 
 struct PairReading {
-  enum Kind { Axis, Ring, Slide, Locked, Stop, Unclear } kind = Unclear;
+  enum Kind { Axis, Ring, Faces, Locked, Stop, Unclear } kind = Unclear;
   std::string cue;  // cylinder | planes
   std::string surface;
   Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
@@ -90,6 +101,10 @@ struct PairReading {
   // The contact's sample positions on each side: where a slide's contact ends follows from them.
   std::vector<Eigen::Vector3d> contact_a, contact_b;
   std::string reason;
+  std::string rigid_kind;               // for Fixed: blocked | seated | press
+  std::vector<int> parts_a, parts_b;    // the two links' parts when read
+  std::vector<ExtractResult::Cue> cues;      // every cue read, with its fit
+  std::vector<ExtractResult::Trial> trials;  // every motion tried
 };
 
 class UnionFind {
@@ -157,19 +172,38 @@ class Extractor {
       if (it == by_name_.end()) throw InputError("--base: no part named '" + b + "' in " + g_.source());
       base_.insert(it->second);
     }
-    for (int b : base_) uf_.unite(b, *base_.begin());
+    for (int b : base_) {
+      note_rigid(uf_.find(b), uf_.find(*base_.begin()), "", "both named as --base parts");
+      uf_.unite(b, *base_.begin());
+    }
 
     // Merge fixed pairs and pins until nothing changes.
     for (int round = 0; round < 64; ++round) {
       bool changed = false;
       for (auto& [key, r] : readings())
-        if (r.type == Outcome::Fixed) changed |= uf_.unite(key.first, key.second);
+        if (r.type == Outcome::Fixed && uf_.find(key.first) != uf_.find(key.second)) {
+          note_rigid(uf_.find(key.first), uf_.find(key.second), r.rigid_kind, r.reason);
+          changed |= uf_.unite(key.first, key.second);
+        }
       if (changed) continue;
       if (merge_pins(m)) continue;
       if (fasten_floating(m)) continue;
       break;
     }
     build_model(m, out.warnings);
+    for (const auto& [sig, r] : cache_) {
+      ExtractResult::Reading e;
+      for (int p : r.parts_a) e.parts_a.push_back(info_[static_cast<std::size_t>(p)].name);
+      for (int p : r.parts_b) e.parts_b.push_back(info_[static_cast<std::size_t>(p)].name);
+      e.area = r.area;
+      e.surface = r.surface;
+      e.outcome = to_string(r.type);
+      e.reason = r.reason;
+      e.rigid_kind = r.rigid_kind;
+      e.cues = r.cues;
+      e.trials = r.trials;
+      out.readings.push_back(std::move(e));
+    }
     // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
     // which would make its sweeps many times slower than the rest of its extraction.
     if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) {
@@ -183,6 +217,15 @@ class Extractor {
 
  private:
   // ---- links -------------------------------------------------------------------------------------
+  // Why the touching part pairs between links la and lb (about to be one link) are rigid; the first reason
+  // given for a pair stands.
+  void note_rigid(int la, int lb, const std::string& kind, const std::string& reason) {
+    for (const auto& [k, c] : contacts_) {
+      const int x = uf_.find(k.first), y = uf_.find(k.second);
+      if ((x == la && y == lb) || (x == lb && y == la)) rigid_.emplace(k, std::make_pair(kind, reason));
+    }
+  }
+
   std::vector<int> parts_of(int link) {
     std::vector<int> ps;
     for (int i = 0; i < static_cast<int>(info_.size()); ++i)
@@ -343,9 +386,109 @@ class Extractor {
     return worst;
   }
 
+  // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
+  // degrees; each group with its area-weighted normal and centroid.
+  std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la) {
+    std::vector<FaceGroup> gs;
+    std::vector<Eigen::Vector3d> sum_n, sum_c;
+    for (const Patch* p : planes) {
+      const Eigen::Vector3d n = uf_.find(p->part) == la ? p->gauss.direction : Eigen::Vector3d(-p->gauss.direction);
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      double w = 0;
+      for (std::size_t k = 0; k < p->samples.size(); ++k) c += p->samples.w[k] * p->samples.p[k], w += p->samples.w[k];
+      if (w > 0) c /= w;
+      std::size_t g = 0;
+      for (; g < gs.size(); ++g)
+        if (gs[g].normal.dot(n) > std::cos(10 * kRadPerDeg)) break;  // facing the same way, not opposite
+      if (g == gs.size()) {
+        gs.push_back({n, c, 0});
+        sum_n.push_back(Eigen::Vector3d::Zero());
+        sum_c.push_back(Eigen::Vector3d::Zero());
+      }
+      sum_n[g] += p->area * n;
+      sum_c[g] += p->area * c;
+      gs[g].area += p->area;
+    }
+    for (std::size_t g = 0; g < gs.size(); ++g) {
+      if (sum_n[g].norm() > 0) gs[g].normal = sum_n[g].normalized();
+      if (gs[g].area > 0) gs[g].centroid = sum_c[g] / gs[g].area;
+    }
+    return gs;
+  }
+
+  // Share of the significant patches' area whose surface slides on itself in a slide along d.
+  static double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d) {
+    double keep = 0, total = 0;
+    for (const Patch& p : all) {
+      if (p.area < significant) continue;
+      for (std::size_t k = 0; k < p.samples.size(); ++k) {
+        total += p.samples.w[k];
+        if (std::abs(p.samples.n[k].dot(d)) <= kTangentialSin) keep += p.samples.w[k];
+      }
+    }
+    return total > 0 ? keep / total : 0;
+  }
+  // The same for a turn about the line (point, d): each sample's velocity against its normal.
+  static double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+    double keep = 0, total = 0;
+    for (const Patch& p : all) {
+      if (p.area < significant) continue;
+      for (std::size_t k = 0; k < p.samples.size(); ++k) {
+        total += p.samples.w[k];
+        const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
+        if (std::abs(p.samples.n[k].dot(v)) <= kTangentialSin * v.norm()) keep += p.samples.w[k];
+      }
+    }
+    return total > 0 ? keep / total : 0;
+  }
+
+  // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
+  // part of b the deepest went (or which part of b went deepest into a).
+  struct Probe {
+    double depth = 0;
+    int into = -1;
+  };
+  Probe probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+    Probe pr;
+    for (int p : moving)
+      for (int q : obstacles) {
+        const double d = g_.penetration_increase(p, R, t, {q}, tol_);
+        if (d > pr.depth) pr.depth = d, pr.into = q;
+        if (pr.depth > tol_) return pr;  // blocked: no need for the deepest point
+      }
+    return pr;
+  }
+
+  // A part's extent along d.
+  double part_extent(int part, const Eigen::Vector3d& d) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (const auto& x : all_samples(part).p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+    return hi > lo ? hi - lo : 0.0;
+  }
+
+  // The blocked trials in words: how deep each went, into which part.
+  static std::string deepest(const std::vector<ExtractResult::Trial>& trials) {
+    std::ostringstream s;
+    bool first = true;
+    for (const auto& t : trials) {
+      if (!t.blocked) continue;
+      if (!first) s << "; ";
+      first = false;
+      s << t.motion << (t.sign > 0 ? " +" : " -") << " along (" << fmt3(t.direction) << ") goes " << t.depth << " deeper into " << t.into;
+    }
+    return first ? std::string("no motion tried was free") : s.str();
+  }
+  static std::string fmt3(const Eigen::Vector3d& v) {
+    char b[96];
+    std::snprintf(b, sizeof b, "%.3f, %.3f, %.3f", v.x(), v.y(), v.z());
+    return b;
+  }
+
   PairReading read_pair(int la, int lb, const std::vector<const Contact*>& cs) {
     PairReading r;
     const std::vector<int> A = parts_of(la), B = parts_of(lb);
+    r.parts_a = A;
+    r.parts_b = B;
     std::vector<Patch> all;
     double best_area = -1;
     Eigen::Vector3d wc = Eigen::Vector3d::Zero();
@@ -377,6 +520,7 @@ class Extractor {
       std::ostringstream why;
       why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
       r.type = Outcome::Fixed;
+      r.rigid_kind = "press";
       r.reason = why.str();
       r.surface = "mixed";
       return r;
@@ -500,52 +644,123 @@ class Extractor {
       }
     }
     if (r.kind == PairReading::Unclear && !planes.empty()) {
-      OrientedPoints ns;
-      for (const Patch* p : planes) {
-        ns.p.push_back(p->samples.p.front());
-        ns.n.push_back(p->gauss.direction);
-        ns.w.push_back(p->area);
-      }
-      const SlideDirection sd = slide_direction(ns);
       const auto rs = one_plane ? rings(planes) : std::vector<RingFit>{};
       if (one_plane && !rs.empty()) {
         read_rings(rs);
       } else if (one_plane) {
         r.kind = PairReading::Stop;
-      } else if (sd.ok) {
-        r.kind = PairReading::Slide;
-        r.cue = "planes";
-        r.direction = canonical(sd.direction);
-        r.point = r.centroid;
-        r.surface = "plane";
       } else {
-        r.kind = PairReading::Locked;
+        r.kind = PairReading::Faces;
         r.surface = "plane";
+        r.cue = "planes";
+        r.point = r.centroid;
       }
     }
+    {
+      const std::set<int> side_a(A.begin(), A.end());
+      for (const Patch& p : all) {
+        auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
+        to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+      }
+    }
+    // The cues, for `explain`.
+    if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
+      r.cues.push_back({r.cue, r.point, r.direction, r.radius, r.rms, r.area, ""});
+    const std::vector<FaceGroup> groups = face_groups(planes, la);
+    for (const FaceGroup& fg : groups) r.cues.push_back({"plane", fg.centroid, fg.normal, std::nullopt, 0, fg.area, "a face group"});
 
     const double step = opt_.step_tolerances * tol_;
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-    auto blocked = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) { return penetration(A, B, R, t) > tol_; };
+    // A small motion of link a, tried against link b, logged.
+    auto try_motion = [&](bool turn, int sign, const Eigen::Vector3d& p, const Eigen::Vector3d& d, double amount) -> ExtractResult::Trial& {
+      ExtractResult::Trial tr;
+      tr.motion = turn ? "turn" : "slide";
+      tr.sign = sign;
+      tr.point = p;
+      tr.direction = d;
+      tr.step = amount;
+      Eigen::Matrix3d R = I;
+      Eigen::Vector3d t = sign * amount * d;
+      if (turn) {
+        R = Eigen::AngleAxisd(sign * amount, d).toRotationMatrix();
+        t = p - R * p;
+      }
+      const Probe pr = probe(A, B, R, t);
+      tr.depth = pr.depth;
+      tr.blocked = pr.depth > tol_;
+      if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
+      tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
+      tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
+      r.trials.push_back(tr);
+      return r.trials.back();
+    };
+    // A free slide that keeps the contact: does it only pull a off or out of b (MODEL.md, "Pulling off is no
+    // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
+    auto pulls_off = [&](ExtractResult::Trial& tr) {
+      const Eigen::Vector3d d = tr.direction.normalized();
+      const auto [alo, ahi] = sliding_extent(A, r.contact_a, d);
+      const auto [blo, bhi] = sliding_extent(B, r.contact_b, d);
+      const double travel = std::max(0.0, tr.sign > 0 ? bhi - alo : ahi - blo);
+      tr.travel = travel;
+      const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
+      if (travel > shorter + 2 * tol_) return false;
+      detail::Motion mo;
+      mo.direction = d;
+      detail::SweepOptions so;
+      so.tolerance = tol_;
+      so.range = travel;
+      so.range_is_contact_end = true;
+      so.precision = 0.05 * tol_;
+      double thin = INFINITY;
+      for (int q : A) thin = std::min(thin, thickness(q));
+      for (int q : B) thin = std::min(thin, thickness(q));
+      so.step = std::max({step, 0.5 * (std::isfinite(thin) ? thin : 0.0), travel / opt_.limit_max_steps});
+      std::vector<std::string> names;
+      for (const auto& pi : info_) names.push_back(pi.name);
+      g_.set_reach(travel + 4 * step);
+      const detail::SweepSide side = detail::sweep(g_, A, B, mo, tr.sign, so, names);
+      g_.set_reach(4 * step);
+      const bool stop_first = side.limit && side.reason != "contact ends" && *side.limit < travel - 2 * tol_;
+      if (stop_first) return false;
+      tr.verdict = "pulls off";
+      return true;
+    };
+    auto side_word = [](bool pos, bool neg) { return pos && neg ? "blocked" : (pos || neg ? "free one way" : "free"); };
     // Turns both ways about the axis, by the angle that moves the farthest contact point one step.
     auto try_turn = [&] {
       double rmax = 0;
       for (const auto& p : all)
         for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
-      const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / std::max(rmax, step), r.direction).toRotationMatrix();
-      const Eigen::Matrix3d Rn = Rp.transpose();
-      r.turn_pos = blocked(Rp, r.point - Rp * r.point);
-      r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+      const double angle = step / std::max(rmax, step);
+      r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
+      r.turn_neg = try_motion(true, -1, r.point, r.direction, angle).blocked;
     };
     switch (r.kind) {
       case PairReading::Axis: {
-        r.slide_pos = blocked(I, step * r.direction);
-        r.slide_neg = blocked(I, -step * r.direction);
+        // A slide that only pulls the part off its shaft or out of its bore is no joint motion.
+        bool slide_joint = false, pulled = false;
+        for (int sign : {+1, -1}) {
+          ExtractResult::Trial& tr = try_motion(false, sign, r.point, r.direction, step);
+          (sign > 0 ? r.slide_pos : r.slide_neg) = tr.blocked;
+          if (tr.blocked) continue;
+          if (pulls_off(r.trials.back())) pulled = true;
+          else slide_joint = true;
+        }
         try_turn();
-        const bool slide = r.slide_pos && r.slide_neg, turn = r.turn_pos && r.turn_neg;
+        const bool turn = r.turn_pos && r.turn_neg;
+        const bool slide = !slide_joint;
         r.type = slide ? (turn ? Outcome::Fixed : Outcome::Revolute) : (turn ? Outcome::Prismatic : Outcome::Cylindrical);
-        r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
-                   ", turn " + (turn ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
+        r.reason = std::string("cylinder axis; slide ") + (pulled && !slide_joint ? "only pulls it off" : side_word(r.slide_pos, r.slide_neg)) +
+                   ", turn " + side_word(r.turn_pos, r.turn_neg);
+        if (r.type == Outcome::Fixed) {
+          r.rigid_kind = pulled ? "seated" : "blocked";
+          if (pulled) {
+            r.reason = "seated: on its cylinder axis the turn is blocked and the only free slide pulls it out within the shorter part's extent; "
+                       "rigid (needs check: screws and press fits are seldom modelled)";
+          } else {
+            r.reason = "cylinder axis; every slide and turn blocked (" + deepest(r.trials) + ")";
+          }
+        }
         break;
       }
       case PairReading::Ring: {
@@ -553,35 +768,81 @@ class Extractor {
         try_turn();
         r.slide_pos = r.slide_neg = true;
         r.type = (r.turn_pos && r.turn_neg) ? Outcome::Fixed : Outcome::Revolute;
-        r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " +
-                   (r.turn_pos && r.turn_neg ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
-        break;
-      }
-      case PairReading::Slide: {
-        r.slide_pos = blocked(I, step * r.direction);
-        r.slide_neg = blocked(I, -step * r.direction);
-        r.turn_pos = r.turn_neg = true;  // plane pairs across the direction hold the turn
-        r.type = (r.slide_pos && r.slide_neg) ? Outcome::Fixed : Outcome::Prismatic;
-        r.reason = std::string("planes meet along a common direction; slide ") +
-                   (r.slide_pos && r.slide_neg ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free"));
-        break;
-      }
-      case PairReading::Locked: {
-        // Planes facing every way: rigid only if no principal translation or turn gets free.
-        Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-        for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
-        bool all_blocked = true;
-        for (int k = 0; k < 3 && all_blocked; ++k) {
-          const Eigen::Vector3d d = es.eigenvectors().col(k);
-          const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / 10.0, d).toRotationMatrix();
-          all_blocked = blocked(I, step * d) && blocked(I, -step * d) && blocked(Rp, r.centroid - Rp * r.centroid) &&
-                        blocked(Rp.transpose(), r.centroid - Rp.transpose() * r.centroid);
+        r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " + side_word(r.turn_pos, r.turn_neg);
+        if (r.type == Outcome::Fixed) {
+          r.rigid_kind = "blocked";
+          r.reason += " (" + deepest(r.trials) + ")";
         }
-        r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
-        r.reason = all_blocked ? "planes facing every way hold every motion" : "planar contact in several directions with no common axis";
         break;
       }
+      case PairReading::Faces: {
+        // Faces in several directions (MODEL.md): each line along which two face groups meet is a candidate
+        // slide, tried both ways. A turn about such a line moves both faces across themselves, so it can
+        // only lift off or penetrate: it is no candidate.
+        std::vector<Eigen::Vector3d> lines;
+        for (std::size_t i = 0; i < groups.size(); ++i)
+          for (std::size_t k = i + 1; k < groups.size(); ++k) {
+            const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
+            if (c.norm() < std::sin(20 * kRadPerDeg)) continue;  // parallel faces meet nowhere
+            const Eigen::Vector3d d = canonical(c.normalized());
+            bool known = false;
+            for (const auto& e : lines) known |= angle_deg(e, d) < 3;
+            if (!known) lines.push_back(d);
+          }
+        std::vector<std::size_t> joint_lines;
+        std::vector<std::array<bool, 2>> blocked_sides;
+        bool pulled = false;
+        for (std::size_t li = 0; li < lines.size(); ++li) {
+          bool joint = false;
+          std::array<bool, 2> bl{false, false};
+          for (int sign : {+1, -1}) {
+            ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, lines[li], step);
+            bl[sign > 0 ? 0 : 1] = tr.blocked;
+            if (tr.blocked || tr.keeps < kKeepShare) continue;
+            if (pulls_off(r.trials.back())) pulled = true;
+            else joint = true;
+          }
+          blocked_sides.push_back(bl);
+          if (joint) joint_lines.push_back(li);
+        }
+        std::ostringstream why;
+        why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
+        if (joint_lines.size() == 1) {
+          const std::size_t li = joint_lines.front();
+          r.direction = lines[li];
+          r.slide_pos = blocked_sides[li][0];
+          r.slide_neg = blocked_sides[li][1];
+          r.turn_pos = r.turn_neg = true;  // faces across the line hold the turn
+          r.type = Outcome::Prismatic;
+          why << "; the slide along their common line is " << side_word(r.slide_pos, r.slide_neg) << " and keeps the contact";
+        } else if (joint_lines.size() > 1) {
+          r.type = Outcome::Unresolved;
+          why << ": slides along " << joint_lines.size() << " lines keep the contact (a planar joint?)";
+        } else if (lines.empty()) {
+          // Only parallel faces (a plate between two faces): no line; rigid only if no principal motion is free.
+          Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+          for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+          bool all_blocked = true;
+          for (int k = 0; k < 3 && all_blocked; ++k) {
+            const Eigen::Vector3d d = es.eigenvectors().col(k);
+            all_blocked = try_motion(false, +1, r.centroid, d, step).blocked && try_motion(false, -1, r.centroid, d, step).blocked &&
+                          try_motion(true, +1, r.centroid, d, step / 10.0).blocked && try_motion(true, -1, r.centroid, d, step / 10.0).blocked;
+          }
+          r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
+          if (all_blocked) r.rigid_kind = "blocked";
+          why << (all_blocked ? ": faces facing every way hold every motion" : ": parallel faces with no common line; a motion along them is free");
+        } else {
+          r.type = Outcome::Fixed;
+          r.rigid_kind = pulled ? "seated" : "blocked";
+          if (pulled) why << "; the only free slide pulls it out within the shorter part's extent: seated, rigid (needs check: screws and press fits are seldom modelled)";
+          else why << "; every candidate slide is blocked or lifts off (" << deepest(r.trials) << ")";
+        }
+        r.reason = why.str();
+        break;
+      }
+      case PairReading::Locked:
+        break;
       case PairReading::Stop:
         r.type = Outcome::Stop;
         r.reason = "one plane: blocks one direction and defines no axis";
@@ -590,13 +851,6 @@ class Extractor {
         r.type = Outcome::Unresolved;
         r.reason = "contact has no cylinder or plane patch large enough to read an axis";
         break;
-    }
-    {
-      const std::set<int> side_a(A.begin(), A.end());
-      for (const Patch& p : all) {
-        auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
-        to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
-      }
     }
     return r;
   }
@@ -636,6 +890,7 @@ class Extractor {
       why << "all its contacts are coaxial and reach " << nb.size() << " links; it fits " << into << " tightest (median surface gap "
           << best->second->gap << ")";
       m.merged.push_back({pin, into, why.str()});
+      note_rigid(link, uf_.find(best->first), "pin", "a pin: " + why.str());
       for (const auto& e : nb)
         if (e.first != best->first && tight(e.second)) clamp_links_.insert(e.first);
       uf_.unite(link, best->first);
@@ -697,6 +952,7 @@ class Extractor {
     why << "no joint reaches it; it lies on " << link_name(onto) << " with one flat face (area " << best->area
         << ") that defines no axis: read as fastened there";
     m.merged.push_back({link_name(floating), link_name(onto), why.str()});
+    note_rigid(uf_.find(floating), uf_.find(onto), "fastened_face", why.str());
     uf_.unite(floating, onto);
     return true;
   }
@@ -796,6 +1052,20 @@ class Extractor {
       ModelLink ml{names[l], {}};
       for (int p : parts_of(l)) ml.parts.push_back(info_[static_cast<std::size_t>(p)].name);
       m.links.push_back(ml);
+    }
+    // Every touching pair of parts in one link, with why.
+    for (const auto& [k, c] : contacts_) {
+      if (uf_.find(k.first) != uf_.find(k.second)) continue;
+      Model::Rigid e;
+      e.parts = {info_[static_cast<std::size_t>(k.first)].name, info_[static_cast<std::size_t>(k.second)].name};
+      const auto it = rigid_.find(k);
+      if (it != rigid_.end()) {
+        e.kind = it->second.first;
+        e.reason = it->second.second;
+      } else {
+        e.reason = "in one link through their other contacts";
+      }
+      m.rigid.push_back(std::move(e));
     }
     for (const auto& [k, r] : rs) {
       const std::vector<std::string> parts{info_[static_cast<std::size_t>(r.part_a)].name, info_[static_cast<std::size_t>(r.part_b)].name};
@@ -1082,6 +1352,7 @@ class Extractor {
   std::vector<double> volume_;
   std::set<int> base_;
   std::set<int> clamp_links_;
+  std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;

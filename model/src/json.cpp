@@ -110,6 +110,14 @@ std::string to_json(const Model& m) {
     j["merged"] = ordered_json::array();
     for (const auto& e : m.merged) j["merged"].push_back({{"part", e.part}, {"into", e.into}, {"reason", e.reason}});
   }
+  if (!m.rigid.empty()) {
+    j["rigid"] = ordered_json::array();
+    for (const auto& e : m.rigid) {
+      ordered_json r{{"parts", e.parts}, {"reason", e.reason}};
+      if (!e.kind.empty()) r["kind"] = e.kind;
+      j["rigid"].push_back(r);
+    }
+  }
   if (!m.stops.empty()) j["stops"] = parts_reason(m.stops, "parts");
   if (!m.loops.empty()) j["loops"] = parts_reason(m.loops, "links");
   if (!m.unresolved.empty()) j["unresolved"] = parts_reason(m.unresolved, "parts");
@@ -194,6 +202,9 @@ Model model_from_json(const std::string& text, const std::string& origin) {
     if (j.contains("isolated")) m.isolated = j["isolated"].get<std::vector<std::string>>();
     if (j.contains("merged"))
       for (const auto& e : j["merged"]) m.merged.push_back({e.value("part", ""), e.value("into", ""), e.value("reason", "")});
+    if (j.contains("rigid"))
+      for (const auto& e : j["rigid"])
+        m.rigid.push_back({e.value("parts", std::vector<std::string>{}), e.value("reason", ""), e.value("kind", "")});
     auto read_pr = [&](const char* field, const char* key, std::vector<Model::PartsReason>& out) {
       if (!j.contains(field)) return;
       for (const auto& e : j[field]) out.push_back({e.value(key, std::vector<std::string>{}), e.value("reason", "")});

@@ -250,9 +250,12 @@ TEST(ExtractReal, FlatHingeWithClearanceReportsIsolatedLeaf) {
   opt.backend = kx::gpu::Backend::Cpu;
   const auto r = kx::fit::extract(a, opt);
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"hinge_female"}));
-  // The pin touches only the male leaf: never merged; the bare geometry lets it slide and turn.
+  // The pin touches only the male leaf: never merged. The bare geometry lets it turn, and slide until it
+  // leaves the knuckles after its own length: that slide only pulls it out (MODEL.md, "Pulling off is no
+  // joint motion"), so the pin is revolute in the leaf.
   ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
-  EXPECT_EQ(r.model.joints[0].type, kx::JointType::Cylindrical);
+  EXPECT_EQ(r.model.joints[0].type, kx::JointType::Revolute) << r.model.joints[0].reason;
+  EXPECT_NE(r.model.joints[0].reason.find("only pulls it off"), std::string::npos) << r.model.joints[0].reason;
   // Past the 0.2 mm clearance the female leaf joins: one revolute joint between the leaves.
   opt.tolerance = 0.25;
   const auto wide = kx::fit::extract(a, opt);

@@ -13,6 +13,9 @@
 #include "kx/model/model.h"
 #include "kx/model/table.h"
 
+#include <Eigen/Core>
+
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +34,38 @@ struct ExtractOptions {
 
 struct ExtractResult {
   Model model;
+  /// A cue read from a contact: what it is and how well it fits.
+  struct Cue {
+    std::string kind;                   ///< cylinder | ring | two_rings | planes (one per face group) | plane
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+    std::optional<double> radius;
+    double rms = 0;
+    double area = 0;                    ///< contact area behind the cue
+    std::string note;
+  };
+  /// One trial motion: a slide or a turn, one way, by a small step, and what it did.
+  struct Trial {
+    std::string motion;                 ///< "slide" or "turn"
+    int sign = 1;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+    double step = 0;                    ///< model units (slide) or radians (turn)
+    double depth = 0;                   ///< penetration increase over the pose as given, model units
+    std::string into;                   ///< the part it went deepest into (when blocked)
+    bool blocked = false;
+    double keeps = 0;                   ///< share of the contact that slides on itself in this motion
+    std::optional<double> travel;       ///< a free slide: how far until the contact ends
+    std::string verdict;                ///< blocked | lifts off | pulls off | free
+  };
+  /// What the contact between two links said, for `kinex explain`: every reading made, including those
+  /// of links that later merged.
+  struct Reading {
+    std::vector<std::string> parts_a, parts_b;  ///< the two links' parts when it was read
+    double area = 0;
+    std::string surface, outcome, reason, rigid_kind;
+    std::vector<Cue> cues;
+    std::vector<Trial> trials;
+  };
+  std::vector<Reading> readings;
   std::string backend;                  ///< which backend ran the contact tests
   struct Sweep {
     std::string joint;

@@ -85,6 +85,10 @@ struct Model {
   struct Merged { std::string part, into, reason; };
   struct PartsReason { std::vector<std::string> parts; std::string reason; };
   std::vector<Merged> merged;
+  /// A touching pair of parts that ended in one link, and why (MODEL.md: `blocked`, `seated`, `press`,
+  /// `fastener`, `pin`, `fastened_face`).
+  struct Rigid { std::vector<std::string> parts; std::string reason, kind; };
+  std::vector<Rigid> rigid;
   std::vector<PartsReason> stops;
   std::vector<PartsReason> loops;  ///< parts holds link names here
   std::vector<PartsReason> unresolved;
