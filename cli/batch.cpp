@@ -537,6 +537,7 @@ std::vector<std::string> worker_argv(const Row& r, const fs::path& dir, const st
     v.emplace_back("--base");
     v.push_back(join(x.base, ','));
   }
+  if (x.keep_fasteners) v.emplace_back("--keep-fasteners");
   v.emplace_back("--");
   v.push_back(r.input);
   return v;
@@ -654,6 +655,7 @@ void add_extract_options(CLI::App* sub, ExtractOptionsArgs& x) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--base", x.base, "parts that stay put (comma-separated)")->delimiter(',');
   sub->add_option("--backend", x.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  sub->add_flag("--keep-fasteners", x.keep_fasteners, "read nuts, bolts, screws and washers as the geometry says, not rigid with what they clamp");
 }
 
 }  // namespace
@@ -700,6 +702,7 @@ int run_worker(const WorkerArgs& w) {
   fit::ExtractOptions opt;
   opt.tolerance = w.extract.tolerance;
   opt.base = w.extract.base;
+  opt.keep_fasteners = w.extract.keep_fasteners;
   opt.backend = backend;
   const bool urdf = std::find(formats.begin(), formats.end(), "urdf") != formats.end();
   const Extracted ext = extract_input(w.input, w.extract.units, opt, urdf);

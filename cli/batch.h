@@ -13,6 +13,7 @@ struct ExtractOptionsArgs {
   std::string units = "mm", backend = "auto";
   double tolerance = 0;
   std::vector<std::string> base;
+  bool keep_fasteners = false;
 };
 
 struct BatchArgs {

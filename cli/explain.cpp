@@ -114,6 +114,7 @@ CLI::App* add_explain_subcommand(CLI::App& app, ExplainArgs& a) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--base", a.base, "parts that stay put (comma-separated)")->delimiter(',');
   sub->add_option("--backend", a.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  sub->add_flag("--keep-fasteners", a.keep_fasteners, "read nuts, bolts, screws and washers as the geometry says");
   return sub;
 }
 
@@ -121,6 +122,7 @@ int run_explain(const ExplainArgs& a) {
   fit::ExtractOptions opt;
   opt.tolerance = a.tolerance;
   opt.base = a.base;
+  opt.keep_fasteners = a.keep_fasteners;
   opt.backend = gpu::parse_backend(a.backend);
   const Extracted ext = extract_input(a.input, a.units, opt, false);
   const fit::ExtractResult& r = ext.result;

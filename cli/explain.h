@@ -12,6 +12,7 @@ struct ExplainArgs {
   std::string input, a, b, format = "text", units = "mm", backend = "auto";
   double tolerance = 0;
   std::vector<std::string> base;
+  bool keep_fasteners = false;
 };
 
 CLI::App* add_explain_subcommand(CLI::App& app, ExplainArgs& args);

@@ -116,6 +116,7 @@ struct ExtractArgs {
   std::string input, units = "mm", out, format, backend = "auto";
   double tolerance = 0;
   std::vector<std::string> base;
+  bool keep_fasteners = false;
 };
 
 int cmd_extract(const ExtractArgs& x) {
@@ -133,6 +134,7 @@ int cmd_extract(const ExtractArgs& x) {
   kx::fit::ExtractOptions opt;
   opt.tolerance = x.tolerance;
   opt.base = x.base;
+  opt.keep_fasteners = x.keep_fasteners;
   opt.backend = backend;
   const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, format == "urdf");
   const kx::fit::ExtractResult& r = ext.result;
@@ -230,6 +232,7 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   extract->add_option("--base", ex.base, "parts that stay put (comma-separated)")->delimiter(',');
   extract->add_option("--backend", ex.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  extract->add_flag("--keep-fasteners", ex.keep_fasteners, "read nuts, bolts, screws and washers as the geometry says, not rigid with what they clamp");
 
   std::string kind, out;
   std::uint64_t seed = 1;

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <array>
 #include <tuple>
@@ -177,6 +178,7 @@ class Extractor {
       uf_.unite(b, *base_.begin());
     }
 
+    if (!opt_.keep_fasteners) fasten_stacks();
     // Merge fixed pairs and pins until nothing changes.
     for (int round = 0; round < 64; ++round) {
       bool changed = false;
@@ -323,6 +325,44 @@ class Extractor {
     return d[d.size() / 2];
   }
 
+  // The normal of a flat patch from its positions: the plane through its on-surface samples (least squares,
+  // then again without the samples more than a tolerance off it: a fillet's or chamfer's edge), oriented as
+  // its mean normal. Triangles that lean a little (within the patch angle) tilt the mean normal; they lie
+  // off the plane and do not tilt this one.
+  Eigen::Vector3d flat_normal(const Patch& p) const {
+    const OrientedPoints& s = p.samples;
+    Eigen::Vector3d n = p.gauss.direction;
+    std::vector<char> keep(s.size(), 1);
+    for (std::size_t k = 0; k < s.size(); ++k) keep[k] = s.on_surface.empty() || s.on_surface[k];
+    for (int round = 0; round < 3; ++round) {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      double W = 0;
+      for (std::size_t k = 0; k < s.size(); ++k)
+        if (keep[k]) c += s.w[k] * s.p[k], W += s.w[k];
+      if (!(W > 0)) return p.gauss.direction;
+      c /= W;
+      Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+      std::size_t used = 0;
+      for (std::size_t k = 0; k < s.size(); ++k)
+        if (keep[k]) C += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose(), ++used;
+      if (used < 6) return p.gauss.direction;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+      // Collinear samples (a strip one triangle wide) leave the plane undetermined.
+      if (es.eigenvalues()[1] <= 1e-6 * es.eigenvalues()[2]) return p.gauss.direction;
+      n = es.eigenvectors().col(0);
+      if (n.dot(p.gauss.direction) < 0) n = -n;
+      if (angle_deg(n, p.gauss.direction) > 10) return p.gauss.direction;
+      bool changed = false;
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        const bool on = (s.on_surface.empty() || s.on_surface[k]) && std::abs((s.p[k] - c).dot(n)) <= tol_;
+        changed |= static_cast<bool>(keep[k]) != on;
+        keep[k] = on;
+      }
+      if (!changed) break;
+    }
+    return n;
+  }
+
   struct RingFit {
     Eigen::Vector3d centre, normal;
     double radius, rms, arc_deg;
@@ -334,18 +374,20 @@ class Extractor {
   // Best-supported circle first; empty when no outline has a rim.
   std::vector<RingFit> rings(const std::vector<const Patch*>& planes) {
     std::vector<RingFit> found;
-    for (const Patch* p : planes)
-      for (const auto& pts : g_.outline(p->part, p->elems, p->gauss.direction)) {
+    for (const Patch* p : planes) {
+      const Eigen::Vector3d normal = flat_normal(*p);
+      for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
         if (pts.size() < 12) continue;
-        for (const CircleFit& c : find_circles(pts, p->gauss.direction, tol_, 12, 4)) {
+        for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
           // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
           // bar, half a circle, is not a rim), on a good part of its loop.
           // Circles over less (down to half) only corroborate a rim on the same axis.
           if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
             continue;
-          found.push_back({c.centre, canonical(p->gauss.direction), c.radius, c.rms, c.arc_deg});
+          found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg});
         }
       }
+    }
     // Group by axis: parallel normals, centres on one line along them.
     std::vector<std::vector<RingFit>> groups;
     for (const auto& f : found) {
@@ -855,6 +897,193 @@ class Extractor {
     return r;
   }
 
+  // ---- fasteners ---------------------------------------------------------------------------------
+  // A body of revolution (a bolt, a screw, a rod, a nut, a washer): at least 90 % of its surface faces
+  // along one axis or straight away from it (a hexagon's faces within 31 degrees of radial). Its axis
+  // through the centroid of its surface, and its shape.
+  struct Revolved {
+    bool ok = false;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+    double radius = 0;  // largest distance of its surface from the axis
+    double length = 0;  // extent along the axis
+  };
+  const Revolved& revolved(int part) {
+    auto it = revolved_.find(part);
+    if (it != revolved_.end()) return it->second;
+    Revolved rv;
+    const OrientedPoints& s = all_samples(part);
+    double W = 0;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (std::size_t k = 0; k < s.size(); ++k) {
+      W += s.w[k];
+      c += s.w[k] * s.p[k];
+      M += s.w[k] * s.n[k] * s.n[k].transpose();
+    }
+    if (W > 0 && s.size() >= 12) {
+      c /= W;
+      M /= W;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+      const Eigen::Vector3d l = es.eigenvalues();
+      // The axis is the eigenvector whose eigenvalue stands apart from the other two (equal by symmetry).
+      const Eigen::Vector3d d = (l[1] - l[0] < l[2] - l[1]) ? es.eigenvectors().col(2) : es.eigenvectors().col(0);
+      const double cos31 = std::cos(31 * kRadPerDeg);
+      double ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        const Eigen::Vector3d v = s.p[k] - c;
+        const double along = v.dot(d);
+        const Eigen::Vector3d radial = v - along * d;
+        lo = std::min(lo, along), hi = std::max(hi, along);
+        rmax = std::max(rmax, radial.norm());
+        const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
+        const bool outward = radial.norm() > 1e-12 && std::abs(s.n[k].dot(radial.normalized())) >= cos31;
+        if (axial || outward) ok += s.w[k];
+      }
+      const bool distinct = std::abs(l[2] - l[1]) + std::abs(l[1] - l[0]) > 0.05;
+      rv.ok = distinct && ok >= 0.9 * W;
+      rv.point = c;
+      rv.direction = canonical(d);
+      rv.radius = rmax;
+      rv.length = hi - lo;
+    }
+    return revolved_.emplace(part, rv).first->second;
+  }
+
+  static bool named_as_fastener(const std::string& name) {
+    std::string tok;
+    auto is_fastener_word = [](const std::string& t) {
+      for (const char* w : {"bolt", "screw", "nut", "washer"})
+        if (t == w || t == std::string(w) + "s") return true;
+      return false;
+    };
+    for (std::size_t i = 0; i <= name.size(); ++i) {
+      const char ch = i < name.size() ? name[i] : ' ';
+      if (std::isalpha(static_cast<unsigned char>(ch))) {
+        tok.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(ch))));
+      } else {
+        if (is_fastener_word(tok)) return true;
+        tok.clear();
+      }
+    }
+    return false;
+  }
+
+  // How part p's side of a contact sits about the line (c, d): plane patches facing along it (with the
+  // way the other part's face looks, +1 or -1 along d), cylinder patches about it (convex: a shaft), and
+  // whether every significant patch is one of those.
+  struct Coaxial {
+    bool all = true;
+    double axial_pos = 0, axial_neg = 0;  // area of the other part's faces looking +d / -d
+    double shaft = 0, bore = 0;           // area of p's convex / concave cylinder patches about the line
+  };
+  Coaxial coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+    Coaxial out;
+    const auto& elems = c.a == p ? c.elems_a : c.elems_b;
+    const std::vector<Patch> ps = patches(p, elems);
+    double total = 0;
+    for (const Patch& pt : ps) total += pt.area;
+    for (const Patch& pt : ps) {
+      if (pt.area < 0.02 * total) continue;
+      if (pt.gauss.kind == SurfaceKind::Plane && std::abs(pt.gauss.direction.dot(d)) >= std::cos(10 * kRadPerDeg)) {
+        // p's face looks along n; the other part's face looks the other way.
+        (pt.gauss.direction.dot(d) < 0 ? out.axial_pos : out.axial_neg) += pt.area;
+        continue;
+      }
+      double radial = 0, sign = 0, w = 0;
+      for (std::size_t k = 0; k < pt.samples.size(); ++k) {
+        const Eigen::Vector3d v = pt.samples.p[k] - point;
+        const Eigen::Vector3d r = v - v.dot(d) * d;
+        if (r.norm() <= 1e-12) continue;
+        const double cr = pt.samples.n[k].dot(r.normalized());
+        w += pt.samples.w[k];
+        if (std::abs(cr) >= kRadialCos) radial += pt.samples.w[k];
+        sign += pt.samples.w[k] * cr;
+      }
+      if (w > 0 && radial >= 0.8 * w) {
+        (sign > 0 ? out.shaft : out.bore) += pt.area;
+        continue;
+      }
+      out.all = false;
+    }
+    return out;
+  }
+
+  // Fasteners hold (MODEL.md): a shaft (a bolt, a screw, a rod) with the rings on it (nuts, washers), all
+  // bodies of revolution about one line, that press the parts they pass through from both sides (or from
+  // one side, held by a thread: the shaft in another part's bore), are rigid with those parts, and so are
+  // they with one another. A stack is a fastener when it clamps two parts or more, or when a headed shaft
+  // carries a nut or washer, or when a name says so; a shaft with shoulders in one bore stays a joint.
+  void fasten_stacks() {
+    const int n = static_cast<int>(info_.size());
+    std::map<int, std::vector<const Contact*>> of_part;
+    for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
+    auto coaxial_with = [&](const Revolved& a, const Revolved& b) {
+      return angle_deg(a.direction, b.direction) < opt_.coaxial_deg &&
+             line_distance(a.point, a.direction, b.point) <= std::max(10 * tol_, 0.05 * std::min(a.radius, b.radius));
+    };
+    std::set<int> used;
+    for (int s = 0; s < n; ++s) {
+      if (used.count(s) || base_.count(s)) continue;
+      const Revolved& rs = revolved(s);
+      if (!rs.ok) continue;
+      // The shaft: a body of revolution with a convex cylinder contact about its axis.
+      bool shaft = false;
+      for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction).shaft > 0;
+      if (!shaft) continue;
+      // Rings on it: coaxial bodies of revolution no longer than their diameter, touching the stack.
+      std::vector<int> stack{s};
+      for (std::size_t qi = 0; qi < stack.size(); ++qi)
+        for (const Contact* c : of_part[stack[qi]]) {
+          const int o = c->a == stack[qi] ? c->b : c->a;
+          if (std::find(stack.begin(), stack.end(), o) != stack.end() || used.count(o) || base_.count(o)) continue;
+          const Revolved& ro = revolved(o);
+          if (ro.ok && ro.length <= 2 * ro.radius && coaxial_with(rs, ro) && ro.radius >= 0.5 * rs.radius) stack.push_back(o);
+        }
+      // The clamped parts: every other part the stack touches through coaxial faces only.
+      std::map<int, Coaxial> clamped;
+      bool headed = false, named = false;
+      for (int p : stack) {
+        named |= named_as_fastener(info_[static_cast<std::size_t>(p)].name);
+        for (const Contact* c : of_part[p]) {
+          const int o = c->a == p ? c->b : c->a;
+          if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
+          const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction);
+          if (!cx.all) continue;
+          Coaxial& e = clamped[o];
+          e.axial_pos += cx.axial_pos;
+          e.axial_neg += cx.axial_neg;
+          e.shaft += cx.shaft;
+          if (p == s && cx.axial_pos + cx.axial_neg > 0) headed = true;
+        }
+      }
+      bool pos = false, neg = false, thread = false;
+      for (const auto& [o, e] : clamped) {
+        pos |= e.axial_pos > 0;
+        neg |= e.axial_neg > 0;
+        thread |= e.shaft > 0 && e.axial_pos + e.axial_neg == 0;
+      }
+      const bool held = (pos && neg) || ((pos || neg) && thread);
+      const bool fastener = held && !clamped.empty() && (clamped.size() >= 2 || (headed && stack.size() >= 2) || named);
+      if (!fastener) continue;
+      std::ostringstream why;
+      why << "fastener: " << info_[static_cast<std::size_t>(s)].name;
+      for (std::size_t k = 1; k < stack.size(); ++k) why << (k == 1 ? " with " : ", ") << info_[static_cast<std::size_t>(stack[k])].name;
+      why << " clamps ";
+      std::size_t k = 0;
+      for (const auto& [o, e] : clamped) why << (k++ ? ", " : "") << info_[static_cast<std::size_t>(o)].name;
+      why << (pos && neg ? " from both sides" : " against a thread") << " about (" << fmt3(rs.direction) << "); read as fixed (--keep-fasteners reads it as the geometry says)";
+      std::vector<int> all = stack;
+      for (const auto& [o, e] : clamped) all.push_back(o);
+      for (int p : all) used.insert(p);
+      for (std::size_t i = 1; i < all.size(); ++i) {
+        note_rigid(uf_.find(all[0]), uf_.find(all[i]), "fastener", why.str());
+        for (std::size_t j = 1; j < i; ++j) note_rigid(uf_.find(all[j]), uf_.find(all[i]), "fastener", why.str());
+        uf_.unite(all[0], all[i]);
+      }
+      fastener_log_.push_back(why.str());
+    }
+  }
+
   // ---- pins --------------------------------------------------------------------------------------
   bool merge_pins(Model& m) {
     auto& rs = readings();
@@ -1352,6 +1581,8 @@ class Extractor {
   std::vector<double> volume_;
   std::set<int> base_;
   std::set<int> clamp_links_;
+  std::map<int, Revolved> revolved_;
+  std::vector<std::string> fastener_log_;
   std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;

@@ -28,6 +28,7 @@ struct ExtractOptions {
   double step_tolerances = 4;           ///< trial-motion step, in tolerances (must exceed 1)
   double patch_angle_deg = 25;          ///< adjacent contact triangles further apart than this start a new patch
   double coaxial_deg = 3;               ///< cylinder patches within this angle are one axis (one shaft, two lugs)
+  bool keep_fasteners = false;          ///< read bolts, nuts, washers as the geometry says (MODEL.md "Fasteners hold")
   bool limits = true;                   ///< sweep every joint for its limits (MODEL.md "limits")
   int limit_max_steps = 64;             ///< coarse steps of a sweep at most, each way (the bisection comes after)
 };
