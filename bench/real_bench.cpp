@@ -14,6 +14,7 @@
 
 #include "kx/gpu/contacts.h"
 
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -25,6 +26,12 @@ std::string fmt(const char* f, double v) {
   char b[64];
   std::snprintf(b, sizeof b, f, v);
   return b;
+}
+
+// Small values in scientific notation, larger ones plainly.
+std::string err(double v) {
+  if (v == 0) return "0";
+  return std::abs(v) < 1e-3 ? fmt("%.1e", v) : fmt("%.4f", v);
 }
 
 std::string describe(const kx::Model& m, const kx::ModelJoint& j) {
@@ -79,8 +86,8 @@ int main(int argc, char** argv) {
       const kxr::Score& s = o.score;
       const bool matched = s.missed < static_cast<int>(s.joints.size());
       std::printf("| %s | %d / %zu | %d | %d | %zu | %s | %s | %.2f | %s |\n", in.name.c_str(), s.right, s.joints.size(), s.wrong_types,
-                  s.missed, s.extra.size(), matched ? fmt("%.3f", s.worst_angle).c_str() : "–",
-                  matched ? fmt("%.3f", s.worst_offset).c_str() : "–", o.seconds, s.pass() ? "pass" : "FAIL");
+                  s.missed, s.extra.size(), matched ? err(s.worst_angle).c_str() : "–",
+                  matched ? err(s.worst_offset).c_str() : "–", o.seconds, s.pass() ? "pass" : "FAIL");
       if (s.pass()) ++passed;
       const kx::Model& m = o.result.model;
       for (const auto& n : o.notes) notes.push_back(in.name + ": " + n);
@@ -90,14 +97,15 @@ int main(int argc, char** argv) {
           notes.push_back(in.name + ": missed " + what);
         } else if (!js.right) {
           std::string n = in.name + ": " + what + ": got " + describe(m, *js.got);
-          n.append(", angle ").append(fmt("%.3f", js.angle_deg)).append("°");
-          if (js.truth->type != "prismatic") n.append(", offset ").append(fmt("%.3f", js.offset_mm)).append(" mm");
+          n.append(", angle ").append(err(js.angle_deg)).append("°");
+          if (js.truth->type != "prismatic") n.append(", offset ").append(err(js.offset_mm)).append(" mm");
           if (!js.type_ok) n.append(": ").append(js.got->reason);
           notes.push_back(n);
         }
       }
       for (const auto* j : s.extra) notes.push_back(in.name + ": extra " + describe(m, *j) + ": " + j->reason);
       for (const auto& l : s.split) notes.push_back(in.name + ": truth link " + l + " split over several links");
+      for (const auto& l : s.joined) notes.push_back(in.name + ": truth links " + l + " in one link");
       for (const auto& p : s.not_isolated) notes.push_back(in.name + ": " + p + " touches something at the default tolerance");
       for (const auto& p : m.isolated) notes.push_back(in.name + ": isolated " + p);
       for (const auto& u : m.unresolved) notes.push_back(in.name + ": unresolved " + kxr::join(kxr::PartSet(u.parts.begin(), u.parts.end()), "+") + ": " + u.reason);

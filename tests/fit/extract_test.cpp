@@ -2,6 +2,7 @@
 #include "kx/fit/extract.h"
 #include "kx/mesh/io.h"
 #include "kx/synth/synth.h"
+#include "real_truth.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -347,6 +348,121 @@ TEST(ExtractReal, ArmJointsMatchTheUrdf) {
   }
   EXPECT_TRUE(bar_with_gripper) << kx::joint_table(r.model);
   EXPECT_EQ(r.model.links.size(), 10u);
+}
+
+// The real assemblies judged through their truth files (tests/util/real_truth.h, shared with
+// kx_bench_real): joints matched by the parts on each side, each of the truth's joints of its type with
+// the axis within the 0.1 degrees and 0.1 mm (the Koch axes are known to about 0.05 mm), no other
+// joint, and every truth link's parts in one link.
+namespace {
+// The outcome for one input under ../shared/data/real; `absent` when the data or the input is not there.
+std::optional<kxr::Outcome> real_outcome(const std::string& name, std::string& absent) {
+  const std::string root = real("");
+  if (root.empty()) {
+    absent = "../shared absent";
+    return std::nullopt;
+  }
+  for (const auto& in : kxr::find_inputs(root))
+    if (in.name == name) return kxr::run(in);
+  absent = name + " not found under " + root;
+  return std::nullopt;
+}
+
+void expect_truth(const kxr::Outcome& o) {
+  ASSERT_TRUE(o.error.empty()) << o.error;
+  const kx::Model& m = o.result.model;
+  for (const auto& n : o.notes) std::printf("note: %s\n", n.c_str());
+  for (const auto& js : o.score.joints) {
+    SCOPED_TRACE(js.truth->name);
+    EXPECT_NE(js.got, nullptr) << "no joint between " << js.truth->parent << " and " << js.truth->child << "\n" << kx::joint_table(m);
+    if (!js.got) continue;
+    EXPECT_STREQ(kx::to_string(js.got->type), js.truth->type.c_str()) << js.got->reason;
+    EXPECT_LE(js.angle_deg, kxr::kMaxAngleDeg);
+    if (js.truth->type != "prismatic") {
+      EXPECT_LE(js.offset_mm, kxr::kMaxOffsetMm);
+    }
+  }
+  for (const auto* j : o.score.extra)
+    ADD_FAILURE() << "extra joint " << kx::to_string(j->type) << " " << j->child << " on " << j->parent << ": " << j->reason;
+  EXPECT_TRUE(o.score.split.empty()) << "truth links split: " << kxr::join(kxr::PartSet(o.score.split.begin(), o.score.split.end()))
+                                     << "\n" << kx::joint_table(m);
+  EXPECT_TRUE(o.score.not_isolated.empty());
+}
+}  // namespace
+
+TEST(ExtractReal, KochLinkMeshesMatchTheUrdf) {
+  // Six link meshes with the servos inside, five continuous (revolute) joints on flat horn rings.
+  std::string absent;
+  const auto o = real_outcome("koch_low_cost_arm/urdf_assembled_zero_pose", absent);
+  if (!o) GTEST_SKIP() << absent;
+  ASSERT_EQ(o->score.joints.size(), 5u);
+  expect_truth(*o);
+}
+
+TEST(ExtractReal, KochStepMatchesItsTruth) {
+  // The same arm as one STEP assembly of 117 solids: six revolute joints; servo bodies, screws and spacers
+  // rigid with their brackets; horns in either link of their joint.
+  std::string absent;
+  const auto o = real_outcome("koch_low_cost_arm/step/arm.step", absent);
+  if (!o) GTEST_SKIP() << absent;
+  if (!o->skipped.empty()) GTEST_SKIP() << o->skipped;
+  ASSERT_EQ(o->score.joints.size(), 6u);
+  EXPECT_GT(o->result.model.parts.size(), 100u);
+  expect_truth(*o);
+}
+
+// The STEP layout's truth read for solids named as CLI.md names them (instance paths made file-safe): a
+// solid goes to the link one of whose instances its path holds as whole tokens (v1:1 is not v1:10), a horn
+// may be in either link of its own link's joint that passes nearest it, and a model is matched by parts.
+TEST(RealTruth, StepInstancesPlaceSolidsAndHorns) {
+  const std::string file = real("koch_low_cost_arm/step/ground_truth_joints.json");
+  if (file.empty() || !std::filesystem::exists(file)) GTEST_SKIP() << "../shared absent";
+  const Eigen::Vector3d j1(5.452, 116.606, -100.114), j2(22.427, 116.606, -46.636), half(0.5, 0.5, 0.5);
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("arm_Simple_Base_v9_1_body", 1.0, {0, 0, -120}));
+  a.parts.push_back(kxt::cube("arm_XL-430_new_v1_1_case", 1.0, {0, 0, -110}));
+  a.parts.push_back(kxt::cube("arm_XL-430_new_v1_1_HORN", 1.0, j1 - half));
+  a.parts.push_back(kxt::cube("arm_rotation_connector_1_body", 1.0, {0, 0, -90}));
+  a.parts.push_back(kxt::cube("arm_XL-430_new_v1_2_case", 1.0, {0, 0, -60}));
+  a.parts.push_back(kxt::cube("arm_XL-430_new_v1_2_HORN", 1.0, j2 - half));
+  a.parts.push_back(kxt::cube("arm_XL430_to_XL330_new_connector_v6_1_body", 1.0, {0, 0, 0}));
+  a.parts.push_back(kxt::cube("arm_XL_XC-330_v1_10_case", 1.0, {0, 0, 50}));
+  a.parts.push_back(kxt::cube("arm_gripper_v9_1_XL_XC-330_v1_1_case", 1.0, {0, 0, 80}));
+  const auto t = kxr::read_truth(file, a);
+  EXPECT_EQ(t.layout, "step");
+  ASSERT_EQ(t.joints.size(), 6u);
+  EXPECT_EQ(t.links.at("base"), (kxr::PartSet{"arm_Simple_Base_v9_1_body", "arm_XL-430_new_v1_1_case"}));
+  EXPECT_EQ(t.links.at("link1"), (kxr::PartSet{"arm_XL-430_new_v1_2_case", "arm_rotation_connector_1_body"}));
+  EXPECT_EQ(t.links.at("gripper_static"), (kxr::PartSet{"arm_gripper_v9_1_XL_XC-330_v1_1_case"}));
+  EXPECT_EQ(t.either.at("arm_XL-430_new_v1_1_HORN"), (kxr::PartSet{"base", "link1"}));
+  EXPECT_EQ(t.either.at("arm_XL-430_new_v1_2_HORN"), (kxr::PartSet{"link1", "link2"}));
+  EXPECT_EQ(t.unassigned, (kxr::PartSet{"arm_XL_XC-330_v1_10_case"}));
+
+  // A model with J1 and J2 right, each horn on the next link.
+  kx::Model m;
+  m.links = {{"L0", {"arm_Simple_Base_v9_1_body", "arm_XL-430_new_v1_1_case"}},
+             {"L1", {"arm_rotation_connector_1_body", "arm_XL-430_new_v1_1_HORN", "arm_XL-430_new_v1_2_case"}},
+             {"L2", {"arm_XL430_to_XL330_new_connector_v6_1_body", "arm_XL-430_new_v1_2_HORN", "arm_XL_XC-330_v1_10_case"}},
+             {"L3", {"arm_gripper_v9_1_XL_XC-330_v1_1_case"}}};
+  kx::ModelJoint a1, a2;
+  a1.parent = "L0", a1.child = "L1", a1.point = j1 + Eigen::Vector3d(0, 0, 3), a1.direction = {0, 0, -1};
+  a2.parent = "L1", a2.child = "L2", a2.point = j2 + Eigen::Vector3d(0.05, 0, 0), a2.direction = {1, 0, 0};
+  m.joints = {a1, a2};
+  auto s = kxr::score(m, t);
+  ASSERT_EQ(s.joints.size(), 6u);
+  ASSERT_EQ(s.joints[0].got, &m.joints[0]);
+  ASSERT_EQ(s.joints[1].got, &m.joints[1]);
+  EXPECT_EQ(s.right, 2);
+  EXPECT_EQ(s.missed, 4);
+  EXPECT_NEAR(s.joints[1].offset_mm, 0.0, 1e-9);
+  EXPECT_TRUE(s.extra.empty());
+  // The horns swapped: the J2 horn may be in link1, so J1 still matches; the J1 horn may not be in link2.
+  std::swap(m.links[1].parts[1], m.links[2].parts[1]);
+  s = kxr::score(m, t);
+  EXPECT_EQ(s.joints[0].got, &m.joints[0]);
+  EXPECT_EQ(s.joints[1].got, nullptr);
+  EXPECT_EQ(s.right, 1);
+  EXPECT_EQ(s.extra.size(), 1u);
 }
 
 // A part sunk deep into another, with no contact that faces (a link 14 mm inside its neighbour): no

@@ -347,10 +347,17 @@ struct Score {
   int right = 0, wrong_types = 0, missed = 0;
   std::vector<const kx::ModelJoint*> extra;
   std::vector<std::string> split;         ///< truth links whose parts kinex put in several links
+  std::vector<std::string> joined;        ///< kinex links holding parts of several truth links ("a + b")
   std::vector<std::string> not_isolated;  ///< parts the README says touch nothing that kinex found touching
   double worst_angle = 0, worst_offset = 0;
   bool pass() const { return right == static_cast<int>(joints.size()) && extra.empty() && split.empty() && not_isolated.empty(); }
 };
+
+inline std::string join(const PartSet& s, const char* sep = ", ") {
+  std::string r;
+  for (const auto& p : s) r.append(r.empty() ? "" : sep).append(p);
+  return r;
+}
 
 inline PartSet link_parts(const kx::Model& m, const std::string& link) {
   for (const auto& l : m.links)
@@ -418,6 +425,15 @@ inline Score score(const kx::Model& m, const Truth& t) {
     for (const auto& p : parts) in.insert(link_of.count(p) ? link_of[p] : "?");
     if (in.size() > 1) s.split.push_back(link);
   }
+  std::map<std::string, std::string> truth_link;
+  for (const auto& [link, parts] : t.links)
+    for (const auto& p : parts) truth_link[p] = link;
+  for (const auto& l : m.links) {
+    PartSet in;
+    for (const auto& p : l.parts)
+      if (truth_link.count(p)) in.insert(truth_link[p]);
+    if (in.size() > 1) s.joined.push_back(join(in, " + "));
+  }
   return s;
 }
 
@@ -431,12 +447,6 @@ struct Outcome {
   double seconds = 0;                  ///< extraction (both runs where the README asks for two)
   std::vector<std::string> notes;
 };
-
-inline std::string join(const PartSet& s, const char* sep = ", ") {
-  std::string r;
-  for (const auto& p : s) r.append(r.empty() ? "" : sep).append(p);
-  return r;
-}
 
 inline Outcome run(const RealInput& in, kx::gpu::Backend backend = kx::gpu::Backend::Cpu) {
   Outcome o;
