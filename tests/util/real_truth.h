@@ -327,9 +327,9 @@ inline Truth read_truth(const fs::path& file, const kx::Assembly& a) {
     PartSet placed;
     for (const auto& [link, parts] : t.links) placed.insert(parts.begin(), parts.end());
     for (const auto& p : placed)
-      if (!all.count(p)) t.notes.push_back("truth names part " + p + ", which the input lacks");
+      if (!all.count(p)) t.notes.push_back(std::string("truth names part ").append(p).append(", which the input lacks"));
     for (const auto& p : all)
-      if (!placed.count(p)) t.unassigned.insert(p), t.notes.push_back("part " + p + " is in no truth link (not judged)");
+      if (!placed.count(p)) t.unassigned.insert(p), t.notes.push_back(std::string("part ").append(p).append(" is in no truth link (not judged)"));
   }
   return t;
 }
@@ -457,7 +457,7 @@ inline Outcome run(const RealInput& in, kx::gpu::Backend backend = kx::gpu::Back
     a = kx::read_assembly(in.input.string(), {truth_units(j)});
   } catch (const kx::InputError& e) {
     const std::string what = e.what();
-    if (is_step(in.input) && what.find("unsupported file type") != std::string::npos) o.skipped = "STEP not readable yet: " + what;
+    if (is_step(in.input) && what.find("unsupported file type") != std::string::npos) o.skipped = std::string("STEP not readable yet: ").append(what);
     else o.error = what;
     return o;
   } catch (const std::exception& e) {
