@@ -200,7 +200,7 @@ int run_explain(const ExplainArgs& a) {
       x["motions"] = ordered_json::array();
       for (const auto& t : e->trials) {
         ordered_json tj{{"motion", t.motion}, {"sign", t.sign}, {"direction", vec(t.direction)}, {"step", t.step},
-                        {"depth", t.depth}, {"blocked", t.blocked}, {"keeps_contact", t.keeps}, {"verdict", t.verdict}};
+                        {"depth", t.depth}, {"allowance", t.allowance}, {"blocked", t.blocked}, {"keeps_contact", t.keeps}, {"verdict", t.verdict}};
         if (t.motion == "turn") tj["point"] = vec(t.point);
         if (!t.into.empty()) tj["into"] = t.into;
         if (t.travel) tj["travel"] = *t.travel;
@@ -249,8 +249,11 @@ int run_explain(const ExplainArgs& a) {
     for (const auto& t : e->trials) {
       o << "  " << t.motion << (t.sign > 0 ? " +" : " -") << " along " << fmt_vec(t.direction) << " by "
         << (t.motion == "turn" ? fmt("%.4g deg", t.step * 180.0 / 3.14159265358979323846) : fmt("%.4g", t.step)) << ": " << t.verdict;
-      if (t.blocked) o << ", " << fmt("%.4g", t.depth) << " deeper into " << t.into;
-      else o << " (deepest " << fmt("%.3g", t.depth) << ", " << fmt("%.0f", 100 * t.keeps) << " % of the contact slides on itself)";
+      if (t.blocked) {
+        o << ", " << fmt("%.4g", t.depth) << " deeper into " << t.into;
+        if (t.allowance > 0) o << " (of which " << fmt("%.3g", t.allowance) << " is the tessellations' chordal error)";
+      } else
+        o << " (deepest " << fmt("%.3g", t.depth) << ", " << fmt("%.0f", 100 * t.keeps) << " % of the contact slides on itself)";
       if (t.travel) o << ", contact ends after " << fmt("%.4g", *t.travel);
       o << "\n";
     }

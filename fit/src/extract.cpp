@@ -161,6 +161,17 @@ class Extractor {
     ExtractResult out;
     out.backend = g_.backend_name();
     for (auto& c : g_.contacts(tol_)) contacts_[{c.a, c.b}] = std::move(c);
+    // How far each part's tessellation strays from its curved surfaces: what a trial motion may change
+    // in penetration without any surface moving into another (MODEL.md: a collision is a patch, not a
+    // vertex of a coarse tessellation).
+    for (const auto& [k, c] : contacts_) {
+      const auto& pc = contact_patches(c);
+      for (int side = 0; side < 2; ++side)
+        for (const Patch& p : pc[static_cast<std::size_t>(side)]) {
+          double& e = sagitta_[side ? k.second : k.first];
+          e = std::max(e, chord_sagitta(p));
+        }
+    }
     Model& m = out.model;
     m.units = g_.units();
     m.source = g_.source();
@@ -428,6 +439,62 @@ class Extractor {
     return worst;
   }
 
+  // The smooth patches of both sides of a contact (side 0: part a), cached.
+  const std::array<std::vector<Patch>, 2>& contact_patches(const Contact& c) {
+    const std::pair<int, int> key{c.a, c.b};
+    auto it = patch_cache_.find(key);
+    if (it == patch_cache_.end()) it = patch_cache_.emplace(key, std::array<std::vector<Patch>, 2>{patches(c.a, c.elems_a), patches(c.b, c.elems_b)}).first;
+    return it->second;
+  }
+
+  // The chordal error of a cylinder patch's tessellation: its corners lie on the surface, its facets'
+  // centroids sag inside by about 0.89 of the chord's sagitta. The corners' circle (an algebraic fit
+  // across the Gauss map's axis) against the centroids' distances (their 90th percentile). 0 for planes,
+  // and for samples that do not say which positions lie on the surface (point clouds).
+  static double chord_sagitta(const Patch& p) {
+    if (p.gauss.kind != SurfaceKind::Cylinder || p.samples.on_surface.empty()) return 0;
+    const Eigen::Vector3d d = p.gauss.direction.normalized();
+    Eigen::Vector3d u = d.unitOrthogonal(), v = d.cross(u);
+    Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
+    const Eigen::Vector3d o = p.samples.p.front();
+    std::size_t corners = 0;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      if (!p.samples.on_surface[k]) continue;
+      const Eigen::Vector3d q = p.samples.p[k] - o;
+      const double x = q.dot(u), y = q.dot(v);
+      const Eigen::Vector3d row(x, y, 1);
+      AtA += row * row.transpose();
+      Atb -= row * (x * x + y * y);
+      ++corners;
+    }
+    if (corners < 6 || std::abs(AtA.determinant()) < 1e-300) return 0;
+    const Eigen::Vector3d D = AtA.ldlt().solve(Atb);
+    const double cx = -D[0] / 2, cy = -D[1] / 2, rr = cx * cx + cy * cy - D[2];
+    if (!(rr > 0)) return 0;
+    const double r = std::sqrt(rr);
+    std::vector<double> sag;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      if (p.samples.on_surface[k]) continue;
+      const Eigen::Vector3d q = p.samples.p[k] - o;
+      const double x = q.dot(u) - cx, y = q.dot(v) - cy;
+      sag.push_back(std::abs(r - std::hypot(x, y)) / 0.89);
+    }
+    if (sag.empty()) return 0;
+    const std::size_t at = std::min(sag.size() - 1, static_cast<std::size_t>(0.9 * static_cast<double>(sag.size())));
+    std::nth_element(sag.begin(), sag.begin() + static_cast<long>(at), sag.end());
+    return std::min(sag[at], 0.05 * r);  // a patch that is no cylinder says nothing
+  }
+  double allowance(int part) const {
+    auto it = sagitta_.find(part);
+    return it == sagitta_.end() ? 0.0 : it->second;
+  }
+  double allowance(const std::vector<int>& parts) const {
+    double e = 0;
+    for (int p : parts) e = std::max(e, allowance(p));
+    return e;
+  }
+
   // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
   // degrees; each group with its area-weighted normal and centroid.
   std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la) {
@@ -489,14 +556,22 @@ class Extractor {
   struct Probe {
     double depth = 0;
     int into = -1;
+    double allowance = 0;  // the tessellations' share of the depth that does not count
+    bool blocked = false;
   };
+  // Blocked where the increase passes the tolerance plus what the two parts' tessellations allow.
   Probe probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
     Probe pr;
+    double excess = -INFINITY;
     for (int p : moving)
       for (int q : obstacles) {
-        const double d = g_.penetration_increase(p, R, t, {q}, tol_);
-        if (d > pr.depth) pr.depth = d, pr.into = q;
-        if (pr.depth > tol_) return pr;  // blocked: no need for the deepest point
+        const double allow = allowance(p) + allowance(q);
+        const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow);
+        if (d - allow > excess) excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
+        if (excess > tol_) {  // blocked: no need for the deepest point
+          pr.blocked = true;
+          return pr;
+        }
       }
     return pr;
   }
@@ -549,8 +624,9 @@ class Extractor {
         r.part_a = pa;
         r.part_b = pb;
       }
-      for (auto& p : patches(pa, ta)) all.push_back(std::move(p));
-      for (auto& p : patches(pb, tb)) all.push_back(std::move(p));
+      const auto& pc = contact_patches(*c);
+      for (const auto& p : pc[a_in_la ? 0 : 1]) all.push_back(p);
+      for (const auto& p : pc[a_in_la ? 1 : 0]) all.push_back(p);
     }
     r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
     // Pressed together: where a good share of the contact is interference (faces passed each other by more than
@@ -711,7 +787,9 @@ class Extractor {
     const std::vector<FaceGroup> groups = face_groups(planes, la);
     for (const FaceGroup& fg : groups) r.cues.push_back({"plane", fg.centroid, fg.normal, std::nullopt, 0, fg.area, "a face group"});
 
-    const double step = opt_.step_tolerances * tol_;
+    // The trial step: a few tolerances, and at least twice the depth that counts as blocked between these
+    // links, so that a face met head-on is not missed where coarse tessellations raise that depth.
+    const double step = std::max(opt_.step_tolerances * tol_, 2 * (tol_ + allowance(A) + allowance(B)));
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
     // A small motion of link a, tried against link b, logged.
     auto try_motion = [&](bool turn, int sign, const Eigen::Vector3d& p, const Eigen::Vector3d& d, double amount) -> ExtractResult::Trial& {
@@ -729,7 +807,8 @@ class Extractor {
       }
       const Probe pr = probe(A, B, R, t);
       tr.depth = pr.depth;
-      tr.blocked = pr.depth > tol_;
+      tr.allowance = pr.allowance;
+      tr.blocked = pr.blocked;
       if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
       tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
       tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
@@ -749,7 +828,7 @@ class Extractor {
       detail::Motion mo;
       mo.direction = d;
       detail::SweepOptions so;
-      so.tolerance = tol_;
+      so.tolerance = tol_ + allowance(A) + allowance(B);
       so.range = travel;
       so.range_is_contact_end = true;
       so.precision = 0.05 * tol_;
@@ -1523,7 +1602,7 @@ class Extractor {
         mo.point = j.point;
         mo.direction = j.direction.normalized();
         detail::SweepOptions so;
-        so.tolerance = tol_;
+        so.tolerance = tol_ + allowance(pl.moving) + allowance(pl.obstacles);
         so.rate = turn ? std::max(pl.rmax, tol_) : 1.0;
         so.precision = 0.01 * tol_ / so.rate;
         Limits l;
@@ -1587,6 +1666,8 @@ class Extractor {
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;
+  std::map<std::pair<int, int>, std::array<std::vector<Patch>, 2>> patch_cache_;
+  std::map<int, double> sagitta_;  // each part's chordal error on its curved contact surfaces
 };
 
 }  // namespace

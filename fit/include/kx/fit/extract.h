@@ -51,6 +51,7 @@ struct ExtractResult {
     Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
     double step = 0;                    ///< model units (slide) or radians (turn)
     double depth = 0;                   ///< penetration increase over the pose as given, model units
+    double allowance = 0;               ///< of that, what the two parts' chordal errors account for
     std::string into;                   ///< the part it went deepest into (when blocked)
     bool blocked = false;
     double keeps = 0;                   ///< share of the contact that slides on itself in this motion
