@@ -227,6 +227,10 @@ int run_explain(const ExplainArgs& a) {
         if (!v) return std::string("free");
         return fmt("%.4f", turn ? *v * 180.0 / 3.14159265358979323846 : *v) + (reason && !reason->empty() ? " (" + *reason + ")" : "");
       };
+      if (turn && !l->lower && !l->upper) {
+        o << "  " << what << " limits: free all the way round\n";
+        return;
+      }
       o << "  " << what << " limits: " << side(l->lower, why ? why->lower : std::nullopt) << " .. " << side(l->upper, why ? why->upper : std::nullopt)
         << (turn ? " degrees" : " " + m.units) << "\n";
     };
@@ -244,7 +248,7 @@ int run_explain(const ExplainArgs& a) {
     for (const auto& c : e->cues) {
       o << "  cue " << c.kind << ": " << (c.kind == "plane" ? "normal " : "axis ") << fmt_vec(c.direction) << " through " << fmt_vec(c.point);
       if (c.radius) o << ", radius " << fmt("%.4f", *c.radius) << ", rms " << fmt("%.2g", c.rms);
-      o << ", area " << fmt("%.4g", c.area) << "\n";
+      o << ", area " << fmt("%.4g", c.area) << (c.kind == "plane" ? " (both sides)" : "") << "\n";
     }
     for (const auto& t : e->trials) {
       o << "  " << t.motion << (t.sign > 0 ? " +" : " -") << " along " << fmt_vec(t.direction) << " by "
