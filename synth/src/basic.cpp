@@ -4,7 +4,7 @@
 
 namespace kx::synth::detail {
 
-Mechanism revolute(Rng& rng, const Res& res, double clearance) {
+Mechanism revolute(Rng& rng, const Res& res, double clearance, const Chordal& coarse) {
   const double r = rng.uniform(4, 7);        // bore radius
   const double w = rng.uniform(30, 40), h = rng.uniform(30, 40);
   const double t = rng.uniform(12, 18);      // bracket thickness along the axis
@@ -12,7 +12,9 @@ Mechanism revolute(Rng& rng, const Res& res, double clearance) {
   const double ls = rng.uniform(3, 5);       // shoulder length
   const double e1 = rng.uniform(4, 10), e2 = rng.uniform(4, 10);  // shaft beyond the shoulders
   const double rs = r - clearance;
-  const int ns = res.circle(64), nb = distinct(res.circle(90), ns);
+  // A coarse export: the bore and the shaft (its shoulders too) at the given chordal errors.
+  const int ns = coarse.boss > 0 ? segments_for(rs, coarse.boss) : res.circle(64);
+  const int nb = distinct(coarse.bore > 0 ? segments_for(r, coarse.bore) : res.circle(90), ns);
   const auto [ps, pb] = phases(rng, ns, nb);
 
   Mechanism m;

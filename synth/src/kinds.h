@@ -1,6 +1,8 @@
 // A mechanism in its own frame, with its truth, and the generator's kinds that build one (basic.cpp: shafts,
 // rods and bars in bores, tubes and channels; servo.cpp: servo joints on flat rings, stops, rests, press
-// fits, the chain, the lever between stop blocks).
+// fits, the chain, the lever between stop blocks; cad.cpp: the cases of CAD exports, a servo seated in a
+// pocket, a carriage at its end stops, a link on a plain pin, a tube on a longer rod, bolted stacks, an arm
+// lying on its base).
 #pragma once
 
 #include "mesher.h"
@@ -85,15 +87,49 @@ inline void move(Mesh& m, const Pose& p) {
   for (Vec3& v : m.v) v = p.R * v + p.t;
 }
 
-Mechanism revolute(Rng& rng, const Res& res, double clearance);
+/// Chordal errors (mm) of a coarse export: `bore` for the holes' polygons, `boss` for the shafts' and
+/// bosses' polygons in them. Zero keeps a kind's own segment counts.
+struct Chordal {
+  double bore = 0, boss = 0;
+};
+
+/// Segments of a circle of radius r whose chords deviate from it by at most `sagitta` (at least 4).
+inline int segments_for(double r, double sagitta) {
+  return std::max(4, static_cast<int>(std::ceil(kPi / std::acos(1 - sagitta / r) - 1e-9)));
+}
+
+/// Chordal error of an n-gon inscribed in the circle of radius r.
+inline double sagitta(double r, int n) { return r * (1 - std::cos(kPi / n)); }
+
+// Polygons and plates shared by the kind files (servo.cpp).
+Polygon shifted(Polygon p, const Vec2& d);
+Polygon turned(Polygon p, double angle);
+/// Closed polygon through the corners (counter-clockwise), each side cut into segments of about
+/// `spacing` mm at resolution 1.
+Polygon polyline(const std::vector<Vec2>& corners, const Res& res, double spacing);
+/// Rectangle [x0, x1] x [y0, y1], corners exact.
+Polygon box(double x0, double x1, double y0, double y1, const Res& res, double spacing);
+/// Half disc of radius rho about the origin on the -y side and the rectangle |x| <= rho, 0 <= y <= len
+/// (a tab |x| <= tab_w up to len + tab_len where tab_w > 0).
+Polygon rounded_outline(double rho, double len, int n_half, const Res& res, double tab_w = 0, double tab_len = 0);
+/// A plate between z0 and z1 of the outline with one through bore.
+Mesh bored_plate(const Polygon& outline, const Polygon& bore, double z0, double z1, const Res& res);
+
+Mechanism revolute(Rng& rng, const Res& res, double clearance, const Chordal& coarse = {});
 Mechanism cylindrical(Rng& rng, const Res& res);
 Mechanism dshaft(Rng& rng, const Res& res);
 Mechanism channel(Rng& rng, const Res& res);
 Mechanism captured(Rng& rng, const Res& res);
-Mechanism servo_pair(Rng& rng, const Res& res, bool stop);
+Mechanism servo_pair(Rng& rng, const Res& res, bool stop, const Chordal& coarse = {});
 Mechanism rest(Rng& rng, const Res& res);
 Mechanism press(Rng& rng, const Res& res);
 Mechanism chain(Rng& rng, const Res& res);
 Mechanism lever(Rng& rng, const Res& res);
+Mechanism pocket(Rng& rng, const Res& res);
+Mechanism carriage(Rng& rng, const Res& res, bool both_ends);
+Mechanism loose_pin(Rng& rng, const Res& res);
+Mechanism tube_on_rod(Rng& rng, const Res& res);
+Mechanism bolted(Rng& rng, const Res& res, bool neutral_names);
+Mechanism lying(Rng& rng, const Res& res);
 
 }  // namespace kx::synth::detail

@@ -59,7 +59,8 @@ std::vector<double> arc_angles(double a0, double span, int n) {
   return a;
 }
 
-Servo draw_servo(Rng& rng, const Res& res) {
+/// With `coarse`: the bosses at coarse.boss and the arcs of their holes at coarse.bore chordal error.
+Servo draw_servo(Rng& rng, const Res& res, const Chordal& coarse = {}) {
   Servo s{};
   s.Rh = rng.uniform(6, 10);
   s.th = rng.uniform(2, 3);
@@ -105,6 +106,14 @@ Servo draw_servo(Rng& rng, const Res& res) {
   s.n_arc_h = std::max(4, static_cast<int>(std::lround(res.circle(56) * s.span_h / kTwoPi)));
   s.n_arc_i = std::max(4, static_cast<int>(std::lround(res.circle(44) * s.span_i / kTwoPi)));
   s.n_half = std::max(6, res.circle(96) / 2);
+  if (coarse.boss > 0) {
+    s.n_boss = segments_for(s.rb, coarse.boss);
+    s.n_iboss = segments_for(s.rbi, coarse.boss);
+  }
+  if (coarse.bore > 0) {  // an arc of n segments over `span` deviates by r (1 - cos(span / 2n))
+    s.n_arc_h = std::max(2, static_cast<int>(std::ceil(s.span_h / (2 * std::acos(1 - coarse.bore / s.rb)) - 1e-9)));
+    s.n_arc_i = std::max(2, static_cast<int>(std::ceil(s.span_i / (2 * std::acos(1 - coarse.bore / s.rbi)) - 1e-9)));
+  }
   s.ph_horn = rng.uniform(0, kTwoPi / s.n_horn);
   s.ph_idler = rng.uniform(0, kTwoPi / s.n_idler);
   s.ph_boss = phase_away(rng, s.n_boss, arc_angles(s.dir_h - s.span_h / 2, s.span_h, s.n_arc_h));
@@ -148,7 +157,7 @@ Polygon box(double x0, double x1, double y0, double y1, const Res& res, double s
 
 /// Outline about an axis at the origin: the half disc of radius rho on the -y side and the rectangle
 /// |x| <= rho, 0 <= y <= len; with tab_w > 0 the far end carries the tab |x| <= tab_w up to len + tab_len.
-Polygon rounded_outline(double rho, double len, int n_half, const Res& res, double tab_w = 0, double tab_len = 0) {
+Polygon rounded_outline(double rho, double len, int n_half, const Res& res, double tab_w, double tab_len) {
   std::vector<Vec2> c{{rho, 0}, {rho, len}};
   if (tab_w > 0) {
     for (const Vec2& t : {Vec2(tab_w, len), Vec2(tab_w, len + tab_len), Vec2(-tab_w, len + tab_len), Vec2(-tab_w, len)})
@@ -359,8 +368,8 @@ ModelJoint servo_joint(const std::string& parent, const std::string& child, cons
 
 /// Servo in its yoke (`servo`); with `stop`, a block on the servo's top face against the edge of the yoke's
 /// top cheek: the yoke at its stop, turning it the negative way about the axis blocked (`stop`).
-Mechanism servo_pair(Rng& rng, const Res& res, bool stop) {
-  const Servo s = draw_servo(rng, res);
+Mechanism servo_pair(Rng& rng, const Res& res, bool stop, const Chordal& coarse) {
+  const Servo s = draw_servo(rng, res, coarse);
   Builder sb(res.step(2.5));
   std::vector<Loop> blocks;
   if (stop) {
