@@ -46,6 +46,14 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "press") return press(rng, res);
   if (kind == "chain") return chain(rng, res);
   if (kind == "lever") return lever(rng, res);
+  if (kind == "pocket") return pocket(rng, res);
+  if (kind == "endstop") return carriage(rng, res, false);
+  if (kind == "endstops") return carriage(rng, res, true);
+  if (kind == "loosepin") return loose_pin(rng, res);
+  if (kind == "tube") return tube_on_rod(rng, res);
+  if (kind == "bolted") return bolted(rng, res, false);
+  if (kind == "bolted_anon") return bolted(rng, res, true);
+  if (kind == "lying") return lying(rng, res);
   throw UsageError("synth: unknown kind '" + kind + "'");
 }
 
@@ -129,15 +137,6 @@ double add(const Mechanism& m, Scene& s) {
   return root_volume;
 }
 
-Scene start(const std::string& kind) {
-  Scene s;
-  s.assembly.source = kind;
-  s.assembly.units = "mm";
-  s.truth.units = "mm";
-  s.truth.source = kind;
-  return s;
-}
-
 /// Axis-aligned bounds of a mechanism's vertices.
 std::pair<Vec3, Vec3> extent(const Mechanism& m) {
   Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
@@ -147,6 +146,40 @@ std::pair<Vec3, Vec3> extent(const Mechanism& m) {
       hi = hi.cwiseMax(v);
     }
   return {lo, hi};
+}
+
+/// The default contact tolerance of kinex for these parts: 2e-4 times their bounding box's diagonal.
+double tolerance_of(const Mechanism& m) {
+  const auto [lo, hi] = extent(m);
+  return 2e-4 * (hi - lo).norm();
+}
+
+/// The coarse kinds: the fine kind's mechanism built again from the same draws with the chordal errors of
+/// its bores (1.35 to 1.9 times the default tolerance of the posed fine mechanism) and of its shafts and
+/// bosses (0.55 to 1.9 times), drawn from a generator of their own so that dimensions and pose stay the
+/// fine kind's. Segment counts round the errors down, by less than a quarter at these sizes. The
+/// tolerance is the posed one with or without `random_pose`, so that both give the same parts.
+Mechanism coarse(const std::string& kind, Rng& rng, const Res& res, const Options& opt) {
+  const bool servo = kind == "coarse_servo";
+  if (!servo && kind != "coarse_revolute") throw UsageError("synth: unknown kind '" + kind + "'");
+  Rng probe = rng;
+  Mechanism fine = servo ? servo_pair(probe, res, false) : revolute(probe, res, 0);
+  apply(random_pose(probe, 200), fine);
+  const double tol = tolerance_of(fine);
+  Rng own(opt.seed ^ 0x636f61727365ULL);  // "coarse"
+  Chordal c;
+  c.bore = own.uniform(1.35, 1.9) * tol;
+  c.boss = own.uniform(0.55, 1.9) * tol;
+  return servo ? servo_pair(rng, res, false, c) : revolute(rng, res, 0, c);
+}
+
+Scene start(const std::string& kind) {
+  Scene s;
+  s.assembly.source = kind;
+  s.assembly.units = "mm";
+  s.truth.units = "mm";
+  s.truth.source = kind;
+  return s;
 }
 
 /// All single mechanisms in a seed-dependent order, laid out along x with gaps of 20 to 35 mm between
@@ -200,7 +233,8 @@ using namespace detail;
 
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
-          "servo", "stop", "rest", "press", "chain", "lever", "scene"};
+          "servo", "stop", "rest", "press", "chain", "lever", "pocket", "endstop", "endstops",
+          "loosepin", "tube", "bolted", "bolted_anon", "coarse_revolute", "coarse_servo", "lying", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {
@@ -209,7 +243,7 @@ Scene make(const std::string& kind, const Options& opt) {
   const Res res{opt.resolution};
   if (kind == "scene") return make_scene(opt, res);
   Rng rng(opt.seed);
-  Mechanism m = build(kind, rng, res);  // throws UsageError on an unknown kind
+  Mechanism m = kind.rfind("coarse_", 0) == 0 ? coarse(kind, rng, res, opt) : build(kind, rng, res);  // throws UsageError on an unknown kind
   Pose p = random_pose(rng, 200);
   if (!opt.random_pose) p = Pose{};
   apply(p, m);

@@ -28,7 +28,8 @@ struct Scene {
 };
 
 /// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
-/// rest, press, chain, scene.
+/// rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon,
+/// coarse_revolute, coarse_servo, lying, scene.
 /// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
 ///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
 ///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
@@ -41,6 +42,33 @@ struct Scene {
 /// - chain: a four-joint arm of servo joints with random joint angles: the base (a plate with a housing
 ///   into which the first servo is pressed), three arms and a hand at its stop; one arm rests on the base
 ///   plate. Stops in truth's stops.
+/// - lever: a lever on a headed pin lying on a base plate between two stop blocks: revolute, both limits
+///   blocked by the base.
+/// The cases of CAD exports with one file per part (truth has no `rigid` list: parts that are rigid
+/// together share a link, and each kind below says why):
+/// - pocket: a box servo body seated in a five-sided pocket of its bracket (five faces on the body's,
+///   open on the horn side, the opposite side or the horn end, drawn), its horn ring (a flat ring with
+///   a boss) under an arm whose bore holds the boss: bracket and servo one link (seated), one revolute
+///   joint to the arm about the horn axis, servo and arm its contact.
+/// - endstop: a carriage wrapping a rail (top and both sides), its end face on the rail's end flange:
+///   prismatic, limits 0 (blocked by rail) and the rail's length (contact ends); the flange a stop.
+/// - endstops: the rail with a flange at each end, the carriage at the low end, the high end or between:
+///   both limits blocked by rail; a stop where it touches a flange.
+/// - loosepin: a link on a plain pin (no shoulder or head) pressed 0.1 mm into a blind bore of a bracket,
+///   the link on the bracket's face, the pin's end flush with the link's top face or inside it: bracket
+///   and pin one link (press), a revolute joint to the link, pin and link its contact.
+/// - tube: a tube on a rod 4 to 6 times its length: cylindrical, slide limits where contact ends.
+/// - bolted: bracket_1 held on a plate by two bolts (hexagon heads, nuts under the plate, washers or
+///   none under each), bracket_2 held by a rod through it and the plate with a nut at each end; tight or
+///   clearance holes; nuts' bores touching the shafts all round: one link, no joint.
+/// - bolted_anon: bolted with the parts named p1, p2, ... (same order and geometry).
+/// - coarse_revolute, coarse_servo: revolute and servo as coarse exports: bores (the servo's boss holes'
+///   arcs) at 1.35 to 1.9 times kinex's default tolerance of chordal error, shafts and bosses at 0.55 to
+///   1.9 times, so that vertices poke into the other part by more than the tolerance. Truth as the fine
+///   kind's for the same seed (the same dimensions and pose).
+/// - lying: an arm on a shaft in a blind bore of its base, its plate on the base's face and a foot at 50
+///   to 100 mm from the axis lying on the base's floor: revolute, lower limit 0 and upper where the foot
+///   swung round meets the base again (both blocked by base); the resting contact a stop.
 std::vector<std::string> kinds();
 
 /// Builds one mechanism (or `scene`: several mechanisms apart from one another). Throws UsageError on an

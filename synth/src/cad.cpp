@@ -1,0 +1,540 @@
+// The cases of assemblies exported from CAD with one file per part (see kinds.h): a servo body seated in a
+// five-sided pocket of its bracket with its horn ring under an arm, a carriage on a rail at its end stops,
+// a link on a plain pin, a tube on a longer rod, brackets held by bolt, washer and nut stacks, an arm lying
+// on its base far from its axis.
+#include "kinds.h"
+
+namespace kx::synth::detail {
+
+using Loop = Builder::Loop;
+
+namespace {
+
+/// A plate between z0 and z1 of the outline with through holes (each strictly inside it, apart).
+Mesh holed_plate(const Polygon& outline, const std::vector<Polygon>& holes, double z0, double z1, const Res& res) {
+  Builder b(res.step(2.5));
+  const Loop o_lo = b.loop(outline, z0), o_hi = b.loop(outline, z1);
+  b.wall(o_lo, o_hi);
+  std::vector<Loop> lo, hi;
+  lo.reserve(holes.size());
+  hi.reserve(holes.size());
+  std::vector<const Loop*> down, up;
+  for (const Polygon& h : holes) {
+    lo.push_back(b.loop(h, z0));
+    hi.push_back(b.loop(h, z1));
+    b.wall(hi.back(), lo.back());
+  }
+  for (std::size_t k = 0; k < holes.size(); ++k) {
+    down.push_back(&lo[k]);
+    up.push_back(&hi[k]);
+  }
+  b.face(o_hi, up, true);
+  b.face(o_lo, down, false);
+  return b.take();
+}
+
+/// Regular hexagon (a nut's or a bolt head's outline) of width `af` across flats about c, one corner at
+/// angle `turn`, each side cut into segments of about 1 mm at resolution 1.
+Polygon hexagon(const Vec2& c, double af, double turn, const Res& res) {
+  const double rc = af / std::sqrt(3.0);
+  std::vector<Vec2> corners;
+  for (int k = 0; k < 6; ++k) {
+    const double a = turn + k * kPi / 3;
+    corners.push_back(c + rc * Vec2(std::cos(a), std::sin(a)));
+  }
+  return polyline(corners, res, 1.0);
+}
+
+/// The phase of an nh-gon coaxial with an ns-gon of phase ps such that no vertex of one lies at the angle
+/// of a vertex of the other (see phases()).
+double phase_against(Rng& rng, double ps, int ns, int nh) {
+  const double lattice = kTwoPi * std::gcd(ns, nh) / (static_cast<double>(ns) * nh);
+  return ps + rng.uniform(0.25, 0.75) * lattice;
+}
+
+/// A rigid motion that maps the coordinate axes onto signed coordinate axes: columns of R are the images
+/// of x, y, z (entries 0 and +-1 only, so vertices move exactly up to the translation's rounding).
+Pose axes(const Vec3& ex, const Vec3& ey, const Vec3& ez, const Vec3& t) {
+  Pose p;
+  p.R.col(0) = ex;
+  p.R.col(1) = ey;
+  p.R.col(2) = ez;
+  p.t = t;
+  return p;
+}
+
+}  // namespace
+
+// ---- a servo body seated in a pocket ----------------------------------------------------------------
+//
+// Frame: z the horn axis, the horn ring's top face at z = 0. The body is the box |x| <= bx, -yb <= y <= yf,
+// zb <= z <= -th; the horn ring (radius Rh, from the body's top face up to z = 0) and its boss (radius rb,
+// height hb) stand on its top face about the axis. The bracket's pocket holds the body with five of its faces
+// on the body's faces (coincident, tessellated independently), open on the sixth: on the horn side (+z), on
+// the opposite side (-z: the bracket covers the top face around a clearance hole for the ring), or at the
+// body's horn end (-y: the bracket covers the far end, the horn end sticks out). The arm lies on the ring with
+// the boss in its through hole. Truth: bracket and body one link (seated), one revolute joint to the arm
+// about the horn axis, turning all the way round.
+
+Mechanism pocket(Rng& rng, const Res& res) {
+  const double Rh = rng.uniform(6, 9), th = rng.uniform(3, 4.5);     // horn ring radius and height
+  const double rb = Rh * rng.uniform(0.3, 0.4), hb = rng.uniform(1.0, 1.8);  // boss
+  const double bx = Rh + rng.uniform(2.5, 4), yb = Rh + rng.uniform(2.5, 4), yf = rng.uniform(24, 32);
+  const double hgt = rng.uniform(20, 30), zt = -th, zb = zt - hgt;      // the body's height, top and bottom
+  const double t = rng.uniform(2, th - 0.8);                           // bracket walls
+  const double out = rng.uniform(2, 6);                                 // body beyond the rim (open z sides)
+  const double rim_y = Rh + rng.uniform(1.5, 4);                        // the rim's y (open at the horn end)
+  const int open = static_cast<int>(rng.index(3));                      // 0: +z, 1: -z, 2: -y
+  const double gap = rng.uniform(0.6, 1.2);                             // ring to clearance hole (open -z)
+  const double Ra = Rh + rng.uniform(1, 3), La = rng.uniform(30, 45), ta = hb + rng.uniform(1.5, 3);
+  const double arm_dir = rng.uniform(0, kTwoPi);
+  const int n_ring = res.circle(72), n_boss = res.circle(40), n_hole = distinct(res.circle(52), n_boss);
+  const auto [p_boss, p_hole] = phases(rng, n_boss, n_hole);
+  const double p_ring = rng.uniform(0, kTwoPi / n_ring);
+
+  // The body.
+  Builder sb(res.step(2.5));
+  const Polygon body = box(-bx, bx, -yb, yf, res, 2.0);
+  const Loop b_lo = sb.loop(body, zb), b_hi = sb.loop(body, zt);
+  sb.wall(b_lo, b_hi);
+  sb.face(b_lo, {}, false);
+  const Loop r_lo = sb.loop(circle(Rh, n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
+  sb.face(b_hi, {&r_lo}, true);
+  sb.wall(r_lo, r_hi);
+  const Loop k_lo = sb.loop(circle(rb, n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, hb);
+  sb.face(r_hi, {&k_lo}, true);
+  sb.wall(k_lo, k_hi);
+  sb.face(k_hi, {}, true);
+
+  // The bracket, built in its own frame with the pocket open towards +z': the body's cross-section
+  // [x0, x1] x [y0, y1] (walls t around it), floor at z' = 0, rim at z' = depth, the outside from z' = -t.
+  double x0 = 0, x1 = 0, y0 = 0, y1 = 0, depth = 0;
+  Pose to_local;
+  std::optional<Polygon> floor_hole;
+  if (open == 0) {  // frame = local, shifted: z' = z - zb
+    x0 = -bx, x1 = bx, y0 = -yb, y1 = yf, depth = hgt - out;
+    to_local = axes(Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ(), Vec3(0, 0, zb));
+  } else if (open == 1) {  // turned half a turn about x: (x', y', z') -> (x', -y', zt - z')
+    x0 = -bx, x1 = bx, y0 = -yf, y1 = yb, depth = hgt - out;
+    to_local = axes(Vec3::UnitX(), -Vec3::UnitY(), -Vec3::UnitZ(), Vec3(0, 0, zt));
+    floor_hole = circle(Rh + gap, res.circle(60), 0);
+  } else {  // (x', y', z') -> (x', yf - z', y'): the floor on the body's far end, the rim at y = rim_y
+    x0 = -bx, x1 = bx, y0 = zb, y1 = zt, depth = yf - rim_y;
+    to_local = axes(Vec3::UnitX(), Vec3::UnitZ(), -Vec3::UnitY(), Vec3(0, yf, 0));
+  }
+  Builder kb(res.step(2.0));
+  const Polygon outer = box(x0 - t, x1 + t, y0 - t, y1 + t, res, 2.5), inner = box(x0, x1, y0, y1, res, 1.5);
+  const Loop o_lo = kb.loop(outer, -t), o_hi = kb.loop(outer, depth), i_hi = kb.loop(inner, depth), i_lo = kb.loop(inner, 0);
+  kb.wall(o_lo, o_hi);
+  kb.wall(i_hi, i_lo);
+  kb.face(o_hi, {&i_hi}, true);
+  if (floor_hole) {
+    const Loop h_hi = kb.loop(*floor_hole, 0), h_lo = kb.loop(*floor_hole, -t);
+    kb.wall(h_hi, h_lo);
+    kb.face(i_lo, {&h_hi}, true);
+    kb.face(o_lo, {&h_lo}, false);
+  } else {
+    kb.face(i_lo, {}, true);
+    kb.face(o_lo, {}, false);
+  }
+  Mesh bracket = kb.take();
+  move(bracket, to_local);
+
+  // The arm: a rounded plate about the axis, lying on the ring, the boss in its bore.
+  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
+  Mesh arm = bored_plate(arm_outline, circle(rb, n_hole, p_hole), 0, ta, res);
+
+  Mechanism m;
+  m.parts.push_back({"bracket", std::move(bracket)});
+  m.parts.push_back({"servo", sb.take()});
+  m.parts.push_back({"arm", std::move(arm)});
+  m.links = {{"bracket", {"bracket", "servo"}}, {"arm", {"arm"}}};
+  m.root = "bracket";
+  ModelJoint j = joint("bracket", "arm", JointType::Revolute, Rh, "mixed", kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb);
+  j.contact_parts = {"servo", "arm"};
+  set_limits(j, std::nullopt, std::nullopt, false, "", "");
+  m.joints.push_back(j);
+  return m;
+}
+
+// ---- a carriage on a rail at its end stops ------------------------------------------------------
+//
+// Frame: z along the rail. The rail's cross-section is |x| <= W/2, -H <= y <= 0, from z = 0 to Lr, with an
+// end flange (a larger cross-section, tf thick) beyond z = 0 and, with `both_ends`, a second one beyond Lr.
+// The carriage wraps the rail (top and both sides, its skirts short of the rail's foot), Lc long. One end
+// flange: the carriage's end face lies on the flange; prismatic along +z, 0 on the flange side (blocked by
+// the rail) and Lr where the carriage leaves the rail (contact ends). Two: the carriage anywhere between
+// (touching the low end, the high end, or neither, one in three each), both limits blocked by the rail.
+
+Mechanism carriage(Rng& rng, const Res& res, bool both_ends) {
+  const double W = rng.uniform(10, 16), H = rng.uniform(8, 12);
+  const double Lc = rng.uniform(18, 28), Lr = Lc * rng.uniform(3, 4);
+  const double s = rng.uniform(3, 5), tc = rng.uniform(3, 5), hs = H * rng.uniform(0.5, 0.8);  // carriage walls
+  const double tf = rng.uniform(5, 8), fx = rng.uniform(2, 4), fy = rng.uniform(2, 4), fd = rng.uniform(2, 4);
+  double z0 = 0;  // the carriage's low end
+  int at = 0;     // 0 at the low end, 1 at the high end, 2 between
+  if (both_ends) {
+    at = static_cast<int>(rng.index(3));
+    const double u = rng.uniform(0.2, 0.8);
+    z0 = at == 0 ? 0 : at == 1 ? Lr - Lc : u * (Lr - Lc);
+  }
+  const Polygon rail = box(-W / 2, W / 2, -H, 0, res, 2.0);
+  const Polygon flange = box(-W / 2 - s - fx, W / 2 + s + fx, -H - fd, tc + fy, res, 2.5);
+
+  Builder rb(res.step(3.0));
+  const Loop f_lo = rb.loop(flange, -tf), f_hi = rb.loop(flange, 0), r_lo = rb.loop(rail, 0), r_hi = rb.loop(rail, Lr);
+  rb.wall(f_lo, f_hi);
+  rb.face(f_lo, {}, false);
+  rb.face(f_hi, {&r_lo}, true);
+  rb.wall(r_lo, r_hi);
+  if (both_ends) {
+    const Loop g_lo = rb.loop(flange, Lr), g_hi = rb.loop(flange, Lr + tf);
+    rb.face(g_lo, {&r_hi}, false);
+    rb.wall(g_lo, g_hi);
+    rb.face(g_hi, {}, true);
+  } else {
+    rb.face(r_hi, {}, true);
+  }
+
+  const double a = W / 2, b = W / 2 + s;
+  const Polygon u = polyline({{-b, -hs}, {-a, -hs}, {-a, 0}, {a, 0}, {a, -hs}, {b, -hs}, {b, tc}, {-b, tc}}, res, 1.2);
+  Builder cb(res.step(2.0));
+  const Loop c_lo = cb.loop(u, z0), c_hi = cb.loop(u, z0 + Lc);
+  cb.wall(c_lo, c_hi);
+  cb.face(c_lo, {}, false);
+  cb.face(c_hi, {}, true);
+
+  Mechanism m;
+  m.parts.push_back({"rail", rb.take()});
+  m.parts.push_back({"carriage", cb.take()});
+  m.links = own_links(m.parts);
+  m.root = "rail";
+  const double end_face = both_ends && at == 2 ? 0 : 2 * b * tc + 2 * s * hs;
+  ModelJoint j = joint("rail", "carriage", JointType::Prismatic, std::nullopt, "plane", (W + 2 * hs) * Lc + end_face);
+  j.point = Vec3(0, 0, z0 + Lc / 2);
+  if (both_ends)
+    set_limits(j, -z0, Lr - Lc - z0, false, "blocked by rail", "blocked by rail");
+  else
+    set_limits(j, 0.0, Lr, false, "blocked by rail", "contact ends");
+  m.joints.push_back(j);
+  if (!both_ends || at == 0)
+    m.stops.push_back({{"rail", "carriage"}, "carriage at its end stop on rail: sliding it the negative way along the joint axis is blocked, the other way free"});
+  else if (at == 1)
+    m.stops.push_back({{"rail", "carriage"}, "carriage at its end stop on rail: sliding it the positive way along the joint axis is blocked, the other way free"});
+  return m;
+}
+
+// ---- a link on a plain pin ------------------------------------------------------------------------
+//
+// Frame: z the pin's axis, the bracket's top face at z = 0. The pin (radius rp) is pressed 0.1 mm into a
+// blind bore of the bracket, its end on the bore's floor; the link (a rounded plate, tl thick) lies on the
+// bracket's top face with the pin through its bore, the pin's free end flush with the link's top face or
+// below it. No shoulder, head or collar: pulling the link off the pin is its only slide. Truth: bracket and
+// pin one link (press), a revolute joint to the link turning all the way round.
+
+constexpr double kPinPress = 0.1;
+
+Mechanism loose_pin(Rng& rng, const Res& res) {
+  const double rp = rng.uniform(3, 5), dp = rng.uniform(9, 12), tl = rng.uniform(5, 8);
+  const double inset = rng.unit() < 0.5 ? 0 : rng.uniform(0.5, 2);  // the pin's end below the link's top
+  const double w = rng.uniform(30, 40), h = rng.uniform(30, 40), tb = dp + rng.uniform(4, 6);
+  const double Rl = rp + rng.uniform(4, 6), len = rng.uniform(25, 40), dir = rng.uniform(0, kTwoPi);
+  const int n_pin = res.circle(48), n_bore = distinct(res.circle(60), n_pin), n_link = distinct(res.circle(56), n_pin);
+  const auto [p_pin, p_bore] = phases(rng, n_pin, n_bore);
+  const double p_link = phase_against(rng, p_pin, n_pin, n_link);
+
+  Builder bb(res.step(2.5));
+  const Loop o_lo = bb.loop(box(-w / 2, w / 2, -h / 2, h / 2, res, 2.5), -tb), o_hi = bb.loop(o_lo.poly, 0);
+  const Loop h_hi = bb.loop(circle(rp - kPinPress, n_bore, p_bore), 0), h_lo = bb.loop(h_hi.poly, -dp);
+  bb.wall(o_lo, o_hi);
+  bb.face(o_lo, {}, false);
+  bb.face(o_hi, {&h_hi}, true);
+  bb.wall(h_hi, h_lo);
+  bb.face(h_lo, {}, true);
+
+  Mechanism m;
+  m.parts.push_back({"bracket", bb.take()});
+  m.parts.push_back({"pin", revolve({{0, -dp}, {rp, -dp}, {rp, tl - inset}, {0, tl - inset}}, n_pin, p_pin, res.step(3.0))});
+  m.parts.push_back({"link", bored_plate(turned(rounded_outline(Rl, len, res.circle(48) / 2, res), dir),
+                                         circle(rp, n_link, p_link), 0, tl, res)});
+  m.links = {{"bracket", {"bracket", "pin"}}, {"link", {"link"}}};
+  m.root = "bracket";
+  const double face = kPi * Rl * Rl / 2 + 2 * Rl * len - kPi * rp * rp;  // the link's bottom face
+  ModelJoint j = joint("bracket", "link", JointType::Revolute, rp, "mixed", kTwoPi * rp * (tl - inset) + face);
+  j.contact_parts = {"pin", "link"};
+  j.point = Vec3(0, 0, (tl - inset) / 2);
+  set_limits(j, std::nullopt, std::nullopt, false, "", "");
+  m.joints.push_back(j);
+  return m;
+}
+
+// ---- a tube on a longer rod -------------------------------------------------------------------------
+//
+// Frame: z the rod's axis, the tube from z = -Lt/2 to Lt/2 on the rod, which reaches e1 beyond its low end
+// and e2 beyond its high end (together 3 to 5 times the tube's length). Truth: cylindrical, the slide limited
+// where the tube leaves the rod (contact ends), turning free.
+
+Mechanism tube_on_rod(Rng& rng, const Res& res) {
+  const double r = rng.uniform(4, 7), ro = r + rng.uniform(1.5, 3);
+  const double Lt = rng.uniform(15, 25), extra = Lt * rng.uniform(3, 5);
+  const double e1 = extra * rng.uniform(0.15, 0.85), e2 = extra - e1;
+  const int nr = res.circle(64), nt = distinct(res.circle(90), nr), no = res.circle(72);
+  const auto [pr, pt] = phases(rng, nr, nt);
+  const double po = rng.uniform(0, kTwoPi / no);
+
+  Mechanism m;
+  const double z0 = -Lt / 2 - e1, z1 = Lt / 2 + e2;
+  m.parts.push_back({"rod", revolve({{0, z0}, {r, z0}, {r, z1}, {0, z1}}, nr, pr, res.step(3.0))});
+  m.parts.push_back({"tube", prism_with_hole(circle(ro, no, po), circle(r, nt, pt), -Lt / 2, Lt / 2, res.step(2.5))});
+  m.links = own_links(m.parts);
+  m.root = "rod";
+  m.joints.push_back(joint("rod", "tube", JointType::Cylindrical, r, "cylinder", kTwoPi * r * Lt));
+  set_limits(m.joints.back(), -(Lt + e1), Lt + e2, false, "contact ends", "contact ends");
+  set_limits(m.joints.back(), std::nullopt, std::nullopt, true, "", "");
+  return m;
+}
+
+// ---- bolted brackets --------------------------------------------------------------------------------
+//
+// Frame: z up, the plate's top face at z = 0. bracket_1 (a block) stands on the plate, held by two bolts
+// through it and the plate: each bolt's hexagon head on a washer on the bracket (or straight on it), a nut
+// under the plate on a washer (or straight on it), the bolt's end standing out below the nut. bracket_2
+// (a second block) stands on the plate held by a rod (threads not modelled) through it and the plate with
+// a nut at each end, on a washer or straight on the part. Every hole is tight (the shaft's radius) or a
+// clearance hole (0.2 to 0.5 mm larger), drawn per hole; washers' bores tight or 0.2 to 0.4 mm larger; nuts'
+// bores are the shaft's radius, touching it all round. Truth: everything one link, no joint. With
+// `neutral_names` the parts are p1, p2, ... in the same order (plate, bracket_1, bracket_2, then each stack
+// from the top down), so that no rule can go by names.
+
+Mechanism bolted(Rng& rng, const Res& res, bool neutral_names) {
+  const double rs = rng.uniform(4, 5), rr = rng.uniform(4, 5);  // bolt and rod radii
+  const double tp = rng.uniform(6, 10), hb1 = rng.uniform(8, 12), hb2 = rng.uniform(10, 16);
+  const double af = 3.3 * std::max(rs, rr), Rw = 2.1 * std::max(rs, rr);  // nut width across flats, washer
+  const double tw = rng.uniform(2.5, 3), hn = 1.6 * std::max(rs, rr), hh = 1.3 * rs;
+  const double pitch = 2 * Rw + rng.uniform(3, 8);                  // bolt to bolt
+  const double mx = Rw + rng.uniform(1.5, 3), my = Rw + rng.uniform(1.5, 3);  // bracket_1 beyond the washers
+  const double w1 = pitch + 2 * mx, d1 = 2 * my;
+  const double w2 = 2 * (Rw + rng.uniform(2, 4)), d2 = 2 * (Rw + rng.uniform(2, 4));
+  const double gap12 = rng.uniform(8, 15), margin = rng.uniform(8, 12);
+  const double e_bolt = rng.uniform(1, 3), e_rod = rng.uniform(1, 3);
+  // Centres along x: bracket_1 at c1, bracket_2 at c2; the plate around both.
+  const double c1 = -(w1 + gap12) / 2, c2 = (w2 + gap12) / 2;
+  const double px0 = c1 - w1 / 2 - margin, px1 = c2 + w2 / 2 + margin, py = std::max(d1, d2) / 2 + margin;
+  const int ns = res.circle(40), nr = distinct(res.circle(40), ns);
+  const int n_hole = distinct(distinct(res.circle(52), ns), nr), n_nut = distinct(distinct(res.circle(48), ns), nr),
+            n_wb = distinct(distinct(res.circle(44), ns), nr), n_bk = distinct(distinct(res.circle(36), ns), nr);
+  const int n_wo = res.circle(56);
+
+  struct Stack {
+    Vec2 c;
+    bool rod;
+    double r, phase, hole_top, hole_plate;  // radius, polygon phase, the holes' radii
+    bool washer_top, washer_bottom;
+    double wb_top, wb_bottom;               // washer bores
+    double ph_top, ph_plate, ph_nut1, ph_nut2, ph_w1, ph_w2, turn1, turn2;
+  };
+  auto clearance = [&]() { return rng.unit() < 0.5 ? 0.0 : rng.uniform(0.2, 0.5); };
+  auto washer = [&]() { return rng.unit() < 0.5 ? 0.0 : rng.uniform(0.2, 0.4); };
+  std::vector<Stack> stacks;
+  for (int k = 0; k < 3; ++k) {
+    Stack st{};
+    st.rod = k == 2;
+    st.c = st.rod ? Vec2(c2, 0) : Vec2(c1 + (k == 0 ? -pitch / 2 : pitch / 2), 0);
+    st.r = st.rod ? rr : rs;
+    const int n = st.rod ? nr : ns;
+    st.phase = rng.uniform(0, kTwoPi / n);
+    st.hole_top = st.r + clearance();
+    st.hole_plate = st.r + clearance();
+    st.washer_top = rng.unit() < 0.75;
+    st.washer_bottom = rng.unit() < 0.75;
+    st.wb_top = st.r + washer();
+    st.wb_bottom = st.r + washer();
+    st.ph_top = phase_against(rng, st.phase, n, n_bk);
+    st.ph_plate = phase_against(rng, st.phase, n, n_hole);
+    st.ph_nut1 = phase_against(rng, st.phase, n, n_nut);
+    st.ph_nut2 = phase_against(rng, st.phase, n, n_nut);
+    st.ph_w1 = phase_against(rng, st.phase, n, n_wb);
+    st.ph_w2 = phase_against(rng, st.phase, n, n_wb);
+    st.turn1 = rng.uniform(0, kPi / 3);
+    st.turn2 = rng.uniform(0, kPi / 3);
+    stacks.push_back(st);
+  }
+
+  Mechanism m;
+  std::vector<Polygon> plate_holes, b1_holes, b2_holes;
+  for (const Stack& st : stacks) {
+    plate_holes.push_back(shifted(circle(st.hole_plate, n_hole, st.ph_plate), st.c));
+    (st.rod ? b2_holes : b1_holes).push_back(shifted(circle(st.hole_top, n_bk, st.ph_top), st.c));
+  }
+  m.parts.push_back({"plate", holed_plate(box(px0, px1, -py, py, res, 5.0), plate_holes, -tp, 0, res)});
+  m.parts.push_back({"bracket_1", holed_plate(box(c1 - w1 / 2, c1 + w1 / 2, -d1 / 2, d1 / 2, res, 2.0), b1_holes, 0, hb1, res)});
+  m.parts.push_back({"bracket_2", holed_plate(box(c2 - w2 / 2, c2 + w2 / 2, -d2 / 2, d2 / 2, res, 2.0), b2_holes, 0, hb2, res)});
+  int bolts = 0, nuts = 0, washers = 0;
+  for (const Stack& st : stacks) {
+    const int n = st.rod ? nr : ns;
+    const double top = st.rod ? hb2 : hb1;
+    const Polygon shaft = shifted(circle(st.r, n, st.phase), st.c);
+    const double z_top = top + (st.washer_top ? tw : 0);          // the head's or the upper nut's bottom
+    const double z_bot = -tp - (st.washer_bottom ? tw : 0);       // the lower nut's top
+    const double z_end = z_bot - hn - (st.rod ? e_rod : e_bolt);  // the shaft's low end
+    auto add_washer = [&](double z0, double bore, double ph) {
+      m.parts.push_back({"washer_" + std::to_string(++washers),
+                         bored_plate(shifted(circle(Rw, n_wo, 0), st.c), shifted(circle(bore, n_wb, ph), st.c), z0, z0 + tw, res)});
+    };
+    auto add_nut = [&](double z0, double ph, double turn) {
+      m.parts.push_back({"nut_" + std::to_string(++nuts),
+                         bored_plate(hexagon(st.c, af, turn, res), shifted(circle(st.r, n_nut, ph), st.c), z0, z0 + hn, res)});
+    };
+    Builder b(res.step(3.0));
+    const Loop s_lo = b.loop(shaft, z_end);
+    b.face(s_lo, {}, false);
+    if (st.rod) {  // a plain rod standing out above its upper nut as below its lower one
+      const Loop s_hi = b.loop(shaft, z_top + hn + e_rod);
+      b.wall(s_lo, s_hi);
+      b.face(s_hi, {}, true);
+      m.parts.push_back({"rod", b.take()});
+    } else {
+      const Loop s_hi = b.loop(shaft, z_top), h_lo = b.loop(hexagon(st.c, 1.5 * 2 * rs, st.turn1, res), z_top),
+                 h_hi = b.loop(h_lo.poly, z_top + hh);
+      b.wall(s_lo, s_hi);
+      b.face(h_lo, {&s_hi}, false);
+      b.wall(h_lo, h_hi);
+      b.face(h_hi, {}, true);
+      m.parts.push_back({"bolt_" + std::to_string(++bolts), b.take()});
+    }
+    if (st.washer_top) add_washer(top, st.wb_top, st.ph_w1);
+    if (st.rod) add_nut(z_top, st.ph_nut1, st.turn1);
+    if (st.washer_bottom) add_washer(-tp - tw, st.wb_bottom, st.ph_w2);
+    add_nut(z_bot - hn, st.ph_nut2, st.turn2);
+  }
+  if (neutral_names)
+    for (std::size_t k = 0; k < m.parts.size(); ++k) m.parts[k].name = "p" + std::to_string(k + 1);
+  ModelLink all{m.parts[0].name, {}};
+  for (const LocalPart& p : m.parts) all.parts.push_back(p.name);
+  m.links = {all};
+  m.root = all.name;
+  return m;
+}
+
+// ---- an arm lying on its base -----------------------------------------------------------------------
+//
+// Frame: z the joint axis, the base's front face at z = 0. The base is one prism from z = -tz to 0: a floor
+// (its top face the plane y = -h, h below the axis) and a tower about the axis with a blind bore. The arm: a
+// shaft in the bore (its end short of the bore's floor), a plate lying on the base's front face, and at its
+// far end a foot reaching back below z = 0 whose bottom face lies on the floor's top face, 50 to 100 mm from
+// the axis. Truth: revolute, the arm resting on the base: turning it the negative way (down) blocked at 0,
+// the positive way blocked where the foot, swung round, first meets the floor again (found on the exact
+// outlines, to 1e-9 rad); the resting contact a stop.
+
+namespace {
+
+/// Corners of the axis-aligned rectangle [x0, x1] x [y0, y1].
+std::array<Vec2, 4> corners(double x0, double x1, double y0, double y1) {
+  return {Vec2(x0, y0), Vec2(x1, y0), Vec2(x1, y1), Vec2(x0, y1)};
+}
+
+/// Depth of overlap of two convex quadrilaterals (separating axes; <= 0: apart or touching).
+double overlap_depth(const std::array<Vec2, 4>& a, const std::array<Vec2, 4>& b) {
+  double depth = 1e300;
+  for (const auto* poly : {&a, &b})
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Vec2 e = (*poly)[(k + 1) % 4] - (*poly)[k];
+      const Vec2 n(-e.y(), e.x());
+      double a0 = 1e300, a1 = -1e300, b0 = 1e300, b1 = -1e300;
+      for (const Vec2& p : a) {
+        a0 = std::min(a0, n.dot(p) / n.norm());
+        a1 = std::max(a1, n.dot(p) / n.norm());
+      }
+      for (const Vec2& p : b) {
+        b0 = std::min(b0, n.dot(p) / n.norm());
+        b1 = std::max(b1, n.dot(p) / n.norm());
+      }
+      depth = std::min(depth, std::min(a1, b1) - std::max(a0, b0));
+    }
+  return depth;
+}
+
+}  // namespace
+
+Mechanism lying(Rng& rng, const Res& res) {
+  const double rs = rng.uniform(3, 4.5), ds = rng.uniform(8, 12);        // shaft radius, bore depth
+  const double tz = ds + rng.uniform(6, 10), ta = rng.uniform(3, 5);    // base depth, arm plate
+  const double h = rs + rng.uniform(8, 12), tf = rng.uniform(8, 12);    // axis above the floor; floor
+  const double wt = rs + rng.uniform(5, 8), yt = rs + rng.uniform(5, 8);  // tower half width, top
+  const double D = rng.uniform(50, 100);                                 // foot centre from the axis
+  const double a = rng.uniform(3, 5), hf = rng.uniform(3, 5), f = rng.uniform(3, tz - 2);  // foot
+  const int n_shaft = res.circle(48), n_bore = distinct(res.circle(64), n_shaft);
+  const auto [p_shaft, p_bore] = phases(rng, n_shaft, n_bore);
+  const double xf = std::sqrt(D * D - (h - hf / 2) * (h - hf / 2));    // foot centre's x
+  const double xa = wt + rng.uniform(3, 6), xb = xf + a + rng.uniform(5, 15);  // floor's ends
+
+  // The base.
+  Builder bb(res.step(2.5));
+  const Polygon outline = polyline({{-xa, -h - tf}, {xb, -h - tf}, {xb, -h}, {wt, -h}, {wt, yt}, {-wt, yt}, {-wt, -h}, {-xa, -h}}, res, 2.5);
+  const Loop o_lo = bb.loop(outline, -tz), o_hi = bb.loop(outline, 0);
+  const Loop h_hi = bb.loop(circle(rs, n_bore, p_bore), 0), h_lo = bb.loop(h_hi.poly, -ds);
+  bb.wall(o_lo, o_hi);
+  bb.face(o_lo, {}, false);
+  bb.face(o_hi, {&h_hi}, true);
+  bb.wall(h_hi, h_lo);
+  bb.face(h_lo, {}, true);
+
+  // The arm: a bar from the axis to beyond the foot, wide enough to hold the foot's outline inside its own.
+  const Vec2 fc(xf, -h + hf / 2);
+  const double ang = std::atan2(fc.y(), fc.x());
+  const Vec2 along(std::cos(ang), std::sin(ang)), across(-along.y(), along.x());
+  const std::array<Vec2, 4> foot = corners(xf - a, xf + a, -h, -h + hf);
+  double half = rs + rng.uniform(4, 6), reach = 0;
+  for (const Vec2& c : foot) {
+    half = std::max(half, std::abs(c.dot(across)) + 1.5);
+    reach = std::max(reach, c.dot(along) + 2);
+  }
+  Builder ab(res.step(2.5));
+  const Polygon bar = turned(rounded_outline(half, reach, res.circle(48) / 2, res), ang - kPi / 2);
+  const Loop p_lo = ab.loop(bar, 0), p_hi = ab.loop(bar, ta);
+  const Loop s_lo = ab.loop(circle(rs, n_shaft, p_shaft), -ds + 0.5), s_hi = ab.loop(s_lo.poly, 0);
+  const Loop f_lo = ab.loop(box(xf - a, xf + a, -h, -h + hf, res, 1.0), -f), f_hi = ab.loop(f_lo.poly, 0);
+  ab.wall(p_lo, p_hi);
+  ab.face(p_hi, {}, true);
+  ab.face(p_lo, {&s_hi, &f_hi}, false);
+  ab.wall(s_lo, s_hi);
+  ab.face(s_lo, {}, false);
+  ab.wall(f_lo, f_hi);
+  ab.face(f_lo, {}, false);
+
+  // The upper limit: the first turn the positive way at which the foot overlaps the floor or the tower.
+  const std::array<Vec2, 4> floor = corners(-xa, xb, -h - tf, -h), tower = corners(-wt, wt, -h, yt);
+  auto hits = [&](double phi) {
+    std::array<Vec2, 4> q = foot;
+    const Eigen::Rotation2Dd r(phi);
+    for (Vec2& c : q) c = r * c;
+    return std::max(overlap_depth(q, floor), overlap_depth(q, tower)) > 1e-9;
+  };
+  double lo = 1e-6, hi = -1;
+  for (double phi = 1e-3; phi < kTwoPi; phi += 1e-3) {
+    if (hits(phi)) {
+      hi = phi;
+      break;
+    }
+    lo = phi;
+  }
+  if (hi < 0) throw RuntimeFailure("synth: the lying arm's foot never meets its base");
+  while (hi - lo > 1e-10) {
+    const double mid = (lo + hi) / 2;
+    (hits(mid) ? hi : lo) = mid;
+  }
+
+  Mechanism m;
+  m.parts.push_back({"base", bb.take()});
+  m.parts.push_back({"arm", ab.take()});
+  m.links = own_links(m.parts);
+  m.root = "base";
+  const double plate_area = kPi * half * half / 2 + 2 * half * reach;  // an upper bound of the face on the base
+  ModelJoint j = joint("base", "arm", JointType::Revolute, rs, "mixed", kTwoPi * rs * (ds - 0.5) + plate_area + 2 * a * f);
+  set_limits(j, 0.0, lo, false, "blocked by base", "blocked by base");
+  m.joints.push_back(j);
+  m.stops.push_back({{"base", "arm"}, "arm rests on base far from the axis: turning it the negative way about the joint axis is blocked, the other way free"});
+  return m;
+}
+
+}  // namespace kx::synth::detail
