@@ -7,6 +7,7 @@
 // quantity the generator could get wrong (the smallest is the 0.01 mm clearance, the chord sagitta of a
 // bore is ~1e-3 mm).
 
+#include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
 #include "kx/model/model.h"
@@ -164,6 +165,34 @@ std::vector<const kx::Part*> group(const Scene& s, const std::string& prefix) {
 /// (bracket, tube, block, channel, plate) have one through hole; a yoke (also each chain arm and the hand)
 /// six (the top cheek's boss hole and four screw holes, the bottom cheek's boss hole); the lever its bore;
 /// everything else is solid (blind holes and pockets do not count).
+long euler(const std::string& name);
+
+/// The Euler characteristic of part `index` of a scene of `kind`, read from `twin`: the same seed and
+/// resolution unposed, of the named kind (bolted for bolted_anon, whose parts are bolted's in the same order).
+/// The CAD kinds by their parts: the pocket's bracket has a through hole (for the horn ring) where the
+/// pocket is open opposite the horn, which is where its lowest point lies above the servo's; the others by
+/// name.
+long euler(const std::string& kind, const Scene& twin, std::size_t index) {
+  const std::string& name = twin.assembly.parts.at(index).name;
+  auto starts = [&](const char* p) { return name.rfind(p, 0) == 0; };
+  if (kind == "bolted" || kind == "bolted_anon") {
+    if (name == "plate") return -4;       // three holes
+    if (name == "bracket_1") return -2;   // two
+    if (name == "bracket_2") return 0;    // one
+    if (starts("bolt_") || name == "rod") return 2;
+    if (starts("washer_") || starts("nut_")) return 0;
+    return -100;
+  }
+  if (kind == "pocket") {
+    if (name == "arm") return 0;
+    if (name == "bracket") return part(twin, "bracket").V.col(2).minCoeff() > part(twin, "servo").V.col(2).minCoeff() ? 0 : 2;
+    return 2;
+  }
+  if (kind == "loosepin") return name == "link" ? 0 : 2;
+  if (kind == "lying" || kind == "endstop" || kind == "endstops") return 2;
+  return euler(name);
+}
+
 long euler(const std::string& name) {
   auto ends_with = [&](const std::string& s) {
     return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0;
@@ -179,9 +208,11 @@ long euler(const std::string& name) {
 TEST(Synth, KindsAndBadOptions) {
   const std::vector<std::string> k = kx::synth::kinds();
   for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "servo", "stop",
-                           "rest", "press", "chain", "scene"})
+                           "rest", "press", "chain", "scene", "lever", "pocket", "endstop", "endstops", "loosepin",
+                           "tube", "bolted", "bolted_anon", "coarse_revolute", "coarse_servo", "lying"})
     EXPECT_NE(std::find(k.begin(), k.end(), name), k.end()) << name;
   EXPECT_THROW(make("gearbox", opts(1)), kx::UsageError);
+  EXPECT_THROW(make("coarse_gearbox", opts(1)), kx::UsageError);
   EXPECT_THROW(make("revolute", opts(1, 0.0)), kx::UsageError);
   EXPECT_THROW(make("revolute", opts(1, -1.0)), kx::UsageError);
   EXPECT_THROW(make("revolute", opts(1, std::nan(""))), kx::UsageError);
@@ -195,9 +226,12 @@ TEST(Synth, EveryPartClosedOrientedOutwardAndClean) {
       for (const double res : {0.25, 1.0, 2.0}) {
         if (res > 1 && seed > 1) continue;  // one seed at the finest resolution keeps this test fast
         const Scene s = make(kind, opts(seed, res));
+        const Scene twin = make(kind == "bolted_anon" ? "bolted" : kind, opts(seed, res, false));
         SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " res " + std::to_string(res));
         ASSERT_FALSE(s.assembly.parts.empty());
-        for (const kx::Part& p : s.assembly.parts) {
+        ASSERT_EQ(twin.assembly.parts.size(), s.assembly.parts.size());
+        for (std::size_t index = 0; index < s.assembly.parts.size(); ++index) {
+          const kx::Part& p = s.assembly.parts[index];
           SCOPED_TRACE(p.name);
           const Topology t = topology(p);
           ASSERT_TRUE(t.indices_valid);
@@ -207,7 +241,7 @@ TEST(Synth, EveryPartClosedOrientedOutwardAndClean) {
           // Euler characteristic V - E + F: 2 for a solid part, 0 for a part with one through hole; this
           // also rules out pinched vertices and stray components.
           const long chi = static_cast<long>(p.V.rows()) - t.edges + static_cast<long>(p.F.rows());
-          EXPECT_EQ(chi, euler(p.name));
+          EXPECT_EQ(chi, euler(kind, twin, index));
           // Outward: positive volume. Parts are at least ~500 mm^3 (the rest kind's lever).
           EXPECT_GT(kx::signed_volume(p.V, p.F), 300.0);
           // The input checks find nothing to repair: closed, one component, outward, nothing welded.
@@ -239,8 +273,10 @@ TEST(Synth, TriangleCountsGrowWithResolution) {
     // Resolution 1: a few thousand triangles per mechanism.
     EXPECT_GE(n1, 1500);
     EXPECT_LE(n1, kind == "scene" || kind == "chain" ? 80000 : 15000);
-    // Walls grow with the square of the resolution, caps linearly: doubling it gives well over 2.5x.
-    EXPECT_GT(n2, 2.5 * static_cast<double>(n1));
+    // Walls grow with the square of the resolution, caps linearly: doubling it gives well over 2.5x. The
+    // coarse kinds keep their bores' and shafts' segment counts (their chordal errors are the point), so
+    // only their walls' subdivisions and the other outlines grow.
+    EXPECT_GT(n2, (kind.rfind("coarse_", 0) == 0 ? 1.5 : 2.5) * static_cast<double>(n1));
     EXPECT_LT(nh, n1);
   }
 }
@@ -1363,6 +1399,341 @@ TEST(Synth, WriteSceneWritesStlsAndTruth) {
   // The STL reads back as the same triangles (float32 coordinates: within 1e-4 mm at ~300 mm).
   const kx::Part shaft = kx::read_mesh_file((std::filesystem::path(dir) / "shaft.stl").string());
   EXPECT_EQ(shaft.F.rows(), part(s, "shaft").F.rows());
+}
+
+
+// ---- the CAD kinds ----------------------------------------------------------------------------------
+
+const std::vector<std::string>& cad_kinds() {
+  static const std::vector<std::string> k{"pocket", "endstop", "endstops", "loosepin", "tube", "bolted",
+                                          "bolted_anon", "coarse_revolute", "coarse_servo", "lying"};
+  return k;
+}
+
+const std::vector<std::string>& link_parts(const Scene& s, const std::string& link) {
+  for (const kx::ModelLink& l : s.truth.links)
+    if (l.name == link) return l.parts;
+  throw std::runtime_error("no link " + link);
+}
+
+TEST(Synth, CadKindsBuildOverTwentySeedsWithConsistentTruth) {
+  for (const std::string& kind : cad_kinds())
+    for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      const Scene s = make(kind, opts(seed));
+      std::map<std::string, int> in_links;
+      std::set<std::string> links;
+      for (const kx::ModelLink& l : s.truth.links) {
+        links.insert(l.name);
+        for (const std::string& p : l.parts) ++in_links[p];
+      }
+      for (const kx::Part& p : s.assembly.parts) EXPECT_EQ(in_links[p.name], 1) << p.name;
+      EXPECT_EQ(in_links.size(), s.assembly.parts.size());
+      for (const kx::ModelJoint& j : s.truth.joints) {
+        EXPECT_TRUE(links.count(j.parent)) << j.parent;
+        EXPECT_TRUE(links.count(j.child)) << j.child;
+      }
+      ASSERT_EQ(s.truth.roots.size(), 1u);
+      EXPECT_TRUE(links.count(s.truth.roots[0]));
+    }
+}
+
+TEST(Synth, CadKindsTruth) {
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u, 5u, 6u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto one = [&](const std::string& kind, kx::JointType type, const std::string& parent, const std::string& child,
+                   const std::array<std::string, 2>& contact) {
+      const Scene s = make(kind, opts(seed));
+      SCOPED_TRACE(kind);
+      EXPECT_EQ(s.truth.roots, std::vector<std::string>{parent});
+      EXPECT_EQ(s.truth.links.size(), 2u);
+      EXPECT_EQ(s.truth.joints.size(), 1u);
+      if (s.truth.joints.size() != 1) return s;
+      const kx::ModelJoint& j = s.truth.joints[0];
+      EXPECT_EQ(j.type, type);
+      EXPECT_EQ(j.parent, parent);
+      EXPECT_EQ(j.child, child);
+      EXPECT_EQ(j.contact_parts, contact);
+      return s;
+    };
+    const Scene po = one("pocket", kx::JointType::Revolute, "bracket", "arm", {"servo", "arm"});
+    EXPECT_EQ(link_parts(po, "bracket"), (std::vector<std::string>{"bracket", "servo"}));
+    const Scene lp = one("loosepin", kx::JointType::Revolute, "bracket", "link", {"pin", "link"});
+    EXPECT_EQ(link_parts(lp, "bracket"), (std::vector<std::string>{"bracket", "pin"}));
+    for (const Scene* r : {&po, &lp}) {  // turning all the way round
+      ASSERT_TRUE(r->truth.joints[0].limits.has_value());
+      EXPECT_FALSE(r->truth.joints[0].limits->lower || r->truth.joints[0].limits->upper);
+    }
+    const Scene e1 = one("endstop", kx::JointType::Prismatic, "rail", "carriage", {"rail", "carriage"});
+    ASSERT_TRUE(e1.truth.joints[0].limits && e1.truth.joints[0].limit_reasons);
+    EXPECT_EQ(*e1.truth.joints[0].limits->lower, 0.0);
+    EXPECT_GT(*e1.truth.joints[0].limits->upper, 50.0);
+    EXPECT_EQ(*e1.truth.joints[0].limit_reasons->lower, "blocked by rail");
+    EXPECT_EQ(*e1.truth.joints[0].limit_reasons->upper, "contact ends");
+    EXPECT_EQ(e1.truth.stops.size(), 1u);
+    const Scene e2 = one("endstops", kx::JointType::Prismatic, "rail", "carriage", {"rail", "carriage"});
+    ASSERT_TRUE(e2.truth.joints[0].limits && e2.truth.joints[0].limit_reasons);
+    EXPECT_EQ(*e2.truth.joints[0].limit_reasons->lower, "blocked by rail");
+    EXPECT_EQ(*e2.truth.joints[0].limit_reasons->upper, "blocked by rail");
+    const double travel = *e2.truth.joints[0].limits->upper - *e2.truth.joints[0].limits->lower;
+    EXPECT_GT(travel, 30.0);
+    const bool touching = *e2.truth.joints[0].limits->lower == 0 || *e2.truth.joints[0].limits->upper == 0;
+    EXPECT_EQ(e2.truth.stops.size(), touching ? 1u : 0u);
+    const Scene tu = one("tube", kx::JointType::Cylindrical, "rod", "tube", {"rod", "tube"});
+    ASSERT_TRUE(tu.truth.joints[0].limits && tu.truth.joints[0].turn_limits);
+    // The tube slides far more than its own length (15 to 25 mm) either way in all.
+    EXPECT_GT(*tu.truth.joints[0].limits->upper - *tu.truth.joints[0].limits->lower, 4 * 15.0);
+    EXPECT_EQ(*tu.truth.joints[0].limit_reasons->lower, "contact ends");
+    const Scene ly = one("lying", kx::JointType::Revolute, "base", "arm", {"base", "arm"});
+    ASSERT_TRUE(ly.truth.joints[0].limits);
+    EXPECT_EQ(*ly.truth.joints[0].limits->lower, 0.0);
+    EXPECT_GT(*ly.truth.joints[0].limits->upper, 0.5);
+    EXPECT_LT(*ly.truth.joints[0].limits->upper, 2 * std::numbers::pi);
+    EXPECT_EQ(ly.truth.stops.size(), 1u);
+    // The coarse kinds: the fine kind's truth for the same seed.
+    for (const auto& [c, f] : {std::pair<std::string, std::string>{"coarse_revolute", "revolute"}, {"coarse_servo", "servo"}}) {
+      kx::Model tc = make(c, opts(seed)).truth, tf = make(f, opts(seed)).truth;
+      ASSERT_EQ(tc.joints.size(), 1u);
+      ASSERT_EQ(tf.joints.size(), 1u);
+      EXPECT_EQ(tc.joints[0].point, tf.joints[0].point) << c;
+      EXPECT_EQ(tc.joints[0].direction, tf.joints[0].direction) << c;
+      tc.source = tf.source;
+      for (kx::ModelPart& p : tc.parts) p.triangles = 0;
+      for (kx::ModelPart& p : tf.parts) p.triangles = 0;
+      tc.joints[0].contact_area = tf.joints[0].contact_area;  // the servo's area is read from its coarse holes
+      EXPECT_EQ(kx::to_json(tc), kx::to_json(tf)) << c;
+    }
+    // Bolted: one link of everything, no joint; the named and the neutral variant the same geometry.
+    const Scene b = make("bolted", opts(seed)), a = make("bolted_anon", opts(seed));
+    EXPECT_TRUE(b.truth.joints.empty());
+    ASSERT_EQ(b.truth.links.size(), 1u);
+    EXPECT_EQ(b.truth.links[0].parts.size(), b.assembly.parts.size());
+    EXPECT_EQ(b.truth.roots, std::vector<std::string>{"plate"});
+    ASSERT_EQ(a.assembly.parts.size(), b.assembly.parts.size());
+    ASSERT_EQ(a.truth.links.size(), 1u);
+    EXPECT_EQ(a.truth.roots, std::vector<std::string>{"p1"});
+    std::set<std::string> words;
+    for (std::size_t k = 0; k < b.assembly.parts.size(); ++k) {
+      EXPECT_TRUE(a.assembly.parts[k].V == b.assembly.parts[k].V);
+      EXPECT_EQ(a.assembly.parts[k].name, "p" + std::to_string(k + 1));
+      const std::string& n = b.assembly.parts[k].name;
+      words.insert(n.substr(0, n.find('_')));
+    }
+    words.insert("washer");  // washers are drawn per stack: there may be none
+    EXPECT_EQ(words, (std::set<std::string>{"plate", "bracket", "bolt", "nut", "rod", "washer"}));
+  }
+}
+
+/// Parts of the scene as solids, by name.
+std::map<std::string, Solid> solids_of(const Scene& s) {
+  std::map<std::string, Solid> m;
+  for (const kx::Part& p : s.assembly.parts) m.emplace(p.name, p);
+  return m;
+}
+
+/// Pairs of parts of a CAD kind that touch by design (faces within the tolerance of each other); every
+/// other pair is apart by more than the tolerance. nullopt: not listed (bolted: checked by stacks).
+std::optional<std::set<std::set<std::string>>> touching_pairs(const std::string& kind) {
+  using P = std::set<std::set<std::string>>;
+  if (kind == "pocket") return P{{"bracket", "servo"}, {"servo", "arm"}};
+  if (kind == "endstop" || kind == "endstops") return P{{"rail", "carriage"}};
+  if (kind == "loosepin") return P{{"bracket", "pin"}, {"pin", "link"}, {"bracket", "link"}};
+  if (kind == "tube") return P{{"rod", "tube"}};
+  if (kind == "lying") return P{{"base", "arm"}};
+  if (kind == "coarse_revolute") return P{{"bracket", "shaft"}};
+  if (kind == "coarse_servo") return P{{"servo", "yoke"}};
+  return std::nullopt;
+}
+
+TEST(Synth, CadKindsTouchWhereDesignedAndInterpenetrateOnlyWhereTheySay) {
+  // Posed. Touching: at least 8 vertices of one part within the tolerance (kinex's default, 2e-4 of the
+  // bounding box's diagonal) of the other's surface. Interpenetration: no vertex deeper in another part
+  // than the chord sagitta of fine round surfaces, except the plain pin pressed 0.1 mm into its bracket and
+  // the coarse kinds, whose shaft or boss vertices poke into the bore's chords by more than the tolerance
+  // and by no more than twice it.
+  for (const std::string& kind : cad_kinds())
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      const Scene s = make(kind, opts(seed));
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      const double tol = kx::gpu::default_tolerance(s.assembly);
+      const std::map<std::string, Solid> solids = solids_of(s);
+      const auto designed = touching_pairs(kind);
+      const bool coarse = kind.rfind("coarse_", 0) == 0;
+      double deepest_coarse = 0;
+      for (const kx::Part& pa : s.assembly.parts)
+        for (const kx::Part& pb : s.assembly.parts) {
+          if (&pa == &pb) continue;
+          SCOPED_TRACE(pa.name + " in " + pb.name);
+          const Depth d = depth(pa, solids.at(pb.name), Motion{}, tol);
+          const bool pressed = kind == "loosepin" && ((pa.name == "pin" && pb.name == "bracket") || (pa.name == "bracket" && pb.name == "pin"));
+          if (pressed) {
+            EXPECT_LE(d.deepest, 0.1 + kSagitta);
+            if (pa.name == "pin") {
+              EXPECT_GE(d.deepest, 0.1 - kSagitta);
+            }
+          } else if (coarse) {
+            deepest_coarse = std::max(deepest_coarse, d.deepest);
+            EXPECT_LE(d.deepest, 2 * tol);
+          } else {
+            EXPECT_LE(d.deepest, kSagitta);
+          }
+          if (!designed) continue;
+          if (designed->count({pa.name, pb.name})) {
+            const Depth other = depth(pb, solids.at(pa.name), Motion{}, tol);
+            EXPECT_GE(std::max(d.within, other.within), 8);
+          } else {
+            EXPECT_EQ(d.within, 0) << "touching, not by design";
+          }
+        }
+      if (coarse) {
+        EXPECT_GT(deepest_coarse, tol);
+      }
+    }
+}
+
+TEST(Synth, BoltedStacksTouchAlongEveryShaft) {
+  // Each nut's bore on its shaft (vertices within the tolerance of each other's surfaces), each washer
+  // between a head or nut and a plate or bracket face; nothing deeper than the chord sagitta.
+  for (const std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+    const Scene s = make("bolted", opts(seed));
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const double tol = kx::gpu::default_tolerance(s.assembly);
+    const std::map<std::string, Solid> solids = solids_of(s);
+    std::map<std::string, std::set<std::string>> touches;
+    for (const kx::Part& pa : s.assembly.parts)
+      for (const kx::Part& pb : s.assembly.parts)
+        if (&pa != &pb && depth(pa, solids.at(pb.name), Motion{}, tol).within >= 3) {
+          touches[pa.name].insert(pb.name);
+          touches[pb.name].insert(pa.name);
+        }
+    int nuts = 0, washers = 0;
+    for (const kx::Part& p : s.assembly.parts) {
+      SCOPED_TRACE(p.name);
+      if (p.name.rfind("nut_", 0) == 0) {
+        ++nuts;
+        // On a shaft, and on a washer or the part it clamps.
+        const auto& t = touches[p.name];
+        const bool shaft = std::any_of(t.begin(), t.end(), [](const std::string& n) { return n.rfind("bolt_", 0) == 0 || n == "rod"; });
+        EXPECT_TRUE(shaft);
+        EXPECT_EQ(t.size(), 2u);
+      }
+      if (p.name.rfind("washer_", 0) == 0) {
+        ++washers;
+        EXPECT_GE(touches[p.name].size(), 2u);  // its head or nut, its part (and the shaft where tight)
+      }
+      if (p.name.rfind("bolt_", 0) == 0) {
+        EXPECT_GE(touches[p.name].size(), 3u);  // head side, nut, holes
+      }
+    }
+    EXPECT_EQ(nuts, 4);
+    EXPECT_LE(washers, 6);
+    EXPECT_TRUE(touches["plate"].count("bracket_1") && touches["plate"].count("bracket_2"));
+    EXPECT_FALSE(touches["bracket_1"].count("bracket_2"));
+  }
+}
+
+TEST(Synth, TrueMotionsOfTheCadKinds) {
+  // As TrueMotionsOfTheNewKinds: the child's link moved against the parent's parts by 0.1 mm or 0.05 rad;
+  // blocked means deeper than the pose as given by more than 0.05 mm. Then the analytic limits: moved to a
+  // limit it still fits, and 0.1 mm (0.01 rad) beyond it is blocked or out of contact as its reason says.
+  constexpr double kSlide = 0.1, kTurn = 0.05, kBlocked = 0.05;
+  for (const std::string kind : {"pocket", "endstop", "endstops", "loosepin", "tube", "lying"})
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      const Scene s = make(kind, opts(seed));
+      const std::map<std::string, Solid> solids = solids_of(s);
+      const double tol = kx::gpu::default_tolerance(s.assembly);
+      const kx::ModelJoint& j = s.truth.joints.at(0);
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      const std::vector<std::string>& child = link_parts(s, j.child);
+      const std::vector<std::string>& parent = link_parts(s, j.parent);
+      auto worst = [&](const Motion& m) {
+        double d = 0;
+        for (const std::string& a : child)
+          for (const std::string& b : parent) d = std::max(d, overlap(part(s, a), solids.at(a), part(s, b), solids.at(b), m));
+        return d;
+      };
+      auto in_contact = [&](const Motion& m) {
+        long n = 0;
+        for (const std::string& a : child)
+          for (const std::string& b : parent) n += depth(part(s, a), solids.at(b), m, tol).within;
+        return n > 0;
+      };
+      const bool turns = j.type != kx::JointType::Prismatic, slides = j.type != kx::JointType::Revolute;
+      const double base = worst(Motion{j.point, j.direction, 0, 0});
+      EXPECT_LE(base, kSagitta);
+      const std::optional<kx::Limits>& turn_lim = j.type == kx::JointType::Revolute ? j.limits : j.turn_limits;
+      const kx::Limits* slide_lim = j.type != kx::JointType::Revolute && j.limits ? &*j.limits : nullptr;
+      for (const double sign : {1.0, -1.0}) {
+        SCOPED_TRACE(sign);
+        const double turned = worst(Motion{j.point, j.direction, sign * kTurn, 0});
+        const double slid = worst(Motion{j.point, j.direction, 0, sign * kSlide});
+        const bool turn_blocked = turn_lim && (sign > 0 ? turn_lim->upper == 0.0 : turn_lim->lower == 0.0);
+        const bool slide_blocked = slide_lim && (sign > 0 ? slide_lim->upper == 0.0 : slide_lim->lower == 0.0);
+        if (turns) {
+          if (turn_blocked) EXPECT_GT(turned, base + kBlocked);
+          else EXPECT_LE(turned, kSagitta);
+        } else {
+          EXPECT_GT(turned, base + kBlocked);
+        }
+        // Revolute kinds: sliding blocked one way; the other way only pulls off (pocket, loosepin, lying).
+        if (slides) {
+          if (slide_blocked) EXPECT_GT(slid, base + kBlocked);
+          else EXPECT_LE(slid, kSagitta);
+        } else if (sign < 0) {
+          EXPECT_GT(slid, base + kBlocked);
+        } else {
+          EXPECT_LE(slid, kSagitta);
+        }
+      }
+      // At the limits.
+      auto check = [&](const std::optional<kx::Limits>& lim, const std::optional<kx::LimitReasons>& why, bool turn) {
+        if (!lim) return;
+        for (const double sign : {1.0, -1.0}) {
+          const std::optional<double> v = sign > 0 ? lim->upper : lim->lower;
+          if (!v || *v == 0.0) continue;
+          const std::string reason = *(sign > 0 ? why->upper : why->lower);
+          const double step = turn ? 0.01 : kSlide;
+          auto at = [&](double x) { return turn ? Motion{j.point, j.direction, x, 0} : Motion{j.point, j.direction, 0, x}; };
+          SCOPED_TRACE((turn ? "turn limit " : "slide limit ") + std::to_string(*v) + " " + reason);
+          const double inner = *v - sign * step;
+          EXPECT_LE(worst(at(inner)), kSagitta);
+          EXPECT_TRUE(in_contact(at(inner)));
+          if (reason == "contact ends") {
+            EXPECT_FALSE(in_contact(at(*v + sign * step)));
+          } else {
+            EXPECT_LE(worst(at(*v)), kSagitta);
+            EXPECT_GT(worst(at(*v + sign * step)), kBlocked * (turn ? 0.1 : 1.0));
+          }
+        }
+      };
+      check(j.limits, j.limit_reasons, j.type == kx::JointType::Revolute);
+    }
+}
+
+TEST(Synth, ServoInPocketTouchesFiveFacesOfIt) {
+  // Unposed: the servo moved 0.1 mm along each of the six directions of its box against the bracket is
+  // blocked five ways; the sixth pulls it out of the pocket. Each kind of opening comes up over the seeds.
+  std::set<int> open_sides;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    const Scene s = make("pocket", opts(seed, 1.0, false));
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const Solid bs(part(s, "bracket")), ss(part(s, "servo"));
+    int free = 0, side = -1;
+    for (int k = 0; k < 6; ++k) {
+      Vec3 d = Vec3::Zero();
+      d[k / 2] = k % 2 ? -1 : 1;
+      const double o = overlap(part(s, "servo"), ss, part(s, "bracket"), bs, Motion{Vec3::Zero(), d, 0, 0.1});
+      if (o <= kSagitta) {
+        ++free;
+        side = k;
+      } else {
+        EXPECT_GT(o, 0.05) << k;
+      }
+    }
+    EXPECT_EQ(free, 1);
+    open_sides.insert(side);
+  }
+  EXPECT_EQ(open_sides, (std::set<int>{4, 5, 3}));  // +z, -z, -y
 }
 
 }  // namespace
