@@ -235,7 +235,7 @@ int main(int argc, char** argv) {
   double resolution = 1.0;
   bool no_pose = false;
   auto* synth = app.add_subcommand("synth", "Write a generated mechanism with its true kinetic model (truth.json)");
-  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, coarse_revolute, coarse_servo, lying, scene")->required();
+  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, coarse_revolute, coarse_servo, lying, arm, scene")->required();
   synth->add_option("-o,--out", out, "output folder")->required();
   synth->add_option("--seed", seed, "random seed (pose and dimensions)");
   synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));

@@ -537,4 +537,260 @@ Mechanism lying(Rng& rng, const Res& res) {
   return m;
 }
 
+
+// ---- an arm of them ---------------------------------------------------------------------------------
+//
+// Four revolute joints, all axes parallel (z), each turned by a random angle (+-60 deg), the links stacked
+// in height so that none sweeps into another. The base: a plate, and on it bracket_0, a pocket open on the
+// horn side with a flange held to the plate by two bolts (hexagon heads on washers, nuts under the plate),
+// with servo_1 seated in it. arm_1 lies on servo_1's horn ring (its boss in arm_1's bore) and carries
+// servo_2 seated in a pocket standing on its top face, and a foot under its far end, 50 to 100 mm from its
+// axis, lying on the plate (a stop). arm_2 lies on servo_2's horn and holds a plain pin pressed 0.1 mm into
+// a blind bore at its far end; arm_3 lies on arm_2 with the pin through its bore, the pin's end flush with
+// arm_3's top face or inside it, and carries servo_3 in a pocket; arm_4 lies on servo_3's horn. All the
+// servos are one model. Truth: links base (plate, bracket_0, servo_1, the bolts, washers and nuts), arm_1
+// (with servo_2), arm_2 (with the pin), arm_3 (with servo_3), arm_4; every joint turns all the way round.
+
+namespace {
+
+/// One servo model for the arm: a box body |x| <= bx, -yb <= y <= yf, from the horn face down by th + hgt,
+/// a horn ring (Rh) and its boss (rb, hb) on top, in a pocket with walls t and `out` of the body above them.
+struct BoxServo {
+  double Rh, th, rb, hb, bx, yb, yf, hgt, t, out;
+  int n_ring, n_boss, n_hole;
+};
+
+/// The body in its horn frame (the horn ring's face at z = 0).
+Mesh box_servo(const BoxServo& s, double p_ring, double p_boss, const Res& res) {
+  Builder sb(res.step(2.5));
+  const double zt = -s.th, zb = zt - s.hgt;
+  const Loop b_lo = sb.loop(box(-s.bx, s.bx, -s.yb, s.yf, res, 2.0), zb), b_hi = sb.loop(b_lo.poly, zt);
+  sb.wall(b_lo, b_hi);
+  sb.face(b_lo, {}, false);
+  const Loop r_lo = sb.loop(circle(s.Rh, s.n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
+  sb.face(b_hi, {&r_lo}, true);
+  sb.wall(r_lo, r_hi);
+  const Loop k_lo = sb.loop(circle(s.rb, s.n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, s.hb);
+  sb.face(r_hi, {&k_lo}, true);
+  sb.wall(k_lo, k_hi);
+  sb.face(k_hi, {}, true);
+  return sb.take();
+}
+
+/// Pocket walls standing on a face at height z0 of a part being built, about a servo whose horn axis is at
+/// c (its body along +y): returns the walls' outer loop at z0 (a hole of that face); the pocket's floor is
+/// the face's region inside the walls, built here.
+Loop pocket_walls(Builder& b, const BoxServo& s, const Vec2& c, double z0, const Res& res) {
+  const double depth = s.hgt - s.out;
+  const Polygon outer = shifted(box(-s.bx - s.t, s.bx + s.t, -s.yb - s.t, s.yf + s.t, res, 2.5), c);
+  const Polygon inner = shifted(box(-s.bx, s.bx, -s.yb, s.yf, res, 1.5), c);
+  const Loop o_lo = b.loop(outer, z0), o_hi = b.loop(outer, z0 + depth), i_hi = b.loop(inner, z0 + depth), i_lo = b.loop(inner, z0);
+  b.wall(o_lo, o_hi);
+  b.wall(i_hi, i_lo);
+  b.face(o_hi, {&i_hi}, true);
+  b.face(i_lo, {}, true);
+  return o_lo;
+}
+
+Pose frame(const Pose& f, const Vec3& at, double angle) {
+  Pose p;
+  p.t = f.t + f.R * at;
+  p.R = f.R * Eigen::AngleAxisd(angle, Vec3::UnitZ()).toRotationMatrix();
+  return p;
+}
+
+}  // namespace
+
+Mechanism arm(Rng& rng, const Res& res) {
+  BoxServo s{};
+  s.Rh = rng.uniform(6, 8);
+  s.th = rng.uniform(3, 4);
+  s.rb = s.Rh * rng.uniform(0.3, 0.4);
+  s.hb = rng.uniform(1.0, 1.8);
+  s.bx = s.Rh + rng.uniform(2.5, 4);
+  s.yb = s.Rh + rng.uniform(2.5, 4);
+  s.yf = rng.uniform(22, 28);
+  s.hgt = rng.uniform(20, 26);
+  s.t = rng.uniform(2, 3);
+  s.out = rng.uniform(3, 6);
+  s.n_ring = res.circle(72);
+  s.n_boss = res.circle(40);
+  s.n_hole = distinct(res.circle(52), s.n_boss);
+  const double ta = rng.uniform(8, 10);                     // arm plates
+  const double Ra = s.bx + s.t + rng.uniform(2, 3);         // their half width
+  const double tfl = rng.uniform(5, 7), tp = rng.uniform(6, 8);  // bracket_0's flange, the plate
+  const double rs = 4, Rw = 2.1 * rs, tw = rng.uniform(2.5, 3), hn = 1.6 * rs, hh = 1.3 * rs, af = 3.3 * rs;
+  const double ear = 2 * Rw + rng.uniform(2, 4);            // the flange beyond the pocket's walls, each side
+  const double rp = rng.uniform(3, 4), dp = ta - rng.uniform(2, 3), inset = rng.unit() < 0.5 ? 0 : rng.uniform(0.5, 1.5);
+  const double S2 = rng.uniform(40, 55), S3 = rng.uniform(30, 40);  // J2 to J3, J3 to J4
+  const double S1 = s.yb + s.t + Ra + rng.uniform(20, 30);  // J1 to J2 (beyond bracket_0's sweep at arm_1's level)
+  const double rf = rng.uniform(3, 4);                      // the foot's half side
+  std::array<double, 4> angle{};
+  for (double& a : angle) a = rng.uniform(-60, 60) * kPi / 180;
+  std::array<double, 9> ph{};
+  for (double& p : ph) p = rng.uniform(0, 1);
+
+  // Heights: the plate's top at z = 0, servo_1's horn face (J1) at z1.
+  const double z1 = tfl + s.hgt + s.th, lift = ta + s.hgt + s.th;  // J1's height; J(k) to the next servo's horn
+  // The base's reach from J1 (bracket_0's flange corners, the bolt stacks): the foot lies beyond it.
+  const double fx = s.bx + s.t + ear, fy0 = -s.yb - s.t - 3, fy1 = s.yf + s.t + 3;
+  const double reach = std::max(std::hypot(fx, fy0), std::hypot(fx, fy1));
+  const double D1 = std::max(rng.uniform(50, 100), reach + rf * std::sqrt(2.0) + 3);
+  if (D1 > 100) throw RuntimeFailure("synth: the arm's foot beyond 100 mm");
+  const double L1 = std::max(D1, S1 + s.yf + s.t) + rf + 2;
+  const double half_plate = D1 + rf * std::sqrt(2.0) + rng.uniform(8, 15);
+
+  Mechanism m;
+  const Vec2 o(0, 0);
+  // The base: the plate with two bolt holes, bracket_0, servo_1, the bolt stacks.
+  const std::array<Vec2, 2> bolt_at{Vec2(-(s.bx + s.t + ear / 2), (fy0 + fy1) / 2), Vec2(s.bx + s.t + ear / 2, (fy0 + fy1) / 2)};
+  const int n_shaft = res.circle(40), n_ph = distinct(res.circle(52), n_shaft), n_fh = distinct(res.circle(36), n_shaft),
+            n_nut = distinct(res.circle(48), n_shaft), n_wb = distinct(res.circle(44), n_shaft);
+  std::vector<Polygon> plate_holes, flange_holes;
+  std::array<double, 2> p_shaft{};
+  for (std::size_t k = 0; k < 2; ++k) {
+    p_shaft[k] = ph[k] * kTwoPi / n_shaft;
+    plate_holes.push_back(shifted(circle(rs, n_ph, phase_against(rng, p_shaft[k], n_shaft, n_ph)), bolt_at[k]));
+    flange_holes.push_back(shifted(circle(rs + rng.uniform(0.2, 0.4), n_fh, 0), bolt_at[k]));
+  }
+  m.parts.push_back({"plate", holed_plate(box(-half_plate, half_plate, -half_plate, half_plate, res, 8.0), plate_holes, -tp, 0, res)});
+  {
+    Builder b(res.step(2.5));
+    const Polygon flange = box(-fx, fx, fy0, fy1, res, 2.5);
+    const Loop f_lo = b.loop(flange, 0), f_hi = b.loop(flange, tfl);
+    b.wall(f_lo, f_hi);
+    std::vector<Loop> hl, hh2;
+    hl.reserve(2);
+    hh2.reserve(2);
+    for (const Polygon& h : flange_holes) {
+      hl.push_back(b.loop(h, 0));
+      hh2.push_back(b.loop(h, tfl));
+      b.wall(hh2.back(), hl.back());
+    }
+    const Loop walls = pocket_walls(b, s, o, tfl, res);
+    b.face(f_hi, {&walls, &hh2[0], &hh2[1]}, true);
+    b.face(f_lo, {&hl[0], &hl[1]}, false);
+    m.parts.push_back({"bracket_0", b.take()});
+  }
+  const Pose J1 = frame(Pose{}, Vec3(0, 0, z1), 0);
+  auto servo_part = [&](const std::string& name, const Pose& horn, double p1, double p2) {
+    Mesh mesh = box_servo(s, p1 * kTwoPi / s.n_ring, p2 * kTwoPi / s.n_boss, res);
+    move(mesh, horn);
+    m.parts.push_back({name, std::move(mesh)});
+  };
+  servo_part("servo_1", J1, ph[2], ph[3]);
+  for (std::size_t k = 0; k < 2; ++k) {
+    const Vec2& c = bolt_at[k];
+    const double ztop = tfl + tw;
+    Builder b(res.step(3.0));
+    const Polygon shaft = shifted(circle(rs, n_shaft, p_shaft[k]), c);
+    const Loop s_lo = b.loop(shaft, -tp - hn - 2), s_hi = b.loop(shaft, ztop);
+    const Loop h_lo = b.loop(hexagon(c, 3 * rs, 0.3 * static_cast<double>(k), res), ztop), h_hi = b.loop(h_lo.poly, ztop + hh);
+    b.face(s_lo, {}, false);
+    b.wall(s_lo, s_hi);
+    b.face(h_lo, {&s_hi}, false);
+    b.wall(h_lo, h_hi);
+    b.face(h_hi, {}, true);
+    m.parts.push_back({"bolt_" + std::to_string(k + 1), b.take()});
+    m.parts.push_back({"washer_" + std::to_string(k + 1),
+                       bored_plate(shifted(circle(Rw, res.circle(56), 0), c),
+                                   shifted(circle(rs + 0.3, n_wb, phase_against(rng, p_shaft[k], n_shaft, n_wb)), c), tfl, ztop, res)});
+    m.parts.push_back({"nut_" + std::to_string(k + 1),
+                       bored_plate(hexagon(c, af, 0.2, res), shifted(circle(rs, n_nut, phase_against(rng, p_shaft[k], n_shaft, n_nut)), c),
+                                   -tp - hn, -tp, res)});
+  }
+
+  // arm_1: the bore for servo_1's boss, servo_2's pocket on its top face, the foot under its far end.
+  const Pose F1 = frame(J1, Vec3::Zero(), angle[0]);
+  const Pose F2 = frame(F1, Vec3(0, S1, lift), angle[1]);
+  const Pose F3 = frame(F2, Vec3(0, S2, ta), angle[2]);
+  const Pose F4 = frame(F3, Vec3(0, S3, lift), angle[3]);
+  auto hole = [&](double p) { return circle(s.rb, s.n_hole, p * kTwoPi / s.n_hole); };
+  {
+    Builder b(res.step(2.5));
+    const Polygon outline = rounded_outline(Ra, L1, res.circle(64) / 2, res);
+    const Loop p_lo = b.loop(outline, 0), p_hi = b.loop(outline, ta), h_lo = b.loop(hole(ph[4]), 0), h_hi = b.loop(h_lo.poly, ta);
+    b.wall(p_lo, p_hi);
+    b.wall(h_hi, h_lo);
+    const Loop walls = pocket_walls(b, s, Vec2(0, S1), ta, res);
+    b.face(p_hi, {&h_hi, &walls}, true);
+    const Loop f_hi = b.loop(box(-rf, rf, D1 - rf, D1 + rf, res, 1.0), 0), f_lo = b.loop(f_hi.poly, -z1);
+    b.wall(f_lo, f_hi);
+    b.face(f_lo, {}, false);
+    b.face(p_lo, {&h_lo, &f_hi}, false);
+    Mesh mesh = b.take();
+    move(mesh, F1);
+    m.parts.push_back({"arm_1", std::move(mesh)});
+  }
+  servo_part("servo_2", frame(F1, Vec3(0, S1, lift), 0), ph[5], ph[6]);  // in arm_1's pocket
+  // arm_2: the bore for servo_2's boss, the pin's blind bore at its far end; the pin.
+  const int n_pin = res.circle(48), n_pb = distinct(res.circle(60), n_pin), n_lb = distinct(res.circle(56), n_pin);
+  const double p_pin = ph[7] * kTwoPi / n_pin;
+  {
+    Builder b(res.step(2.5));
+    const Polygon outline = rounded_outline(Ra, S2 + rp + 4, res.circle(64) / 2, res);
+    const Loop p_lo = b.loop(outline, 0), p_hi = b.loop(outline, ta), h_lo = b.loop(hole(ph[8]), 0), h_hi = b.loop(h_lo.poly, ta);
+    const Loop q_hi = b.loop(shifted(circle(rp - kPinPress, n_pb, phase_against(rng, p_pin, n_pin, n_pb)), Vec2(0, S2)), ta),
+               q_lo = b.loop(q_hi.poly, ta - dp);
+    b.wall(p_lo, p_hi);
+    b.wall(h_hi, h_lo);
+    b.wall(q_hi, q_lo);
+    b.face(q_lo, {}, true);
+    b.face(p_hi, {&h_hi, &q_hi}, true);
+    b.face(p_lo, {&h_lo}, false);
+    Mesh mesh = b.take();
+    move(mesh, F2);
+    m.parts.push_back({"arm_2", std::move(mesh)});
+    Mesh pin = revolve({{0, -dp}, {rp, -dp}, {rp, ta - inset}, {0, ta - inset}}, n_pin, p_pin, res.step(3.0));
+    move(pin, frame(F2, Vec3(0, S2, ta), 0));  // arm_2's, in its frame
+    m.parts.push_back({"pin", std::move(pin)});
+  }
+  // arm_3: on the pin, servo_3's pocket on its top face.
+  {
+    Builder b(res.step(2.5));
+    const Polygon outline = rounded_outline(Ra, S3 + s.yf + s.t + 2, res.circle(64) / 2, res);
+    const Loop p_lo = b.loop(outline, 0), p_hi = b.loop(outline, ta);
+    // The bore's phase against the pin's, in arm_3's frame (turned by its joint's angle from arm_2's).
+    const Loop h_lo = b.loop(circle(rp, n_lb, phase_against(rng, p_pin, n_pin, n_lb) - angle[2]), 0), h_hi = b.loop(h_lo.poly, ta);
+    b.wall(p_lo, p_hi);
+    b.wall(h_hi, h_lo);
+    const Loop walls = pocket_walls(b, s, Vec2(0, S3), ta, res);
+    b.face(p_hi, {&h_hi, &walls}, true);
+    b.face(p_lo, {&h_lo}, false);
+    Mesh mesh = b.take();
+    move(mesh, F3);
+    m.parts.push_back({"arm_3", std::move(mesh)});
+  }
+  servo_part("servo_3", frame(F3, Vec3(0, S3, lift), 0), ph[0], ph[1]);  // in arm_3's pocket
+  {
+    Mesh mesh = bored_plate(rounded_outline(Ra, rng.uniform(30, 45), res.circle(64) / 2, res), hole(ph[3]), 0, ta, res);
+    move(mesh, F4);
+    m.parts.push_back({"arm_4", std::move(mesh)});
+  }
+
+  std::vector<std::string> base;
+  for (const LocalPart& p : m.parts)
+    if (p.name.rfind("arm_", 0) != 0 && p.name != "servo_2" && p.name != "servo_3" && p.name != "pin") base.push_back(p.name);
+  m.links = {{"base", base}, {"arm_1", {"arm_1", "servo_2"}}, {"arm_2", {"arm_2", "pin"}}, {"arm_3", {"arm_3", "servo_3"}}, {"arm_4", {"arm_4"}}};
+  m.root = "base";
+  const double horn_area = kPi * (s.Rh * s.Rh - s.rb * s.rb) + kTwoPi * s.rb * s.hb;
+  const std::array<Pose, 4> F{F1, F2, F3, F4};
+  const std::array<std::array<std::string, 4>, 4> jl{{{"base", "arm_1", "servo_1", "arm_1"},
+                                                      {"arm_1", "arm_2", "servo_2", "arm_2"},
+                                                      {"arm_2", "arm_3", "pin", "arm_3"},
+                                                      {"arm_3", "arm_4", "servo_3", "arm_4"}}};
+  for (std::size_t k = 0; k < 4; ++k) {
+    const bool pin = k == 2;
+    ModelJoint j = joint(jl[k][0], jl[k][1], JointType::Revolute, pin ? rp : s.Rh, "mixed",
+                         pin ? kTwoPi * rp * (ta - inset) : horn_area);
+    j.contact_parts = {jl[k][2], jl[k][3]};
+    j.point = F[k].t;
+    j.direction = F[k].R * Vec3::UnitZ();
+    set_limits(j, std::nullopt, std::nullopt, false, "", "");
+    m.joints.push_back(j);
+  }
+  m.stops.push_back({{"plate", "arm_1"}, "arm_1 rests on plate at its foot, which is not its joint partner"});
+  return m;
+}
+
 }  // namespace kx::synth::detail

@@ -131,5 +131,6 @@ Mechanism loose_pin(Rng& rng, const Res& res);
 Mechanism tube_on_rod(Rng& rng, const Res& res);
 Mechanism bolted(Rng& rng, const Res& res, bool neutral_names);
 Mechanism lying(Rng& rng, const Res& res);
+Mechanism arm(Rng& rng, const Res& res);
 
 }  // namespace kx::synth::detail

@@ -189,6 +189,11 @@ long euler(const std::string& kind, const Scene& twin, std::size_t index) {
     return 2;
   }
   if (kind == "loosepin") return name == "link" ? 0 : 2;
+  if (kind == "arm") {
+    if (name == "plate" || name == "bracket_0") return -2;  // two bolt holes (the pocket is blind)
+    if (starts("servo_") || starts("bolt_") || name == "pin") return 2;
+    return 0;  // washers, nuts, and the arms with their bores (the pin's bore in arm_2 is blind)
+  }
   if (kind == "lying" || kind == "endstop" || kind == "endstops") return 2;
   return euler(name);
 }
@@ -272,7 +277,7 @@ TEST(Synth, TriangleCountsGrowWithResolution) {
     SCOPED_TRACE(kind);
     // Resolution 1: a few thousand triangles per mechanism.
     EXPECT_GE(n1, 1500);
-    EXPECT_LE(n1, kind == "scene" || kind == "chain" ? 80000 : 15000);
+    EXPECT_LE(n1, kind == "scene" || kind == "chain" || kind == "arm" ? 80000 : 15000);
     // Walls grow with the square of the resolution, caps linearly: doubling it gives well over 2.5x. The
     // coarse kinds keep their bores' and shafts' segment counts (their chordal errors are the point), so
     // only their walls' subdivisions and the other outlines grow.
@@ -348,7 +353,7 @@ TEST(Synth, TruthIsConsistentWithTheAssembly) {
       EXPECT_EQ(link_of(j.contact_parts[0]), j.parent);
       EXPECT_EQ(link_of(j.contact_parts[1]), j.child);
       // The parent of every joint is a root (each mechanism one joint deep), except in the chain.
-      if (kind != "chain") {
+      if (kind != "chain" && kind != "arm") {
         EXPECT_NE(std::find(m.roots.begin(), m.roots.end(), j.parent), m.roots.end());
       }
     }
@@ -1406,7 +1411,7 @@ TEST(Synth, WriteSceneWritesStlsAndTruth) {
 
 const std::vector<std::string>& cad_kinds() {
   static const std::vector<std::string> k{"pocket", "endstop", "endstops", "loosepin", "tube", "bolted",
-                                          "bolted_anon", "coarse_revolute", "coarse_servo", "lying"};
+                                          "bolted_anon", "coarse_revolute", "coarse_servo", "lying", "arm"};
   return k;
 }
 
@@ -1503,6 +1508,22 @@ TEST(Synth, CadKindsTruth) {
       tc.joints[0].contact_area = tf.joints[0].contact_area;  // the servo's area is read from its coarse holes
       EXPECT_EQ(kx::to_json(tc), kx::to_json(tf)) << c;
     }
+    // The arm: four revolute joints in series from the base, parallel axes; the servos seated, the pin
+    // pressed, the bolt stacks with the base; arm_1 resting on the plate.
+    const Scene ar = make("arm", opts(seed));
+    ASSERT_EQ(ar.truth.joints.size(), 4u);
+    const std::vector<std::string> chain{"base", "arm_1", "arm_2", "arm_3", "arm_4"};
+    for (std::size_t k = 0; k < 4; ++k) {
+      EXPECT_EQ(ar.truth.joints[k].parent, chain[k]);
+      EXPECT_EQ(ar.truth.joints[k].child, chain[k + 1]);
+      EXPECT_EQ(ar.truth.joints[k].type, kx::JointType::Revolute);
+      EXPECT_NEAR(std::abs(ar.truth.joints[k].direction.dot(ar.truth.joints[0].direction)), 1.0, 1e-12);
+    }
+    EXPECT_EQ(ar.truth.joints[2].contact_parts, (std::array<std::string, 2>{"pin", "arm_3"}));
+    EXPECT_EQ(link_parts(ar, "arm_2"), (std::vector<std::string>{"arm_2", "pin"}));
+    EXPECT_EQ(link_parts(ar, "base").size(), 9u);  // plate, bracket_0, servo_1, two bolts, washers and nuts
+    ASSERT_EQ(ar.truth.stops.size(), 1u);
+    EXPECT_EQ(ar.truth.stops[0].parts, (std::vector<std::string>{"plate", "arm_1"}));
     // Bolted: one link of everything, no joint; the named and the neutral variant the same geometry.
     const Scene b = make("bolted", opts(seed)), a = make("bolted_anon", opts(seed));
     EXPECT_TRUE(b.truth.joints.empty());
@@ -1565,7 +1586,9 @@ TEST(Synth, CadKindsTouchWhereDesignedAndInterpenetrateOnlyWhereTheySay) {
           if (&pa == &pb) continue;
           SCOPED_TRACE(pa.name + " in " + pb.name);
           const Depth d = depth(pa, solids.at(pb.name), Motion{}, tol);
-          const bool pressed = kind == "loosepin" && ((pa.name == "pin" && pb.name == "bracket") || (pa.name == "bracket" && pb.name == "pin"));
+          const std::string holder = kind == "arm" ? "arm_2" : "bracket";  // the plain pin's
+          const bool pressed = (kind == "loosepin" || kind == "arm") &&
+                               ((pa.name == "pin" && pb.name == holder) || (pa.name == holder && pb.name == "pin"));
           if (pressed) {
             EXPECT_LE(d.deepest, 0.1 + kSagitta);
             if (pa.name == "pin") {
@@ -1637,13 +1660,13 @@ TEST(Synth, TrueMotionsOfTheCadKinds) {
   // blocked means deeper than the pose as given by more than 0.05 mm. Then the analytic limits: moved to a
   // limit it still fits, and 0.1 mm (0.01 rad) beyond it is blocked or out of contact as its reason says.
   constexpr double kSlide = 0.1, kTurn = 0.05, kBlocked = 0.05;
-  for (const std::string kind : {"pocket", "endstop", "endstops", "loosepin", "tube", "lying"})
+  for (const std::string kind : {"pocket", "endstop", "endstops", "loosepin", "tube", "lying", "arm"})
     for (const std::uint64_t seed : {1u, 2u, 3u}) {
-      const Scene s = make(kind, opts(seed));
-      const std::map<std::string, Solid> solids = solids_of(s);
-      const double tol = kx::gpu::default_tolerance(s.assembly);
-      const kx::ModelJoint& j = s.truth.joints.at(0);
-      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+     const Scene s = make(kind, opts(seed));
+     const std::map<std::string, Solid> solids = solids_of(s);
+     const double tol = kx::gpu::default_tolerance(s.assembly);
+     for (const kx::ModelJoint& j : s.truth.joints) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " " + j.name);
       const std::vector<std::string>& child = link_parts(s, j.child);
       const std::vector<std::string>& parent = link_parts(s, j.parent);
       auto worst = [&](const Motion& m) {
@@ -1707,6 +1730,7 @@ TEST(Synth, TrueMotionsOfTheCadKinds) {
         }
       };
       check(j.limits, j.limit_reasons, j.type == kx::JointType::Revolute);
+     }
     }
 }
 

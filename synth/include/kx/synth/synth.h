@@ -29,7 +29,7 @@ struct Scene {
 
 /// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
 /// rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon,
-/// coarse_revolute, coarse_servo, lying, scene.
+/// coarse_revolute, coarse_servo, lying, arm, scene.
 /// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
 ///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
 ///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
@@ -69,6 +69,12 @@ struct Scene {
 /// - lying: an arm on a shaft in a blind bore of its base, its plate on the base's face and a foot at 50
 ///   to 100 mm from the axis lying on the base's floor: revolute, lower limit 0 and upper where the foot
 ///   swung round meets the base again (both blocked by base); the resting contact a stop.
+/// - arm: four revolute joints with parallel axes at random angles: a base (a plate, a flanged pocket
+///   bracket bolted to it with bolts, washers and nuts, a box servo seated in it); arm_1 on the servo's
+///   horn ring, carrying a second seated servo and resting on the plate with a foot 50 to 100 mm from its
+///   axis (a stop); arm_2 on that servo's horn, holding a plain pin pressed into it; arm_3 on the pin
+///   (a loose pin, no shoulder), carrying a third seated servo; arm_4 on its horn. Links: base, arm_1
+///   (with servo_2), arm_2 (with the pin), arm_3 (with servo_3), arm_4.
 std::vector<std::string> kinds();
 
 /// Builds one mechanism (or `scene`: several mechanisms apart from one another). Throws UsageError on an
