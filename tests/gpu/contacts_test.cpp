@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 
 #include <Eigen/Geometry>
@@ -294,6 +295,8 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
     for (std::size_t k = 0; k < cpu.pairs.size(); ++k) {
       EXPECT_EQ(cpu.pairs[k].a, ocl.pairs[k].a);
       EXPECT_EQ(cpu.pairs[k].b, ocl.pairs[k].b);
+      SCOPED_TRACE(s.assembly.parts[static_cast<std::size_t>(cpu.pairs[k].a)].name + " / " +
+                   s.assembly.parts[static_cast<std::size_t>(cpu.pairs[k].b)].name);
       EXPECT_EQ(cpu.pairs[k].tris_a, ocl.pairs[k].tris_a) << "side a differs";
       EXPECT_EQ(cpu.pairs[k].tris_b, ocl.pairs[k].tris_b) << "side b differs";
     }
@@ -306,7 +309,43 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
     for (const auto& st : s.truth.stops) touching.insert({st.parts.begin(), st.parts.end()});
     std::size_t expected = touching.size();
     for (const auto& l : s.truth.links) expected += l.parts.size() - 1;
-    EXPECT_EQ(cpu.pairs.size(), expected);
+    // The kinds whose links hold parts touching more than one another in a chain (bolt stacks), or whose
+    // child lies on a part of the parent besides its joint partner (a link on a plain pin lying on the
+    // pin's bracket): the count is more; every touching pair is then within a link, a true joint's or
+    // stop's pair, or between the two links of a true joint, and each link's parts touch as one group.
+    const std::set<std::string> more{"loosepin", "bolted", "bolted_anon", "arm"};
+    if (!more.count(kind)) {
+      EXPECT_EQ(cpu.pairs.size(), expected);
+    }
+    std::map<std::string, std::string> link_of;
+    for (const auto& l : s.truth.links)
+      for (const auto& p : l.parts) link_of[p] = l.name;
+    std::set<std::set<std::string>> found, joint_links;
+    for (const auto& j : s.truth.joints) joint_links.insert({j.parent, j.child});
+    std::map<std::string, std::set<std::string>> within;
+    for (const auto& pc : cpu.pairs) {
+      const std::string& a = s.assembly.parts[static_cast<std::size_t>(pc.a)].name;
+      const std::string& b = s.assembly.parts[static_cast<std::size_t>(pc.b)].name;
+      found.insert({a, b});
+      if (link_of[a] == link_of[b]) {
+        within[a].insert(b);
+        within[b].insert(a);
+      } else {
+        EXPECT_TRUE(touching.count({a, b}) || joint_links.count({link_of[a], link_of[b]})) << a << " touches " << b;
+      }
+    }
+    for (const auto& t : touching) EXPECT_TRUE(found.count(t)) << *t.begin() << " and " << *t.rbegin() << " apart";
+    for (const auto& l : s.truth.links) {  // connected within the link
+      std::set<std::string> seen{l.parts[0]};
+      std::vector<std::string> todo{l.parts[0]};
+      while (!todo.empty()) {
+        const std::string p = todo.back();
+        todo.pop_back();
+        for (const auto& q : within[p])
+          if (seen.insert(q).second) todo.push_back(q);
+      }
+      EXPECT_EQ(seen.size(), l.parts.size()) << l.name;
+    }
   }
 }
 
