@@ -1760,4 +1760,28 @@ TEST(Synth, ServoInPocketTouchesFiveFacesOfIt) {
   EXPECT_EQ(open_sides, (std::set<int>{4, 5, 3}));  // +z, -z, -y
 }
 
+
+TEST(Synth, CoarseKindsPokeInByMoreThanTheToleranceAndAtMostTwice) {
+  // Over 12 seeds: the deepest vertex of one part inside the other (the shaft's or boss's vertices in the
+  // chords of the bore or hole arc) lies between kinex's default tolerance and twice it; the fine kinds'
+  // stay below it.
+  for (const auto& [coarse, fine] : {std::pair<std::string, std::string>{"coarse_revolute", "revolute"}, {"coarse_servo", "servo"}})
+    for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+      SCOPED_TRACE(coarse + " seed " + std::to_string(seed));
+      for (const std::string& kind : {coarse, fine}) {
+        const Scene s = make(kind, opts(seed));
+        const double tol = kx::gpu::default_tolerance(s.assembly);
+        const kx::Part& a = s.assembly.parts[0];
+        const kx::Part& b = s.assembly.parts[1];
+        const double deepest = std::max(depth(a, Solid(b), Motion{}).deepest, depth(b, Solid(a), Motion{}).deepest);
+        if (kind == coarse) {
+          EXPECT_GT(deepest, tol);
+          EXPECT_LE(deepest, 2 * tol);
+        } else {
+          EXPECT_LT(deepest, tol);
+        }
+      }
+    }
+}
+
 }  // namespace
