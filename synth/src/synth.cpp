@@ -158,7 +158,8 @@ double tolerance_of(const Mechanism& m) {
 /// The coarse kinds: the fine kind's mechanism built again from the same draws with the chordal errors of
 /// its bores (1.35 to 1.9 times the default tolerance of the posed fine mechanism) and of its shafts and
 /// bosses (0.55 to 1.9 times), drawn from a generator of their own so that dimensions and pose stay the
-/// fine kind's. Segment counts round the errors down, by less than a quarter at these sizes. The
+/// fine kind's. Whole segment counts make the errors somewhat smaller than drawn (the tests check that
+/// the deepest vertex pokes in by between the tolerance and twice it). The
 /// tolerance is the posed one with or without `random_pose`, so that both give the same parts.
 Mechanism coarse(const std::string& kind, Rng& rng, const Res& res, const Options& opt) {
   const bool servo = kind == "coarse_servo";
