@@ -495,6 +495,45 @@ class Extractor {
     return e;
   }
 
+  // How far link a slides along sign * d before its contact with b ends: each face that slides on itself
+  // (a face group, or the cylinder patches) ends where its two sides' sliding surfaces stop overlapping;
+  // the contact ends when faces holding half of the sliding area have ended (a carriage lifted off its
+  // rail still grazes a tall end flange, but its walls have left the rail).
+  double contact_travel(const std::vector<Patch>& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+                        const Eigen::Vector3d& d, int sign) {
+    struct Face { Eigen::Vector3d n; bool cylinder; std::vector<Eigen::Vector3d> a, b; double area = 0; };
+    std::vector<Face> faces;
+    for (const Patch& p : all) {
+      if (p.area < significant) continue;
+      const bool in_a = uf_.find(p.part) == la;
+      const bool cyl = p.gauss.kind == SurfaceKind::Cylinder;
+      if (cyl ? angle_deg(p.gauss.direction, d) > 10 : std::abs(p.gauss.direction.dot(d)) > kTangentialSin) continue;
+      const Eigen::Vector3d n = cyl ? canonical(p.gauss.direction) : (in_a ? p.gauss.direction : Eigen::Vector3d(-p.gauss.direction));
+      std::size_t f = 0;
+      for (; f < faces.size(); ++f)
+        if (faces[f].cylinder == cyl && faces[f].n.dot(n) > std::cos(10 * kRadPerDeg)) break;
+      if (f == faces.size()) faces.push_back({n, cyl, {}, {}, 0});
+      auto& to = in_a ? faces[f].a : faces[f].b;
+      to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+      faces[f].area += p.area;
+    }
+    std::vector<std::pair<double, double>> ends;  // (travel, area)
+    double total = 0;
+    for (const Face& f : faces) {
+      if (f.a.empty() || f.b.empty()) continue;
+      const auto [alo, ahi] = sliding_extent(A, f.a, d);
+      const auto [blo, bhi] = sliding_extent(B, f.b, d);
+      ends.push_back({std::max(0.0, sign > 0 ? bhi - alo : ahi - blo), f.area});
+      total += f.area;
+    }
+    if (ends.empty()) return 0;
+    std::sort(ends.begin(), ends.end());
+    double acc = 0;
+    for (const auto& [t, w] : ends)
+      if ((acc += w) >= 0.5 * total) return t;
+    return ends.back().first;
+  }
+
   // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
   // degrees; each group with its area-weighted normal and centroid.
   std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la) {
@@ -819,9 +858,7 @@ class Extractor {
     // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
     auto pulls_off = [&](ExtractResult::Trial& tr) {
       const Eigen::Vector3d d = tr.direction.normalized();
-      const auto [alo, ahi] = sliding_extent(A, r.contact_a, d);
-      const auto [blo, bhi] = sliding_extent(B, r.contact_b, d);
-      const double travel = std::max(0.0, tr.sign > 0 ? bhi - alo : ahi - blo);
+      const double travel = contact_travel(all, significant, la, A, B, d, tr.sign);
       tr.travel = travel;
       const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
       if (travel > shorter + 2 * tol_) return false;
@@ -1028,6 +1065,38 @@ class Extractor {
     return revolved_.emplace(part, rv).first->second;
   }
 
+  // The same test about a given line (a ring on a shaft: a nut's faces may hold a third of its area each
+  // way, which leaves its own axis undetermined): its surface centroid on the line, and 90 % of its
+  // surface facing along the line or straight away from it.
+  Revolved revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir) {
+    Revolved rv;
+    const OrientedPoints& s = all_samples(part);
+    const Eigen::Vector3d d = dir.normalized();
+    const double cos31 = std::cos(31 * kRadPerDeg);
+    double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < s.size(); ++k) {
+      const Eigen::Vector3d v = s.p[k] - point;
+      const double along = v.dot(d);
+      const Eigen::Vector3d radial = v - along * d;
+      lo = std::min(lo, along), hi = std::max(hi, along);
+      rmax = std::max(rmax, radial.norm());
+      const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
+      const bool outward = radial.norm() > 1e-12 && std::abs(s.n[k].dot(radial.normalized())) >= cos31;
+      W += s.w[k];
+      c += s.w[k] * s.p[k];
+      if (axial || outward) ok += s.w[k];
+    }
+    if (!(W > 0)) return rv;
+    c /= W;
+    rv.point = point;
+    rv.direction = canonical(d);
+    rv.radius = rmax;
+    rv.length = hi - lo;
+    rv.ok = ok >= 0.9 * W && line_distance(point, d, c) <= std::max(10 * tol_, 0.05 * rmax);
+    return rv;
+  }
+
   static bool named_as_fastener(const std::string& name) {
     std::string tok;
     auto is_fastener_word = [](const std::string& t) {
@@ -1055,7 +1124,10 @@ class Extractor {
     double axial_pos = 0, axial_neg = 0;  // area of the other part's faces looking +d / -d
     double shaft = 0, bore = 0;           // area of p's convex / concave cylinder patches about the line
   };
-  Coaxial coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+  // Only faces that the shaft passes through count as pressing (a head's underside, a nut's face): the
+  // shaft [shaft_lo, shaft_hi] along d reaches beyond them on the side they face; a pin's end face on the
+  // floor of its bore faces away from the shaft and holds nothing.
+  Coaxial coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d, double shaft_lo, double shaft_hi) {
     Coaxial out;
     const auto& elems = c.a == p ? c.elems_a : c.elems_b;
     const std::vector<Patch> ps = patches(p, elems);
@@ -1065,7 +1137,12 @@ class Extractor {
       if (pt.area < 0.02 * total) continue;
       if (pt.gauss.kind == SurfaceKind::Plane && std::abs(pt.gauss.direction.dot(d)) >= std::cos(10 * kRadPerDeg)) {
         // p's face looks along n; the other part's face looks the other way.
-        (pt.gauss.direction.dot(d) < 0 ? out.axial_pos : out.axial_neg) += pt.area;
+        double u = 0, w = 0;
+        for (std::size_t k = 0; k < pt.samples.size(); ++k) u += pt.samples.w[k] * (pt.samples.p[k] - point).dot(d), w += pt.samples.w[k];
+        if (w > 0) u /= w;
+        const bool faces_pos = pt.gauss.direction.dot(d) > 0;
+        const bool through = faces_pos ? shaft_hi > u + 2 * tol_ : shaft_lo < u - 2 * tol_;
+        if (through) (faces_pos ? out.axial_neg : out.axial_pos) += pt.area;
         continue;
       }
       double radial = 0, sign = 0, w = 0;
@@ -1096,18 +1173,16 @@ class Extractor {
     const int n = static_cast<int>(info_.size());
     std::map<int, std::vector<const Contact*>> of_part;
     for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
-    auto coaxial_with = [&](const Revolved& a, const Revolved& b) {
-      return angle_deg(a.direction, b.direction) < opt_.coaxial_deg &&
-             line_distance(a.point, a.direction, b.point) <= std::max(10 * tol_, 0.05 * std::min(a.radius, b.radius));
-    };
     std::set<int> used;
     for (int s = 0; s < n; ++s) {
       if (used.count(s) || base_.count(s)) continue;
       const Revolved& rs = revolved(s);
       if (!rs.ok) continue;
       // The shaft: a body of revolution with a convex cylinder contact about its axis.
+      double lo = INFINITY, hi = -INFINITY;
+      for (const auto& x : all_samples(s).p) lo = std::min(lo, (x - rs.point).dot(rs.direction)), hi = std::max(hi, (x - rs.point).dot(rs.direction));
       bool shaft = false;
-      for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction).shaft > 0;
+      for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction, lo, hi).shaft > 0;
       if (!shaft) continue;
       // Rings on it: coaxial bodies of revolution no longer than their diameter, touching the stack.
       std::vector<int> stack{s};
@@ -1115,8 +1190,8 @@ class Extractor {
         for (const Contact* c : of_part[stack[qi]]) {
           const int o = c->a == stack[qi] ? c->b : c->a;
           if (std::find(stack.begin(), stack.end(), o) != stack.end() || used.count(o) || base_.count(o)) continue;
-          const Revolved& ro = revolved(o);
-          if (ro.ok && ro.length <= 2 * ro.radius && coaxial_with(rs, ro) && ro.radius >= 0.5 * rs.radius) stack.push_back(o);
+          const Revolved ro = revolved_about(o, rs.point, rs.direction);
+          if (ro.ok && ro.length <= 2 * ro.radius && ro.radius >= 0.5 * rs.radius) stack.push_back(o);
         }
       // The clamped parts: every other part the stack touches through coaxial faces only.
       std::map<int, Coaxial> clamped;
@@ -1126,7 +1201,7 @@ class Extractor {
         for (const Contact* c : of_part[p]) {
           const int o = c->a == p ? c->b : c->a;
           if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
-          const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction);
+          const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction, lo, hi);
           if (!cx.all) continue;
           Coaxial& e = clamped[o];
           e.axial_pos += cx.axial_pos;
