@@ -20,6 +20,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -62,6 +63,49 @@ constexpr std::size_t kKeepStderr = 64 * 1024;     // the tail of a worker's std
 const std::vector<std::string> kColumns = {"assembly", "status",  "parts",       "links",     "joints",
                                            "revolute", "prismatic", "cylindrical", "other",     "needs_check",
                                            "worst_rms", "seconds",  "error"};
+
+// ---- summary files ----------------------------------------------------------------------------------
+
+constexpr const char* kShardPrefix = "summary.shard-";  // summary.shard-K-of-N.csv, .json, .run.json
+constexpr const char* kRecordSuffix = ".run.json";
+constexpr const char* kRunFormat = "kinex-batch-run/1";
+
+/// The files of a batch's summaries in OUT: summary.csv and summary.json for a whole run (no --shard, or
+/// 1/1); for shard K of N > 1, summary.shard-K-of-N.csv and .json and the record of the run the shard
+/// belongs to (.run.json), so that the shards of one run can share OUT and be merged.
+struct SummaryNames {
+  std::string csv, json, record;
+  std::vector<std::string> all() const {
+    std::vector<std::string> v{csv, json};
+    if (!record.empty()) v.push_back(record);
+    return v;
+  }
+};
+
+SummaryNames summary_names(long k, long n) {
+  if (n <= 1) return {"summary.csv", "summary.json", ""};
+  std::string stem = kShardPrefix;
+  stem.append(std::to_string(k)).append("-of-").append(std::to_string(n));
+  return {stem + ".csv", stem + ".json", stem + kRecordSuffix};
+}
+
+/// True for a (lower-case) name an assembly's output folder must not take: a summary's, of any shard
+/// (summary.shard-K-of-N.csv, .json or .run.json, K and N digits).
+bool reserved_name(const std::string& lowered) {
+  if (lowered == "summary.csv" || lowered == "summary.json") return true;
+  if (lowered.rfind(kShardPrefix, 0) != 0) return false;
+  std::size_t i = std::char_traits<char>::length(kShardPrefix);
+  auto digits = [&] {
+    const std::size_t from = i;
+    while (i < lowered.size() && lowered[i] >= '0' && lowered[i] <= '9') ++i;
+    return i > from;
+  };
+  if (!digits() || lowered.compare(i, 4, "-of-") != 0) return false;
+  i += 4;
+  if (!digits()) return false;
+  const std::string rest = lowered.substr(i);
+  return rest == ".csv" || rest == ".json" || rest == kRecordSuffix;
+}
 
 // ---- counts of a model ------------------------------------------------------------------------------
 
@@ -273,20 +317,24 @@ void remove_temporaries(const fs::path& dir) {
   }
 }
 
-/// Removes what a batch killed outright left of its own summaries in OUT: temporaries of `summary.csv` and
-/// `summary.json` whose writer (the process id in the temporary's name) no longer runs.
-void remove_stale_summary_temporaries(const fs::path& out) {
+/// Removes what a batch killed outright left of its own summaries in OUT: temporaries of the summary
+/// files `names` (write_file_atomic's ".kinex-tmp-<pid>-<random>-<name>") whose writer no longer runs.
+/// Only this run's own names: the shards of a run may share OUT from several nodes, where another node's
+/// process id says nothing here.
+void remove_stale_summary_temporaries(const fs::path& out, const std::vector<std::string>& names) {
   std::error_code ec;
   for (fs::directory_iterator it(out, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string f = it->path().filename().string();
     if (f.rfind(kTempPrefix, 0) != 0) continue;
-    const bool summary = f.size() > 12 && (f.compare(f.size() - 12, 12, "-summary.csv") == 0 ||
-                                           (f.size() > 13 && f.compare(f.size() - 13, 13, "-summary.json") == 0));
-    if (!summary) continue;
     const std::string rest = f.substr(std::char_traits<char>::length(kTempPrefix));
     char* stop = nullptr;
     const long pid = std::strtol(rest.c_str(), &stop, 10);
     if (pid <= 0 || stop == rest.c_str() || *stop != '-') continue;
+    const char* digits = stop + 1;
+    const char* after = digits;
+    while (*after >= '0' && *after <= '9') ++after;
+    if (after == digits || *after != '-') continue;
+    if (std::find(names.begin(), names.end(), std::string(after + 1)) == names.end()) continue;
     if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // its writer still runs
     std::error_code rm;
     fs::remove(it->path(), rm);
@@ -355,11 +403,11 @@ std::string summary_json(const std::vector<Row>& rows) {
   return a.dump(2) + "\n";
 }
 
-/// Counts of the rows of an earlier summary.json in OUT that finished with a model (for URDF-only
-/// outputs, whose counts cannot be read back from the model file).
-std::map<std::string, Counts> earlier_counts(const fs::path& out) {
+/// Counts of the rows of an earlier JSON summary (this run's, in OUT) that finished with a model (for
+/// URDF-only outputs, whose counts cannot be read back from the model file).
+std::map<std::string, Counts> earlier_counts(const fs::path& summary) {
   std::map<std::string, Counts> m;
-  const std::optional<std::string> text = slurp(out / "summary.json");
+  const std::optional<std::string> text = slurp(summary);
   if (!text) return m;
   const nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
   if (!j.is_array()) return m;
@@ -643,9 +691,60 @@ void settle(Row& r, Worker& w, int st, const fs::path& dir, const std::vector<st
   r.done = true;
 }
 
-void write_summaries(const fs::path& out, const std::vector<Row>& rows) {
-  write_file_atomic((out / "summary.csv").string(), summary_csv(rows));
-  write_file_atomic((out / "summary.json").string(), summary_json(rows));
+void write_summaries(const fs::path& out, const SummaryNames& names, const std::vector<Row>& rows) {
+  write_file_atomic((out / names.csv).string(), summary_csv(rows));
+  write_file_atomic((out / names.json).string(), summary_json(rows));
+}
+
+// ---- the record of a sharded run --------------------------------------------------------------------
+
+/// FNV-1a, 64 bits, as 16 hex digits: a name for a run's identity, not a secret.
+std::string fnv1a64_hex(const std::string& s) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+/// The options that make a run's outputs what they are (not --jobs, --timeout, --force or --quiet).
+nlohmann::ordered_json run_options(const std::vector<std::string>& formats, const ExtractOptionsArgs& x) {
+  nlohmann::ordered_json o;
+  o["format"] = join(formats, ',');
+  o["units"] = x.units;
+  o["tolerance"] = x.tolerance > 0 ? nlohmann::ordered_json(x.tolerance) : nlohmann::ordered_json(nullptr);
+  o["backend"] = x.backend;
+  std::vector<std::string> base = x.base;
+  std::sort(base.begin(), base.end());
+  o["base"] = base;
+  return o;
+}
+
+/// What a shard writes beside its summaries: which run it belongs to (a hash of the sorted inputs, as
+/// absolute paths, the number of shards and the options), which shard it is and its assemblies in order.
+std::string run_record(const std::vector<std::string>& sorted_inputs, long k, long n, const nlohmann::ordered_json& options,
+                       const std::vector<Row>& rows) {
+  std::string list;
+  for (const std::string& in : sorted_inputs) list.append(comparable(in).string()).push_back('\n');
+  nlohmann::ordered_json id;
+  id["inputs"] = sorted_inputs.size();
+  id["inputs_hash"] = fnv1a64_hex(list);
+  id["shards"] = n;
+  id["options"] = options;
+  nlohmann::ordered_json j;
+  j["format"] = kRunFormat;
+  j["run"] = fnv1a64_hex(id.dump());
+  j["shard"] = k;
+  j["shards"] = n;
+  j["inputs"] = id["inputs"];
+  j["inputs_hash"] = id["inputs_hash"];
+  j["options"] = options;
+  j["assemblies"] = nlohmann::ordered_json::array();
+  for (const Row& r : rows) j["assemblies"].push_back(r.name);
+  return j.dump(2) + "\n";
 }
 
 void add_extract_options(CLI::App* sub, ExtractOptionsArgs& x) {
@@ -661,7 +760,7 @@ void add_extract_options(CLI::App* sub, ExtractOptionsArgs& x) {
 CLI::App* add_batch_subcommand(CLI::App& app, BatchArgs& a) {
   auto* sub = app.add_subcommand("batch", "Extract many assemblies, one worker process each, resumably; write summary.csv/.json");
   sub->add_option("INPUT", a.inputs, "assemblies: folders of part files or multi-object OBJ files");
-  sub->add_option("-o,--out", a.out, "output folder: OUT/<name>/model.<format>, summary.csv, summary.json")->required();
+  sub->add_option("-o,--out", a.out, "output folder: OUT/<name>/model.<format>, summary.csv, summary.json (shards: summary.shard-K-of-N.*)");
   sub->add_option("--each", a.each, "take every entry of this folder as one assembly");
   sub->add_option("--jobs", a.jobs, "assemblies at a time (default: the number of cores)")->check(CLI::Range(1, 4096));
   sub->add_option("--format", a.formats, "json, urdf or json,urdf (default json)")
@@ -680,6 +779,12 @@ CLI::App* add_batch_subcommand(CLI::App& app, BatchArgs& a) {
           "SECONDS"));
   sub->add_flag("-q,--quiet", a.quiet, "no progress bar or log lines on stderr");
   add_extract_options(sub, a.extract);
+  auto* merge = sub->add_flag("--merge", a.merge,
+                              "merge the summaries of one run's shards: INPUTs are the folders holding them, --out "
+                              "(default: the one folder) gets summary.csv and summary.json");
+  for (CLI::Option* o : sub->get_options())
+    if (o != merge && o->get_name() != "INPUT" && o->get_name() != "--out" && o->get_name() != "--quiet" && o->get_name() != "--help")
+      merge->excludes(o);
   return sub;
 }
 
@@ -722,6 +827,7 @@ int run_worker(const WorkerArgs& w) {
 
 int run_batch(const BatchArgs& a) {
   const auto t0 = Clock::now();
+  if (a.merge) return run_merge(a.inputs, a.out, a.quiet);
   if (a.inputs.empty() && a.each.empty()) throw UsageError("batch: give INPUT... or --each DIR");
   if (a.out.empty()) throw UsageError("batch: --out DIR is required");
   if (a.timeout < 0 || !std::isfinite(a.timeout)) throw UsageError("--timeout must be 0 or a positive number of seconds");
@@ -736,12 +842,12 @@ int run_batch(const BatchArgs& a) {
     inputs.insert(inputs.end(), e.begin(), e.end());
   }
   std::sort(inputs.begin(), inputs.end());
-  std::set<std::string> taken{"summary.csv", "summary.json"};  // compared case-insensitively
+  std::set<std::string> taken;  // compared case-insensitively
   std::vector<Row> rows;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     const std::string base = base_name(inputs[i]);
     std::string name = base;
-    for (int k = 2; taken.count(lower(name)); ++k) name = base + "_" + std::to_string(k);
+    for (int k = 2; taken.count(lower(name)) || reserved_name(lower(name)); ++k) name = base + "_" + std::to_string(k);
     taken.insert(lower(name));
     if (static_cast<long>(i % static_cast<std::size_t>(shard_n)) == shard_k - 1) rows.push_back(Row{inputs[i], name, {}, {}, {}, 0, false});
   }
@@ -751,8 +857,12 @@ int run_batch(const BatchArgs& a) {
   fs::create_directories(out, ec);
   std::error_code is_dir;
   if (!fs::is_directory(out, is_dir)) throw InputError(a.out + ": cannot create the output folder" + (ec ? " (" + ec.message() + ")" : ""));
-  const std::map<std::string, Counts> earlier = earlier_counts(out);
-  remove_stale_summary_temporaries(out);
+  const SummaryNames names = summary_names(shard_k, shard_n);
+  const std::map<std::string, Counts> earlier = earlier_counts(out / names.json);
+  remove_stale_summary_temporaries(out, names.all());
+  // A shard says first which run it belongs to and what it holds: its summary never stands without that.
+  if (!names.record.empty())
+    write_file_atomic((out / names.record).string(), run_record(inputs, shard_k, shard_n, run_options(formats, a.extract), rows));
 
   SignalScope signals;
   g_stop = 0;
@@ -877,7 +987,7 @@ int run_batch(const BatchArgs& a) {
       }
       progress.tick();
       if (dirty && Clock::now() - last_write >= std::chrono::milliseconds(250)) {
-        write_summaries(out, rows);
+        write_summaries(out, names, rows);
         last_write = Clock::now();
         dirty = false;
       }
@@ -889,7 +999,7 @@ int run_batch(const BatchArgs& a) {
 
   const bool interrupted = g_stop != 0;
   stop_workers();
-  write_summaries(out, rows);
+  write_summaries(out, names, rows);
 
   std::size_t n_ok = 0, n_skipped = 0, n_failed = 0, n_timeout = 0, n_done = 0;
   for (const Row& r : rows) {
@@ -901,7 +1011,7 @@ int run_batch(const BatchArgs& a) {
     else ++n_failed;
   }
   const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-  const std::string summary = (out / "summary.csv").string();
+  const std::string summary = (out / names.csv).string();
   if (interrupted) {
     progress.finish("batch: interrupted (" + std::string(::strsignal(g_stop)) + "); " + std::to_string(n_done) + " of " +
                     std::to_string(rows.size()) + " assemblies finished; summary in " + summary);
@@ -911,6 +1021,241 @@ int run_batch(const BatchArgs& a) {
                   std::to_string(n_skipped) + " skipped, " + std::to_string(n_failed) + " failed, " + std::to_string(n_timeout) +
                   " timed out; " + format_number("%.1f", secs) + " s; summary in " + summary);
   return n_failed + n_timeout ? kExitSomeFailed : kExitOk;
+}
+
+// ---- merging the shards of one run ------------------------------------------------------------------
+
+namespace {
+
+/// A shard's record, found in one of the folders given to --merge.
+struct ShardRecord {
+  long k = 0, n = 0;
+  fs::path dir, file;
+  nlohmann::json j;
+};
+
+/// K and N of a record's file name summary.shard-K-of-N.run.json; {0, 0} for any other name.
+std::pair<long, long> shard_of_record_name(const std::string& f) {
+  const std::size_t pre = std::char_traits<char>::length(kShardPrefix), suf = std::char_traits<char>::length(kRecordSuffix);
+  if (f.size() <= pre + suf || f.rfind(kShardPrefix, 0) != 0 || f.compare(f.size() - suf, suf, kRecordSuffix) != 0) return {0, 0};
+  const std::string mid = f.substr(pre, f.size() - pre - suf);  // K-of-N
+  const std::size_t of = mid.find("-of-");
+  if (of == std::string::npos) return {0, 0};
+  std::string shard = mid.substr(0, of);
+  shard.append("/").append(mid.substr(of + 4));
+  if (!shard_error(shard).empty()) return {0, 0};
+  return parse_shard(shard);
+}
+
+ShardRecord read_record(const fs::path& dir, const fs::path& file, long k, long n) {
+  const std::optional<std::string> text = slurp(file);
+  if (!text) throw InputError(file.string() + ": cannot read the shard's record");
+  ShardRecord r{k, n, dir, file, nlohmann::json::parse(*text, nullptr, false)};
+  const nlohmann::json& j = r.j;
+  const bool ok = j.is_object() && j.value("format", "") == kRunFormat && j.contains("run") && j["run"].is_string() &&
+                  j.contains("shard") && j["shard"] == k && j.contains("shards") && j["shards"] == n && j.contains("inputs") &&
+                  j["inputs"].is_number_unsigned() && j.contains("options") && j["options"].is_object() && j.contains("assemblies") &&
+                  j["assemblies"].is_array() && std::all_of(j["assemblies"].begin(), j["assemblies"].end(), [](const nlohmann::json& a) { return a.is_string(); });
+  if (!ok)
+    throw InputError(file.string() + ": not a record of shard " + std::to_string(k) + "/" + std::to_string(n) + " (" + kRunFormat +
+                     " with run, shard, shards, inputs, options and assemblies)");
+  return r;
+}
+
+std::string option_text(const nlohmann::json& v) {
+  if (v.is_null()) return "the default";
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_array()) {
+    std::vector<std::string> items;
+    for (const auto& x : v) items.push_back(x.is_string() ? x.get<std::string>() : x.dump());
+    return items.empty() ? std::string("none") : join(items, ',');
+  }
+  return v.dump();
+}
+
+/// How the runs of two records differ, in the words of the command line.
+std::string run_difference(const nlohmann::json& a, const nlohmann::json& b) {
+  std::vector<std::string> d;
+  if (a["shards"] != b["shards"]) d.push_back(a["shards"].dump() + " and " + b["shards"].dump() + " shards");
+  if (a["inputs"] != b["inputs"]) d.push_back(a["inputs"].dump() + " and " + b["inputs"].dump() + " inputs");
+  else if (a.value("inputs_hash", "") != b.value("inputs_hash", "")) d.push_back("other inputs (as many, other paths)");
+  std::set<std::string> keys;
+  for (const auto& [key, v] : a["options"].items()) keys.insert(key);
+  for (const auto& [key, v] : b["options"].items()) keys.insert(key);
+  for (const std::string& key : keys) {
+    const nlohmann::json none;
+    const nlohmann::json& x = a["options"].contains(key) ? a["options"][key] : none;
+    const nlohmann::json& y = b["options"].contains(key) ? b["options"][key] : none;
+    if (x == y) continue;
+    std::string item = "--";
+    item.append(key).append(" ").append(option_text(x)).append(" and ").append(option_text(y));
+    d.push_back(item);
+  }
+  if (d.empty()) d.emplace_back("another run");
+  std::string s;
+  for (std::size_t i = 0; i < d.size(); ++i) s.append(i ? "; " : "").append(d[i]);
+  return s;
+}
+
+/// The assembly and status of a row of a shard's JSON summary; nothing when it has no such fields.
+std::optional<std::pair<std::string, std::string>> name_and_status(const nlohmann::ordered_json& j) {
+  if (!j.is_object() || !j.contains("assembly") || !j["assembly"].is_string() || !j.contains("status") || !j["status"].is_string())
+    return std::nullopt;
+  const std::string status = j["status"].get<std::string>();
+  if (status != "ok" && status != "failed" && status != "timeout" && status != "skipped") return std::nullopt;
+  return std::make_pair(j["assembly"].get<std::string>(), status);
+}
+
+/// The records of a summary CSV after its header, by assembly (the first field, never quoted: names are
+/// safe file names), each as written; a quoted field may hold a line break.
+std::map<std::string, std::string> csv_records(const std::string& text) {
+  std::map<std::string, std::string> m;
+  std::vector<std::string> records(1);
+  bool quoted = false;
+  for (char c : text) {
+    if (c == '"') quoted = !quoted;
+    if (c == '\n' && !quoted) records.emplace_back();
+    else records.back().push_back(c);
+  }
+  for (std::size_t i = 1; i < records.size(); ++i)
+    if (!records[i].empty()) m[records[i].substr(0, records[i].find(','))] = records[i];
+  return m;
+}
+
+}  // namespace
+
+int run_merge(const std::vector<std::string>& dirs_given, const std::string& out_given, bool quiet) {
+  if (dirs_given.empty()) throw UsageError("batch --merge: give the folders that hold the shards' summaries (their --out)");
+  std::vector<std::string> dirs;
+  std::set<fs::path> seen;
+  for (const std::string& d : dirs_given)
+    if (seen.insert(comparable(d)).second) dirs.push_back(d);
+  if (out_given.empty() && dirs.size() > 1) throw UsageError("batch --merge: several folders given: say --out DIR for the merged summary");
+  const fs::path out(out_given.empty() ? dirs.front() : out_given);
+
+  std::vector<ShardRecord> records;
+  for (const std::string& d : dirs) {
+    std::error_code ec;
+    const fs::file_status st = fs::status(d, ec);
+    if (!fs::exists(st)) throw InputError(d + ": no such folder (--merge)");
+    if (!fs::is_directory(st)) throw InputError(d + ": not a folder (--merge)");
+    std::vector<std::pair<std::pair<long, long>, fs::path>> found;
+    for (fs::directory_iterator it(d, ec), end; !ec && it != end; it.increment(ec)) {
+      const auto kn = shard_of_record_name(it->path().filename().string());
+      if (kn.first) found.emplace_back(kn, fs::path(d) / it->path().filename());
+    }
+    if (ec) throw InputError(d + ": cannot list folder (" + ec.message() + ")");
+    std::sort(found.begin(), found.end());
+    for (const auto& [kn, file] : found) records.push_back(read_record(d, file, kn.first, kn.second));
+  }
+  if (records.empty())
+    throw InputError(join(dirs, ' ') + ": no shard summaries to merge (summary.shard-K-of-N.run.json, written by kinex batch --shard K/N with N > 1)");
+
+  // One run: the same inputs, shards and options in every record; each shard once.
+  const ShardRecord& first = records.front();
+  for (const ShardRecord& r : records)
+    if (r.j["run"] != first.j["run"] || r.n != first.n)
+      throw UsageError("batch --merge: " + first.file.string() + " and " + r.file.string() + " are shards of different runs (" +
+                       run_difference(first.j, r.j) + "); merge the shards of one run (remove the other run's summary.shard-* files)");
+  const long n = first.n;
+  const std::size_t m = first.j["inputs"].get<std::size_t>();
+  std::vector<const ShardRecord*> by_k(static_cast<std::size_t>(n), nullptr);
+  for (const ShardRecord& r : records) {
+    const ShardRecord*& slot = by_k[static_cast<std::size_t>(r.k - 1)];
+    if (slot)
+      throw UsageError("batch --merge: shard " + std::to_string(r.k) + "/" + std::to_string(n) + " is in two folders: " + slot->file.string() +
+                       " and " + r.file.string());
+    slot = &r;
+  }
+
+  // Each shard's rows, complete, in its record's order; what is missing or unfinished is named.
+  std::vector<std::vector<std::string>> shard_csv(static_cast<std::size_t>(n));
+  std::vector<std::vector<nlohmann::ordered_json>> shard_json(static_cast<std::size_t>(n));
+  std::vector<std::string> missing;
+  for (long k = 1; k <= n; ++k) {
+    const SummaryNames names = summary_names(k, n);
+    const std::string shard = std::to_string(k) + "/" + std::to_string(n);
+    const ShardRecord* rec = by_k[static_cast<std::size_t>(k - 1)];
+    if (!rec) {
+      missing.push_back(shard + " (no " + names.record + ")");
+      continue;
+    }
+    std::vector<std::string> expected;
+    for (const auto& a : rec->j["assemblies"]) expected.push_back(a.get<std::string>());
+    const std::size_t should = m >= static_cast<std::size_t>(k) ? (m - static_cast<std::size_t>(k)) / static_cast<std::size_t>(n) + 1 : 0;
+    if (expected.size() != should)
+      throw InputError(rec->file.string() + ": lists " + std::to_string(expected.size()) + " assemblies; shard " + shard + " of " +
+                       std::to_string(m) + " inputs holds " + std::to_string(should));
+    // Both summaries, each row as the shard wrote it; a row counts when it is in both (a shard killed
+    // between its two renames has one more in its CSV).
+    const fs::path summary = rec->dir / names.json, csv = rec->dir / names.csv;
+    const std::optional<std::string> text = slurp(summary), csv_text = slurp(csv);
+    std::error_code ec;
+    if (!text && !fs::exists(summary, ec)) {
+      missing.push_back(shard + " (no " + names.json + ")");
+      continue;
+    }
+    if (!csv_text && !fs::exists(csv, ec)) {
+      missing.push_back(shard + " (no " + names.csv + ")");
+      continue;
+    }
+    if (!text) throw InputError(summary.string() + ": cannot read the shard's summary");
+    if (!csv_text) throw InputError(csv.string() + ": cannot read the shard's summary");
+    const nlohmann::ordered_json j = nlohmann::ordered_json::parse(*text, nullptr, false);
+    if (!j.is_array()) throw InputError(summary.string() + ": not a kinex batch summary (a JSON array of rows)");
+    if (csv_text->rfind(join(kColumns, ',') + "\n", 0) != 0) throw InputError(csv.string() + ": not a kinex batch summary (its header)");
+    const std::map<std::string, std::string> csv_rows = csv_records(*csv_text);
+    std::map<std::string, nlohmann::ordered_json> got;
+    for (const auto& row : j) {
+      const auto ns = name_and_status(row);
+      if (!ns) throw InputError(summary.string() + ": a row without an assembly name and a status of ok, failed, timeout or skipped");
+      if (std::find(expected.begin(), expected.end(), ns->first) == expected.end())
+        throw InputError(summary.string() + ": row '" + ns->first + "' is not an assembly of shard " + shard + " in " + rec->file.string());
+      if (csv_rows.count(ns->first)) got[ns->first] = row;
+    }
+    if (got.size() < expected.size()) {
+      missing.push_back(shard + " (unfinished: " + std::to_string(got.size()) + " of " + std::to_string(expected.size()) + " assemblies in " +
+                        names.json + ")");
+      continue;
+    }
+    for (const std::string& name : expected) {
+      shard_csv[static_cast<std::size_t>(k - 1)].push_back(csv_rows.at(name));
+      shard_json[static_cast<std::size_t>(k - 1)].push_back(got[name]);
+    }
+  }
+  if (!missing.empty()) {
+    std::string list;
+    for (std::size_t i = 0; i < missing.size(); ++i) list.append(i ? ", " : "").append(missing[i]);
+    throw InputError("batch --merge: " + std::to_string(missing.size()) + " of " + std::to_string(n) + " shards missing or unfinished in " +
+                     join(dirs, ' ') + ": " + list + "; run them again (the same kinex batch command with --shard K/" +
+                     std::to_string(n) + " skips what is done), then merge");
+  }
+
+  // Input order: shard K holds the inputs K-1, K-1+N, K-1+2N ... of the sorted list.
+  std::string csv_out = join(kColumns, ',') + "\n";
+  nlohmann::ordered_json json_out = nlohmann::ordered_json::array();
+  std::map<std::string, std::size_t> count;
+  for (std::size_t i = 0; i < m; ++i) {
+    const std::size_t k = i % static_cast<std::size_t>(n), at = i / static_cast<std::size_t>(n);
+    csv_out.append(shard_csv[k][at]).push_back('\n');
+    ++count[shard_json[k][at]["status"].get<std::string>()];
+    json_out.push_back(shard_json[k][at]);
+  }
+
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  std::error_code is_dir;
+  if (!fs::is_directory(out, is_dir)) throw InputError(out.string() + ": cannot create the output folder" + (ec ? " (" + ec.message() + ")" : ""));
+  const SummaryNames whole = summary_names(1, 1);
+  remove_stale_summary_temporaries(out, whole.all());
+  write_file_atomic((out / whole.csv).string(), csv_out);
+  write_file_atomic((out / whole.json).string(), json_out.dump(2) + "\n");
+
+  if (!quiet)
+    std::fprintf(stderr, "batch --merge: %zu %s from %ld shards: %zu ok, %zu skipped, %zu failed, %zu timed out; summary in %s\n", m,
+                 m == 1 ? "assembly" : "assemblies", n, count["ok"], count["skipped"], count["failed"], count["timeout"],
+                 (out / whole.csv).string().c_str());
+  return count["failed"] + count["timeout"] ? kExitSomeFailed : kExitOk;
 }
 
 }  // namespace kx::cli

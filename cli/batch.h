@@ -22,6 +22,7 @@ struct BatchArgs {
   int jobs = 0;          ///< 0: the number of cores
   double timeout = 600;  ///< seconds per assembly; 0: no limit
   bool force = false, quiet = false;
+  bool merge = false;  ///< inputs are the folders of one run's shards; their summaries are merged into --out
   ExtractOptionsArgs extract;
 };
 
@@ -38,8 +39,15 @@ CLI::App* add_batch_subcommand(CLI::App& app, BatchArgs& args);
 CLI::App* add_worker_subcommand(CLI::App& app, WorkerArgs& args);
 
 /// Runs a batch. Returns 0 (all ok or skipped) or 4 (some failed or timed out); throws UsageError on
-/// a bad value (exit 2) and InputError when --each or --out cannot be used (exit 1).
+/// a bad value (exit 2) and InputError when --each or --out cannot be used (exit 1). With `merge`, merges
+/// the shard summaries in the input folders instead (see run_merge).
 int run_batch(const BatchArgs& args);
+
+/// Merges the summaries of the shards of one run (`--shard K/N` with N > 1) found in `dirs` into
+/// `out`/summary.csv and summary.json, rows in input order. Returns 0, or 4 when some rows failed or timed
+/// out; throws UsageError (exit 2) for shards of different runs and InputError (exit 1), naming them, when
+/// shards are missing or unfinished or a shard's files cannot be read.
+int run_merge(const std::vector<std::string>& dirs, const std::string& out, bool quiet);
 
 /// Runs one assembly in the worker process; errors propagate as in extract.
 int run_worker(const WorkerArgs& args);

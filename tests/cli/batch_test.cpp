@@ -50,9 +50,10 @@ std::vector<std::vector<std::string>> read_csv(const fs::path& path) {
   return rows;
 }
 
-/// Rows of summary.csv by assembly, each a map column -> value; checks the header on the way.
-std::map<std::string, std::map<std::string, std::string>> summary(const fs::path& out) {
-  const auto csv = read_csv(out / "summary.csv");
+/// Rows of summary.csv (or of another summary in OUT, such as a shard's) by assembly, each a map
+/// column -> value; checks the header on the way.
+std::map<std::string, std::map<std::string, std::string>> summary(const fs::path& out, const std::string& file = "summary.csv") {
+  const auto csv = read_csv(out / file);
   std::map<std::string, std::map<std::string, std::string>> rows;
   EXPECT_FALSE(csv.empty());
   if (csv.empty()) return rows;
@@ -215,17 +216,24 @@ TEST_F(BatchTest, ShardsPartitionTheSortedInputs) {
   const auto b = run_kinex(args({"batch", "--each", in_.string(), "--out", out("s2").string(), "--shard", "2/2"}));
   EXPECT_EQ(a.code, 4) << a.err;  // sorted: bad, hinge, rod, slide; shard 1 holds bad and rod
   EXPECT_EQ(b.code, 0) << b.err;
+  // A shard's summaries carry its name (shards may share OUT; kinex batch --merge joins them).
   std::set<std::string> one, two;
-  for (const auto& [name, r] : summary(out("s1"))) one.insert(name);
-  for (const auto& [name, r] : summary(out("s2"))) two.insert(name);
+  for (const auto& [name, r] : summary(out("s1"), "summary.shard-1-of-2.csv")) one.insert(name);
+  for (const auto& [name, r] : summary(out("s2"), "summary.shard-2-of-2.csv")) two.insert(name);
   EXPECT_EQ(one, (std::set<std::string>{"bad", "rod"}));
   EXPECT_EQ(two, (std::set<std::string>{"hinge", "slide"}));
+  EXPECT_EQ(entries(out("s1")), (std::set<std::string>{"rod", "summary.shard-1-of-2.csv", "summary.shard-1-of-2.json",
+                                                       "summary.shard-1-of-2.run.json"}));
   EXPECT_TRUE(fs::exists(out("s1") / "rod" / "model.json"));
-  EXPECT_FALSE(fs::exists(out("s1") / "hinge"));
   // More shards than inputs: an empty shard is done.
   const auto c = run_kinex(args({"batch", "--each", in_.string(), "--out", out("s9").string(), "--shard", "9/9"}));
   EXPECT_EQ(c.code, 0) << c.err;
-  EXPECT_EQ(summary(out("s9")).size(), 0u);
+  EXPECT_EQ(summary(out("s9"), "summary.shard-9-of-9.csv").size(), 0u);
+  // 1/1 is the whole run: summary.csv, as without --shard.
+  const auto d = run_kinex(args({"batch", "--each", in_.string(), "--out", out("s1of1").string(), "--shard", "1/1"}));
+  EXPECT_EQ(d.code, 4) << d.err;
+  EXPECT_EQ(summary(out("s1of1")).size(), 4u);
+  EXPECT_FALSE(fs::exists(out("s1of1") / "summary.shard-1-of-1.run.json"));
 }
 
 TEST_F(BatchTest, QuietPrintsNothing) {
