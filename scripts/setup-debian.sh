@@ -13,6 +13,7 @@ packages=(
   libfcl-dev lld
   liburdfdom-tools python3 python3-jsonschema
   clang libclang-rt-14-dev
+  slurm-wlm munge
 )
 
 missing=()

@@ -34,7 +34,7 @@ target_link_libraries(synth_test PRIVATE kx::synth kx::gpu)
 
 kx_add_test(export_test export/urdf_test.cpp)
 target_link_libraries(export_test PRIVATE kx::export kx::synth kx::fit)
-kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp cli/merge_test.cpp)
+kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp cli/merge_test.cpp cli/slurm_test.cpp)
 add_dependencies(cli_test kinex)
 
 kx_add_test(gpu_test gpu/contacts_test.cpp)
