@@ -2,7 +2,7 @@
 # A one-node Slurm on this machine, for the tests and for trying the Slurm recipe (README, "Batch runs"):
 # munged, slurmctld and slurmd with a generated slurm.conf in a private state folder, the node's real
 # cores and memory (slurmd -C), no cgroups, no accounting database (finished jobs go to a job-completion
-# file that `sacct -c` reads). Everything it starts is stopped when it ends, however it ends.
+# file that `sacct -c` reads). Everything it starts is stopped when it ends (done, Ctrl-C, SIGTERM, SIGHUP).
 #
 #   scripts/slurm-local.sh [--dir DIR] COMMAND [ARG...]   start, run COMMAND with SLURM_CONF set, stop;
 #                                                          the exit status is COMMAND's
@@ -12,7 +12,9 @@
 # DIR (default: a new folder under ${TMPDIR:-/tmp}, removed at the end) holds slurm.conf, the daemons'
 # logs and state, and, once the node is idle, a file `ready` (on failure: `failed`, with the reason).
 # Exit 3 when Slurm cannot start (the reason on stderr and in DIR/failed). Needs Debian's slurm-wlm and
-# munge (scripts/setup-debian.sh) and root, or a user who may run the daemons.
+# munge (scripts/setup-debian.sh); run as root, as the tests here are (the daemons run as the user who starts
+# them, and slurmd as another user may be unable to start jobs). Only a SIGKILL of this script itself leaves
+# the daemons running: their pids are in DIR/*.pid and DIR/munge/munged.pid.
 set -uo pipefail
 
 dir="" keep=0
@@ -21,7 +23,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --dir) [ $# -ge 2 ] || { echo "slurm-local: --dir needs a folder" >&2; exit 2; }; dir=$2; keep=1; shift 2 ;;
     --dir=*) dir=${1#--dir=}; keep=1; shift ;;
-    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --) shift; break ;;
     -*) echo "slurm-local: unknown option $1" >&2; exit 2 ;;
     *) break ;;
