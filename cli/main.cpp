@@ -1,5 +1,6 @@
 // kinex: the command-line face of the library. Parse, call, print; every capability is a library call.
 #include "batch.h"
+#include "explain.h"
 #include "input.h"
 #include "kx/cloud/cloud.h"
 #include "kx/model/compare.h"
@@ -115,6 +116,7 @@ struct ExtractArgs {
   std::string input, units = "mm", out, format, backend = "auto";
   double tolerance = 0;
   std::vector<std::string> base;
+  bool keep_fasteners = false;
 };
 
 int cmd_extract(const ExtractArgs& x) {
@@ -132,6 +134,7 @@ int cmd_extract(const ExtractArgs& x) {
   kx::fit::ExtractOptions opt;
   opt.tolerance = x.tolerance;
   opt.base = x.base;
+  opt.keep_fasteners = x.keep_fasteners;
   opt.backend = backend;
   const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, format == "urdf");
   const kx::fit::ExtractResult& r = ext.result;
@@ -229,13 +232,14 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   extract->add_option("--base", ex.base, "parts that stay put (comma-separated)")->delimiter(',');
   extract->add_option("--backend", ex.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  extract->add_flag("--keep-fasteners", ex.keep_fasteners, "read nuts, bolts, screws and washers as the geometry says, not rigid with what they clamp");
 
   std::string kind, out;
   std::uint64_t seed = 1;
   double resolution = 1.0;
   bool no_pose = false;
   auto* synth = app.add_subcommand("synth", "Write a generated mechanism with its true kinetic model (truth.json)");
-  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, lever, scene")->required();
+  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, coarse_revolute, coarse_servo, lying, arm, scene")->required();
   synth->add_option("-o,--out", out, "output folder")->required();
   synth->add_option("--seed", seed, "random seed (pose and dimensions)");
   synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));
@@ -270,6 +274,8 @@ int main(int argc, char** argv) {
 
   kx::cli::BatchArgs batch_args;
   auto* batch = kx::cli::add_batch_subcommand(app, batch_args);
+  kx::cli::ExplainArgs explain_args;
+  auto* explain = kx::cli::add_explain_subcommand(app, explain_args);
   kx::cli::WorkerArgs worker_args;
   auto* batch_worker = kx::cli::add_worker_subcommand(app, worker_args);
 
@@ -294,6 +300,7 @@ int main(int argc, char** argv) {
     if (*sample) return cmd_sample(sample_in, sample_out, sample_opt);
     if (*compare) return cmd_compare(cmp_a, cmp_b, cmp_deg, cmp_dist, cmp_format);
     if (*batch) return kx::cli::run_batch(batch_args);
+    if (*explain) return kx::cli::run_explain(explain_args);
     if (*batch_worker) return kx::cli::run_worker(worker_args);
   } catch (const kx::InputError& e) {
     std::cerr << "kinex: error: " << e.what() << "\n";

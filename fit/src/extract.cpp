@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <array>
 #include <tuple>
@@ -33,6 +34,17 @@ constexpr double kRadialCos = 0.94;
 // Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
 // (the mesh geometry's interference window).
 constexpr double kPressDepthTolerances = 20;
+// A free motion keeps the contact (is a joint motion, not a lift-off) when at least this share of the
+// contact's area slides on itself: its normals within 15 degrees of square to the motion.
+constexpr double kKeepShare = 0.2;
+constexpr double kTangentialSin = 0.26;  // sin(15 degrees)
+
+// Plane patches of a contact that face one way (as seen from link a), merged.
+struct FaceGroup {
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double area = 0;
+};
 
 // Contact triangles of one side of one part pair, split into smooth patches.
 struct Patch {
@@ -70,7 +82,7 @@ const char* to_string(Outcome o) {
 }
 
 struct PairReading {
-  enum Kind { Axis, Ring, Slide, Locked, Stop, Unclear } kind = Unclear;
+  enum Kind { Axis, Ring, Faces, Locked, Stop, Unclear } kind = Unclear;
   std::string cue;  // cylinder | planes
   std::string surface;
   Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
@@ -90,6 +102,10 @@ struct PairReading {
   // The contact's sample positions on each side: where a slide's contact ends follows from them.
   std::vector<Eigen::Vector3d> contact_a, contact_b;
   std::string reason;
+  std::string rigid_kind;               // for Fixed: blocked | seated | press
+  std::vector<int> parts_a, parts_b;    // the two links' parts when read
+  std::vector<ExtractResult::Cue> cues;      // every cue read, with its fit
+  std::vector<ExtractResult::Trial> trials;  // every motion tried
 };
 
 class UnionFind {
@@ -145,6 +161,17 @@ class Extractor {
     ExtractResult out;
     out.backend = g_.backend_name();
     for (auto& c : g_.contacts(tol_)) contacts_[{c.a, c.b}] = std::move(c);
+    // How far each part's tessellation strays from its curved surfaces: what a trial motion may change
+    // in penetration without any surface moving into another (MODEL.md: a collision is a patch, not a
+    // vertex of a coarse tessellation).
+    for (const auto& [k, c] : contacts_) {
+      const auto& pc = contact_patches(c);
+      for (int side = 0; side < 2; ++side)
+        for (const Patch& p : pc[static_cast<std::size_t>(side)]) {
+          double& e = sagitta_[side ? k.second : k.first];
+          e = std::max(e, chord_sagitta(p));
+        }
+    }
     Model& m = out.model;
     m.units = g_.units();
     m.source = g_.source();
@@ -157,19 +184,39 @@ class Extractor {
       if (it == by_name_.end()) throw InputError("--base: no part named '" + b + "' in " + g_.source());
       base_.insert(it->second);
     }
-    for (int b : base_) uf_.unite(b, *base_.begin());
+    for (int b : base_) {
+      note_rigid(uf_.find(b), uf_.find(*base_.begin()), "", "both named as --base parts");
+      uf_.unite(b, *base_.begin());
+    }
 
+    if (!opt_.keep_fasteners) fasten_stacks();
     // Merge fixed pairs and pins until nothing changes.
     for (int round = 0; round < 64; ++round) {
       bool changed = false;
       for (auto& [key, r] : readings())
-        if (r.type == Outcome::Fixed) changed |= uf_.unite(key.first, key.second);
+        if (r.type == Outcome::Fixed && uf_.find(key.first) != uf_.find(key.second)) {
+          note_rigid(uf_.find(key.first), uf_.find(key.second), r.rigid_kind, r.reason);
+          changed |= uf_.unite(key.first, key.second);
+        }
       if (changed) continue;
       if (merge_pins(m)) continue;
       if (fasten_floating(m)) continue;
       break;
     }
     build_model(m, out.warnings);
+    for (const auto& [sig, r] : cache_) {
+      ExtractResult::Reading e;
+      for (int p : r.parts_a) e.parts_a.push_back(info_[static_cast<std::size_t>(p)].name);
+      for (int p : r.parts_b) e.parts_b.push_back(info_[static_cast<std::size_t>(p)].name);
+      e.area = r.area;
+      e.surface = r.surface;
+      e.outcome = to_string(r.type);
+      e.reason = r.reason;
+      e.rigid_kind = r.rigid_kind;
+      e.cues = r.cues;
+      e.trials = r.trials;
+      out.readings.push_back(std::move(e));
+    }
     // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
     // which would make its sweeps many times slower than the rest of its extraction.
     if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) {
@@ -183,6 +230,15 @@ class Extractor {
 
  private:
   // ---- links -------------------------------------------------------------------------------------
+  // Why the touching part pairs between links la and lb (about to be one link) are rigid; the first reason
+  // given for a pair stands.
+  void note_rigid(int la, int lb, const std::string& kind, const std::string& reason) {
+    for (const auto& [k, c] : contacts_) {
+      const int x = uf_.find(k.first), y = uf_.find(k.second);
+      if ((x == la && y == lb) || (x == lb && y == la)) rigid_.emplace(k, std::make_pair(kind, reason));
+    }
+  }
+
   std::vector<int> parts_of(int link) {
     std::vector<int> ps;
     for (int i = 0; i < static_cast<int>(info_.size()); ++i)
@@ -280,6 +336,44 @@ class Extractor {
     return d[d.size() / 2];
   }
 
+  // The normal of a flat patch from its positions: the plane through its on-surface samples (least squares,
+  // then again without the samples more than a tolerance off it: a fillet's or chamfer's edge), oriented as
+  // its mean normal. Triangles that lean a little (within the patch angle) tilt the mean normal; they lie
+  // off the plane and do not tilt this one.
+  Eigen::Vector3d flat_normal(const Patch& p) const {
+    const OrientedPoints& s = p.samples;
+    Eigen::Vector3d n = p.gauss.direction;
+    std::vector<char> keep(s.size(), 1);
+    for (std::size_t k = 0; k < s.size(); ++k) keep[k] = s.on_surface.empty() || s.on_surface[k];
+    for (int round = 0; round < 3; ++round) {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      double W = 0;
+      for (std::size_t k = 0; k < s.size(); ++k)
+        if (keep[k]) c += s.w[k] * s.p[k], W += s.w[k];
+      if (!(W > 0)) return p.gauss.direction;
+      c /= W;
+      Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+      std::size_t used = 0;
+      for (std::size_t k = 0; k < s.size(); ++k)
+        if (keep[k]) C += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose(), ++used;
+      if (used < 6) return p.gauss.direction;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+      // Collinear samples (a strip one triangle wide) leave the plane undetermined.
+      if (es.eigenvalues()[1] <= 1e-6 * es.eigenvalues()[2]) return p.gauss.direction;
+      n = es.eigenvectors().col(0);
+      if (n.dot(p.gauss.direction) < 0) n = -n;
+      if (angle_deg(n, p.gauss.direction) > 10) return p.gauss.direction;
+      bool changed = false;
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        const bool on = (s.on_surface.empty() || s.on_surface[k]) && std::abs((s.p[k] - c).dot(n)) <= tol_;
+        changed |= static_cast<bool>(keep[k]) != on;
+        keep[k] = on;
+      }
+      if (!changed) break;
+    }
+    return n;
+  }
+
   struct RingFit {
     Eigen::Vector3d centre, normal;
     double radius, rms, arc_deg;
@@ -291,18 +385,20 @@ class Extractor {
   // Best-supported circle first; empty when no outline has a rim.
   std::vector<RingFit> rings(const std::vector<const Patch*>& planes) {
     std::vector<RingFit> found;
-    for (const Patch* p : planes)
-      for (const auto& pts : g_.outline(p->part, p->elems, p->gauss.direction)) {
+    for (const Patch* p : planes) {
+      const Eigen::Vector3d normal = flat_normal(*p);
+      for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
         if (pts.size() < 12) continue;
-        for (const CircleFit& c : find_circles(pts, p->gauss.direction, tol_, 12, 4)) {
+        for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
           // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
           // bar, half a circle, is not a rim), on a good part of its loop.
           // Circles over less (down to half) only corroborate a rim on the same axis.
           if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
             continue;
-          found.push_back({c.centre, canonical(p->gauss.direction), c.radius, c.rms, c.arc_deg});
+          found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg});
         }
       }
+    }
     // Group by axis: parallel normals, centres on one line along them.
     std::vector<std::vector<RingFit>> groups;
     for (const auto& f : found) {
@@ -343,9 +439,173 @@ class Extractor {
     return worst;
   }
 
+  // The smooth patches of both sides of a contact (side 0: part a), cached.
+  const std::array<std::vector<Patch>, 2>& contact_patches(const Contact& c) {
+    const std::pair<int, int> key{c.a, c.b};
+    auto it = patch_cache_.find(key);
+    if (it == patch_cache_.end()) it = patch_cache_.emplace(key, std::array<std::vector<Patch>, 2>{patches(c.a, c.elems_a), patches(c.b, c.elems_b)}).first;
+    return it->second;
+  }
+
+  // The chordal error of a cylinder patch's tessellation: its corners lie on the surface, its facets'
+  // centroids sag inside by about 0.89 of the chord's sagitta. The corners' circle (an algebraic fit
+  // across the Gauss map's axis) against the centroids' distances (their 90th percentile). 0 for planes,
+  // and for samples that do not say which positions lie on the surface (point clouds).
+  static double chord_sagitta(const Patch& p) {
+    if (p.gauss.kind != SurfaceKind::Cylinder || p.samples.on_surface.empty()) return 0;
+    const Eigen::Vector3d d = p.gauss.direction.normalized();
+    Eigen::Vector3d u = d.unitOrthogonal(), v = d.cross(u);
+    Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
+    const Eigen::Vector3d o = p.samples.p.front();
+    std::size_t corners = 0;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      if (!p.samples.on_surface[k]) continue;
+      const Eigen::Vector3d q = p.samples.p[k] - o;
+      const double x = q.dot(u), y = q.dot(v);
+      const Eigen::Vector3d row(x, y, 1);
+      AtA += row * row.transpose();
+      Atb -= row * (x * x + y * y);
+      ++corners;
+    }
+    if (corners < 6 || std::abs(AtA.determinant()) < 1e-300) return 0;
+    const Eigen::Vector3d D = AtA.ldlt().solve(Atb);
+    const double cx = -D[0] / 2, cy = -D[1] / 2, rr = cx * cx + cy * cy - D[2];
+    if (!(rr > 0)) return 0;
+    const double r = std::sqrt(rr);
+    std::vector<double> sag;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      if (p.samples.on_surface[k]) continue;
+      const Eigen::Vector3d q = p.samples.p[k] - o;
+      const double x = q.dot(u) - cx, y = q.dot(v) - cy;
+      sag.push_back(std::abs(r - std::hypot(x, y)) / 0.89);
+    }
+    if (sag.empty()) return 0;
+    const std::size_t at = std::min(sag.size() - 1, static_cast<std::size_t>(0.9 * static_cast<double>(sag.size())));
+    std::nth_element(sag.begin(), sag.begin() + static_cast<long>(at), sag.end());
+    return std::min(sag[at], 0.05 * r);  // a patch that is no cylinder says nothing
+  }
+  double allowance(int part) const {
+    auto it = sagitta_.find(part);
+    return it == sagitta_.end() ? 0.0 : it->second;
+  }
+  double allowance(const std::vector<int>& parts) const {
+    double e = 0;
+    for (int p : parts) e = std::max(e, allowance(p));
+    return e;
+  }
+
+  // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
+  // degrees; each group with its area-weighted normal and centroid.
+  std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la) {
+    std::vector<FaceGroup> gs;
+    std::vector<Eigen::Vector3d> sum_n, sum_c;
+    for (const Patch* p : planes) {
+      const Eigen::Vector3d n = uf_.find(p->part) == la ? p->gauss.direction : Eigen::Vector3d(-p->gauss.direction);
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      double w = 0;
+      for (std::size_t k = 0; k < p->samples.size(); ++k) c += p->samples.w[k] * p->samples.p[k], w += p->samples.w[k];
+      if (w > 0) c /= w;
+      std::size_t g = 0;
+      for (; g < gs.size(); ++g)
+        if (gs[g].normal.dot(n) > std::cos(10 * kRadPerDeg)) break;  // facing the same way, not opposite
+      if (g == gs.size()) {
+        gs.push_back({n, c, 0});
+        sum_n.push_back(Eigen::Vector3d::Zero());
+        sum_c.push_back(Eigen::Vector3d::Zero());
+      }
+      sum_n[g] += p->area * n;
+      sum_c[g] += p->area * c;
+      gs[g].area += p->area;
+    }
+    for (std::size_t g = 0; g < gs.size(); ++g) {
+      if (sum_n[g].norm() > 0) gs[g].normal = sum_n[g].normalized();
+      if (gs[g].area > 0) gs[g].centroid = sum_c[g] / gs[g].area;
+    }
+    return gs;
+  }
+
+  // Share of the significant patches' area whose surface slides on itself in a slide along d.
+  static double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d) {
+    double keep = 0, total = 0;
+    for (const Patch& p : all) {
+      if (p.area < significant) continue;
+      for (std::size_t k = 0; k < p.samples.size(); ++k) {
+        total += p.samples.w[k];
+        if (std::abs(p.samples.n[k].dot(d)) <= kTangentialSin) keep += p.samples.w[k];
+      }
+    }
+    return total > 0 ? keep / total : 0;
+  }
+  // The same for a turn about the line (point, d): each sample's velocity against its normal.
+  static double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+    double keep = 0, total = 0;
+    for (const Patch& p : all) {
+      if (p.area < significant) continue;
+      for (std::size_t k = 0; k < p.samples.size(); ++k) {
+        total += p.samples.w[k];
+        const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
+        if (std::abs(p.samples.n[k].dot(v)) <= kTangentialSin * v.norm()) keep += p.samples.w[k];
+      }
+    }
+    return total > 0 ? keep / total : 0;
+  }
+
+  // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
+  // part of b the deepest went (or which part of b went deepest into a).
+  struct Probe {
+    double depth = 0;
+    int into = -1;
+    double allowance = 0;  // the tessellations' share of the depth that does not count
+    bool blocked = false;
+  };
+  // Blocked where the increase passes the tolerance plus what the two parts' tessellations allow.
+  Probe probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+    Probe pr;
+    double excess = -INFINITY;
+    for (int p : moving)
+      for (int q : obstacles) {
+        const double allow = allowance(p) + allowance(q);
+        const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow);
+        if (d - allow > excess) excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
+        if (excess > tol_) {  // blocked: no need for the deepest point
+          pr.blocked = true;
+          return pr;
+        }
+      }
+    return pr;
+  }
+
+  // A part's extent along d.
+  double part_extent(int part, const Eigen::Vector3d& d) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (const auto& x : all_samples(part).p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+    return hi > lo ? hi - lo : 0.0;
+  }
+
+  // The blocked trials in words: how deep each went, into which part.
+  static std::string deepest(const std::vector<ExtractResult::Trial>& trials) {
+    std::ostringstream s;
+    bool first = true;
+    for (const auto& t : trials) {
+      if (!t.blocked) continue;
+      if (!first) s << "; ";
+      first = false;
+      s << t.motion << (t.sign > 0 ? " +" : " -") << " along (" << fmt3(t.direction) << ") goes " << t.depth << " deeper into " << t.into;
+    }
+    return first ? std::string("no motion tried was free") : s.str();
+  }
+  static std::string fmt3(const Eigen::Vector3d& v) {
+    char b[96];
+    std::snprintf(b, sizeof b, "%.3f, %.3f, %.3f", v.x(), v.y(), v.z());
+    return b;
+  }
+
   PairReading read_pair(int la, int lb, const std::vector<const Contact*>& cs) {
     PairReading r;
     const std::vector<int> A = parts_of(la), B = parts_of(lb);
+    r.parts_a = A;
+    r.parts_b = B;
     std::vector<Patch> all;
     double best_area = -1;
     Eigen::Vector3d wc = Eigen::Vector3d::Zero();
@@ -364,8 +624,9 @@ class Extractor {
         r.part_a = pa;
         r.part_b = pb;
       }
-      for (auto& p : patches(pa, ta)) all.push_back(std::move(p));
-      for (auto& p : patches(pb, tb)) all.push_back(std::move(p));
+      const auto& pc = contact_patches(*c);
+      for (const auto& p : pc[a_in_la ? 0 : 1]) all.push_back(p);
+      for (const auto& p : pc[a_in_la ? 1 : 0]) all.push_back(p);
     }
     r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
     // Pressed together: where a good share of the contact is interference (faces passed each other by more than
@@ -377,6 +638,7 @@ class Extractor {
       std::ostringstream why;
       why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
       r.type = Outcome::Fixed;
+      r.rigid_kind = "press";
       r.reason = why.str();
       r.surface = "mixed";
       return r;
@@ -500,52 +762,126 @@ class Extractor {
       }
     }
     if (r.kind == PairReading::Unclear && !planes.empty()) {
-      OrientedPoints ns;
-      for (const Patch* p : planes) {
-        ns.p.push_back(p->samples.p.front());
-        ns.n.push_back(p->gauss.direction);
-        ns.w.push_back(p->area);
-      }
-      const SlideDirection sd = slide_direction(ns);
       const auto rs = one_plane ? rings(planes) : std::vector<RingFit>{};
       if (one_plane && !rs.empty()) {
         read_rings(rs);
       } else if (one_plane) {
         r.kind = PairReading::Stop;
-      } else if (sd.ok) {
-        r.kind = PairReading::Slide;
-        r.cue = "planes";
-        r.direction = canonical(sd.direction);
-        r.point = r.centroid;
-        r.surface = "plane";
       } else {
-        r.kind = PairReading::Locked;
+        r.kind = PairReading::Faces;
         r.surface = "plane";
+        r.cue = "planes";
+        r.point = r.centroid;
       }
     }
+    {
+      const std::set<int> side_a(A.begin(), A.end());
+      for (const Patch& p : all) {
+        auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
+        to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+      }
+    }
+    // The cues, for `explain`.
+    if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
+      r.cues.push_back({r.cue, r.point, r.direction, r.radius, r.rms, r.area, ""});
+    const std::vector<FaceGroup> groups = face_groups(planes, la);
+    for (const FaceGroup& fg : groups) r.cues.push_back({"plane", fg.centroid, fg.normal, std::nullopt, 0, fg.area, "a face group"});
 
-    const double step = opt_.step_tolerances * tol_;
+    // The trial step: a few tolerances, and at least twice the depth that counts as blocked between these
+    // links, so that a face met head-on is not missed where coarse tessellations raise that depth.
+    const double step = std::max(opt_.step_tolerances * tol_, 2 * (tol_ + allowance(A) + allowance(B)));
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-    auto blocked = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t) { return penetration(A, B, R, t) > tol_; };
+    // A small motion of link a, tried against link b, logged.
+    auto try_motion = [&](bool turn, int sign, const Eigen::Vector3d& p, const Eigen::Vector3d& d, double amount) -> ExtractResult::Trial& {
+      ExtractResult::Trial tr;
+      tr.motion = turn ? "turn" : "slide";
+      tr.sign = sign;
+      tr.point = p;
+      tr.direction = d;
+      tr.step = amount;
+      Eigen::Matrix3d R = I;
+      Eigen::Vector3d t = sign * amount * d;
+      if (turn) {
+        R = Eigen::AngleAxisd(sign * amount, d).toRotationMatrix();
+        t = p - R * p;
+      }
+      const Probe pr = probe(A, B, R, t);
+      tr.depth = pr.depth;
+      tr.allowance = pr.allowance;
+      tr.blocked = pr.blocked;
+      if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
+      tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
+      tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
+      r.trials.push_back(tr);
+      return r.trials.back();
+    };
+    // A free slide that keeps the contact: does it only pull a off or out of b (MODEL.md, "Pulling off is no
+    // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
+    auto pulls_off = [&](ExtractResult::Trial& tr) {
+      const Eigen::Vector3d d = tr.direction.normalized();
+      const auto [alo, ahi] = sliding_extent(A, r.contact_a, d);
+      const auto [blo, bhi] = sliding_extent(B, r.contact_b, d);
+      const double travel = std::max(0.0, tr.sign > 0 ? bhi - alo : ahi - blo);
+      tr.travel = travel;
+      const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
+      if (travel > shorter + 2 * tol_) return false;
+      detail::Motion mo;
+      mo.direction = d;
+      detail::SweepOptions so;
+      so.tolerance = tol_ + allowance(A) + allowance(B);
+      so.range = travel;
+      so.range_is_contact_end = true;
+      so.precision = 0.05 * tol_;
+      double thin = INFINITY;
+      for (int q : A) thin = std::min(thin, thickness(q));
+      for (int q : B) thin = std::min(thin, thickness(q));
+      so.step = std::max({step, 0.5 * (std::isfinite(thin) ? thin : 0.0), travel / opt_.limit_max_steps});
+      std::vector<std::string> names;
+      for (const auto& pi : info_) names.push_back(pi.name);
+      g_.set_reach(travel + 4 * step);
+      const detail::SweepSide side = detail::sweep(g_, A, B, mo, tr.sign, so, names);
+      g_.set_reach(4 * step);
+      const bool stop_first = side.limit && side.reason != "contact ends" && *side.limit < travel - 2 * tol_;
+      if (stop_first) return false;
+      tr.verdict = "pulls off";
+      return true;
+    };
+    auto side_word = [](bool pos, bool neg) { return pos && neg ? "blocked" : (pos || neg ? "free one way" : "free"); };
     // Turns both ways about the axis, by the angle that moves the farthest contact point one step.
     auto try_turn = [&] {
       double rmax = 0;
       for (const auto& p : all)
         for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
-      const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / std::max(rmax, step), r.direction).toRotationMatrix();
-      const Eigen::Matrix3d Rn = Rp.transpose();
-      r.turn_pos = blocked(Rp, r.point - Rp * r.point);
-      r.turn_neg = blocked(Rn, r.point - Rn * r.point);
+      const double angle = step / std::max(rmax, step);
+      r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
+      r.turn_neg = try_motion(true, -1, r.point, r.direction, angle).blocked;
     };
     switch (r.kind) {
       case PairReading::Axis: {
-        r.slide_pos = blocked(I, step * r.direction);
-        r.slide_neg = blocked(I, -step * r.direction);
+        // A slide that only pulls the part off its shaft or out of its bore is no joint motion.
+        bool slide_joint = false, pulled = false;
+        for (int sign : {+1, -1}) {
+          ExtractResult::Trial& tr = try_motion(false, sign, r.point, r.direction, step);
+          (sign > 0 ? r.slide_pos : r.slide_neg) = tr.blocked;
+          if (tr.blocked) continue;
+          if (pulls_off(r.trials.back())) pulled = true;
+          else slide_joint = true;
+        }
         try_turn();
-        const bool slide = r.slide_pos && r.slide_neg, turn = r.turn_pos && r.turn_neg;
+        const bool turn = r.turn_pos && r.turn_neg;
+        const bool slide = !slide_joint;
         r.type = slide ? (turn ? Outcome::Fixed : Outcome::Revolute) : (turn ? Outcome::Prismatic : Outcome::Cylindrical);
-        r.reason = std::string("cylinder axis; slide ") + (slide ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free")) +
-                   ", turn " + (turn ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
+        r.reason = std::string("cylinder axis; slide ") + (pulled && !slide_joint ? "only pulls it off" : side_word(r.slide_pos, r.slide_neg)) +
+                   ", turn " + side_word(r.turn_pos, r.turn_neg);
+        if (r.type == Outcome::Fixed) {
+          r.rigid_kind = pulled ? "seated" : "blocked";
+          if (pulled) {
+            r.reason = "seated: on its cylinder axis the turn is blocked and the only free slide pulls it out within the shorter part's extent; "
+                       "rigid (needs check: screws and press fits are seldom modelled)";
+          } else {
+            r.reason = "cylinder axis; every slide and turn blocked (" + deepest(r.trials) + ")";
+          }
+        }
         break;
       }
       case PairReading::Ring: {
@@ -553,35 +889,81 @@ class Extractor {
         try_turn();
         r.slide_pos = r.slide_neg = true;
         r.type = (r.turn_pos && r.turn_neg) ? Outcome::Fixed : Outcome::Revolute;
-        r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " +
-                   (r.turn_pos && r.turn_neg ? "blocked" : (r.turn_pos || r.turn_neg ? "free one way" : "free"));
-        break;
-      }
-      case PairReading::Slide: {
-        r.slide_pos = blocked(I, step * r.direction);
-        r.slide_neg = blocked(I, -step * r.direction);
-        r.turn_pos = r.turn_neg = true;  // plane pairs across the direction hold the turn
-        r.type = (r.slide_pos && r.slide_neg) ? Outcome::Fixed : Outcome::Prismatic;
-        r.reason = std::string("planes meet along a common direction; slide ") +
-                   (r.slide_pos && r.slide_neg ? "blocked" : (r.slide_pos || r.slide_neg ? "free one way" : "free"));
-        break;
-      }
-      case PairReading::Locked: {
-        // Planes facing every way: rigid only if no principal translation or turn gets free.
-        Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-        for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
-        bool all_blocked = true;
-        for (int k = 0; k < 3 && all_blocked; ++k) {
-          const Eigen::Vector3d d = es.eigenvectors().col(k);
-          const Eigen::Matrix3d Rp = Eigen::AngleAxisd(step / 10.0, d).toRotationMatrix();
-          all_blocked = blocked(I, step * d) && blocked(I, -step * d) && blocked(Rp, r.centroid - Rp * r.centroid) &&
-                        blocked(Rp.transpose(), r.centroid - Rp.transpose() * r.centroid);
+        r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " + side_word(r.turn_pos, r.turn_neg);
+        if (r.type == Outcome::Fixed) {
+          r.rigid_kind = "blocked";
+          r.reason += " (" + deepest(r.trials) + ")";
         }
-        r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
-        r.reason = all_blocked ? "planes facing every way hold every motion" : "planar contact in several directions with no common axis";
         break;
       }
+      case PairReading::Faces: {
+        // Faces in several directions (MODEL.md): each line along which two face groups meet is a candidate
+        // slide, tried both ways. A turn about such a line moves both faces across themselves, so it can
+        // only lift off or penetrate: it is no candidate.
+        std::vector<Eigen::Vector3d> lines;
+        for (std::size_t i = 0; i < groups.size(); ++i)
+          for (std::size_t k = i + 1; k < groups.size(); ++k) {
+            const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
+            if (c.norm() < std::sin(20 * kRadPerDeg)) continue;  // parallel faces meet nowhere
+            const Eigen::Vector3d d = canonical(c.normalized());
+            bool known = false;
+            for (const auto& e : lines) known |= angle_deg(e, d) < 3;
+            if (!known) lines.push_back(d);
+          }
+        std::vector<std::size_t> joint_lines;
+        std::vector<std::array<bool, 2>> blocked_sides;
+        bool pulled = false;
+        for (std::size_t li = 0; li < lines.size(); ++li) {
+          bool joint = false;
+          std::array<bool, 2> bl{false, false};
+          for (int sign : {+1, -1}) {
+            ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, lines[li], step);
+            bl[sign > 0 ? 0 : 1] = tr.blocked;
+            if (tr.blocked || tr.keeps < kKeepShare) continue;
+            if (pulls_off(r.trials.back())) pulled = true;
+            else joint = true;
+          }
+          blocked_sides.push_back(bl);
+          if (joint) joint_lines.push_back(li);
+        }
+        std::ostringstream why;
+        why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
+        if (joint_lines.size() == 1) {
+          const std::size_t li = joint_lines.front();
+          r.direction = lines[li];
+          r.slide_pos = blocked_sides[li][0];
+          r.slide_neg = blocked_sides[li][1];
+          r.turn_pos = r.turn_neg = true;  // faces across the line hold the turn
+          r.type = Outcome::Prismatic;
+          why << "; the slide along their common line is " << side_word(r.slide_pos, r.slide_neg) << " and keeps the contact";
+        } else if (joint_lines.size() > 1) {
+          r.type = Outcome::Unresolved;
+          why << ": slides along " << joint_lines.size() << " lines keep the contact (a planar joint?)";
+        } else if (lines.empty()) {
+          // Only parallel faces (a plate between two faces): no line; rigid only if no principal motion is free.
+          Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+          for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+          bool all_blocked = true;
+          for (int k = 0; k < 3 && all_blocked; ++k) {
+            const Eigen::Vector3d d = es.eigenvectors().col(k);
+            all_blocked = try_motion(false, +1, r.centroid, d, step).blocked && try_motion(false, -1, r.centroid, d, step).blocked &&
+                          try_motion(true, +1, r.centroid, d, step / 10.0).blocked && try_motion(true, -1, r.centroid, d, step / 10.0).blocked;
+          }
+          r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
+          if (all_blocked) r.rigid_kind = "blocked";
+          why << (all_blocked ? ": faces facing every way hold every motion" : ": parallel faces with no common line; a motion along them is free");
+        } else {
+          r.type = Outcome::Fixed;
+          r.rigid_kind = pulled ? "seated" : "blocked";
+          if (pulled) why << "; the only free slide pulls it out within the shorter part's extent: seated, rigid (needs check: screws and press fits are seldom modelled)";
+          else why << "; every candidate slide is blocked or lifts off (" << deepest(r.trials) << ")";
+        }
+        r.reason = why.str();
+        break;
+      }
+      case PairReading::Locked:
+        break;
       case PairReading::Stop:
         r.type = Outcome::Stop;
         r.reason = "one plane: blocks one direction and defines no axis";
@@ -591,14 +973,194 @@ class Extractor {
         r.reason = "contact has no cylinder or plane patch large enough to read an axis";
         break;
     }
-    {
-      const std::set<int> side_a(A.begin(), A.end());
-      for (const Patch& p : all) {
-        auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
-        to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+    return r;
+  }
+
+  // ---- fasteners ---------------------------------------------------------------------------------
+  // A body of revolution (a bolt, a screw, a rod, a nut, a washer): at least 90 % of its surface faces
+  // along one axis or straight away from it (a hexagon's faces within 31 degrees of radial). Its axis
+  // through the centroid of its surface, and its shape.
+  struct Revolved {
+    bool ok = false;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+    double radius = 0;  // largest distance of its surface from the axis
+    double length = 0;  // extent along the axis
+  };
+  const Revolved& revolved(int part) {
+    auto it = revolved_.find(part);
+    if (it != revolved_.end()) return it->second;
+    Revolved rv;
+    const OrientedPoints& s = all_samples(part);
+    double W = 0;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (std::size_t k = 0; k < s.size(); ++k) {
+      W += s.w[k];
+      c += s.w[k] * s.p[k];
+      M += s.w[k] * s.n[k] * s.n[k].transpose();
+    }
+    if (W > 0 && s.size() >= 12) {
+      c /= W;
+      M /= W;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+      const Eigen::Vector3d l = es.eigenvalues();
+      // The axis is the eigenvector whose eigenvalue stands apart from the other two (equal by symmetry).
+      const Eigen::Vector3d d = (l[1] - l[0] < l[2] - l[1]) ? es.eigenvectors().col(2) : es.eigenvectors().col(0);
+      const double cos31 = std::cos(31 * kRadPerDeg);
+      double ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        const Eigen::Vector3d v = s.p[k] - c;
+        const double along = v.dot(d);
+        const Eigen::Vector3d radial = v - along * d;
+        lo = std::min(lo, along), hi = std::max(hi, along);
+        rmax = std::max(rmax, radial.norm());
+        const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
+        const bool outward = radial.norm() > 1e-12 && std::abs(s.n[k].dot(radial.normalized())) >= cos31;
+        if (axial || outward) ok += s.w[k];
+      }
+      const bool distinct = std::abs(l[2] - l[1]) + std::abs(l[1] - l[0]) > 0.05;
+      rv.ok = distinct && ok >= 0.9 * W;
+      rv.point = c;
+      rv.direction = canonical(d);
+      rv.radius = rmax;
+      rv.length = hi - lo;
+    }
+    return revolved_.emplace(part, rv).first->second;
+  }
+
+  static bool named_as_fastener(const std::string& name) {
+    std::string tok;
+    auto is_fastener_word = [](const std::string& t) {
+      for (const char* w : {"bolt", "screw", "nut", "washer"})
+        if (t == w || t == std::string(w) + "s") return true;
+      return false;
+    };
+    for (std::size_t i = 0; i <= name.size(); ++i) {
+      const char ch = i < name.size() ? name[i] : ' ';
+      if (std::isalpha(static_cast<unsigned char>(ch))) {
+        tok.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(ch))));
+      } else {
+        if (is_fastener_word(tok)) return true;
+        tok.clear();
       }
     }
-    return r;
+    return false;
+  }
+
+  // How part p's side of a contact sits about the line (c, d): plane patches facing along it (with the
+  // way the other part's face looks, +1 or -1 along d), cylinder patches about it (convex: a shaft), and
+  // whether every significant patch is one of those.
+  struct Coaxial {
+    bool all = true;
+    double axial_pos = 0, axial_neg = 0;  // area of the other part's faces looking +d / -d
+    double shaft = 0, bore = 0;           // area of p's convex / concave cylinder patches about the line
+  };
+  Coaxial coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+    Coaxial out;
+    const auto& elems = c.a == p ? c.elems_a : c.elems_b;
+    const std::vector<Patch> ps = patches(p, elems);
+    double total = 0;
+    for (const Patch& pt : ps) total += pt.area;
+    for (const Patch& pt : ps) {
+      if (pt.area < 0.02 * total) continue;
+      if (pt.gauss.kind == SurfaceKind::Plane && std::abs(pt.gauss.direction.dot(d)) >= std::cos(10 * kRadPerDeg)) {
+        // p's face looks along n; the other part's face looks the other way.
+        (pt.gauss.direction.dot(d) < 0 ? out.axial_pos : out.axial_neg) += pt.area;
+        continue;
+      }
+      double radial = 0, sign = 0, w = 0;
+      for (std::size_t k = 0; k < pt.samples.size(); ++k) {
+        const Eigen::Vector3d v = pt.samples.p[k] - point;
+        const Eigen::Vector3d r = v - v.dot(d) * d;
+        if (r.norm() <= 1e-12) continue;
+        const double cr = pt.samples.n[k].dot(r.normalized());
+        w += pt.samples.w[k];
+        if (std::abs(cr) >= kRadialCos) radial += pt.samples.w[k];
+        sign += pt.samples.w[k] * cr;
+      }
+      if (w > 0 && radial >= 0.8 * w) {
+        (sign > 0 ? out.shaft : out.bore) += pt.area;
+        continue;
+      }
+      out.all = false;
+    }
+    return out;
+  }
+
+  // Fasteners hold (MODEL.md): a shaft (a bolt, a screw, a rod) with the rings on it (nuts, washers), all
+  // bodies of revolution about one line, that press the parts they pass through from both sides (or from
+  // one side, held by a thread: the shaft in another part's bore), are rigid with those parts, and so are
+  // they with one another. A stack is a fastener when it clamps two parts or more, or when a headed shaft
+  // carries a nut or washer, or when a name says so; a shaft with shoulders in one bore stays a joint.
+  void fasten_stacks() {
+    const int n = static_cast<int>(info_.size());
+    std::map<int, std::vector<const Contact*>> of_part;
+    for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
+    auto coaxial_with = [&](const Revolved& a, const Revolved& b) {
+      return angle_deg(a.direction, b.direction) < opt_.coaxial_deg &&
+             line_distance(a.point, a.direction, b.point) <= std::max(10 * tol_, 0.05 * std::min(a.radius, b.radius));
+    };
+    std::set<int> used;
+    for (int s = 0; s < n; ++s) {
+      if (used.count(s) || base_.count(s)) continue;
+      const Revolved& rs = revolved(s);
+      if (!rs.ok) continue;
+      // The shaft: a body of revolution with a convex cylinder contact about its axis.
+      bool shaft = false;
+      for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction).shaft > 0;
+      if (!shaft) continue;
+      // Rings on it: coaxial bodies of revolution no longer than their diameter, touching the stack.
+      std::vector<int> stack{s};
+      for (std::size_t qi = 0; qi < stack.size(); ++qi)
+        for (const Contact* c : of_part[stack[qi]]) {
+          const int o = c->a == stack[qi] ? c->b : c->a;
+          if (std::find(stack.begin(), stack.end(), o) != stack.end() || used.count(o) || base_.count(o)) continue;
+          const Revolved& ro = revolved(o);
+          if (ro.ok && ro.length <= 2 * ro.radius && coaxial_with(rs, ro) && ro.radius >= 0.5 * rs.radius) stack.push_back(o);
+        }
+      // The clamped parts: every other part the stack touches through coaxial faces only.
+      std::map<int, Coaxial> clamped;
+      bool headed = false, named = false;
+      for (int p : stack) {
+        named |= named_as_fastener(info_[static_cast<std::size_t>(p)].name);
+        for (const Contact* c : of_part[p]) {
+          const int o = c->a == p ? c->b : c->a;
+          if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
+          const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction);
+          if (!cx.all) continue;
+          Coaxial& e = clamped[o];
+          e.axial_pos += cx.axial_pos;
+          e.axial_neg += cx.axial_neg;
+          e.shaft += cx.shaft;
+          if (p == s && cx.axial_pos + cx.axial_neg > 0) headed = true;
+        }
+      }
+      bool pos = false, neg = false, thread = false;
+      for (const auto& [o, e] : clamped) {
+        pos |= e.axial_pos > 0;
+        neg |= e.axial_neg > 0;
+        thread |= e.shaft > 0 && e.axial_pos + e.axial_neg == 0;
+      }
+      const bool held = (pos && neg) || ((pos || neg) && thread);
+      const bool fastener = held && !clamped.empty() && (clamped.size() >= 2 || (headed && stack.size() >= 2) || named);
+      if (!fastener) continue;
+      std::ostringstream why;
+      why << "fastener: " << info_[static_cast<std::size_t>(s)].name;
+      for (std::size_t k = 1; k < stack.size(); ++k) why << (k == 1 ? " with " : ", ") << info_[static_cast<std::size_t>(stack[k])].name;
+      why << " clamps ";
+      std::size_t k = 0;
+      for (const auto& [o, e] : clamped) why << (k++ ? ", " : "") << info_[static_cast<std::size_t>(o)].name;
+      why << (pos && neg ? " from both sides" : " against a thread") << " about (" << fmt3(rs.direction) << "); read as fixed (--keep-fasteners reads it as the geometry says)";
+      std::vector<int> all = stack;
+      for (const auto& [o, e] : clamped) all.push_back(o);
+      for (int p : all) used.insert(p);
+      for (std::size_t i = 1; i < all.size(); ++i) {
+        note_rigid(uf_.find(all[0]), uf_.find(all[i]), "fastener", why.str());
+        for (std::size_t j = 1; j < i; ++j) note_rigid(uf_.find(all[j]), uf_.find(all[i]), "fastener", why.str());
+        uf_.unite(all[0], all[i]);
+      }
+      fastener_log_.push_back(why.str());
+    }
   }
 
   // ---- pins --------------------------------------------------------------------------------------
@@ -636,6 +1198,7 @@ class Extractor {
       why << "all its contacts are coaxial and reach " << nb.size() << " links; it fits " << into << " tightest (median surface gap "
           << best->second->gap << ")";
       m.merged.push_back({pin, into, why.str()});
+      note_rigid(link, uf_.find(best->first), "pin", "a pin: " + why.str());
       for (const auto& e : nb)
         if (e.first != best->first && tight(e.second)) clamp_links_.insert(e.first);
       uf_.unite(link, best->first);
@@ -697,6 +1260,7 @@ class Extractor {
     why << "no joint reaches it; it lies on " << link_name(onto) << " with one flat face (area " << best->area
         << ") that defines no axis: read as fastened there";
     m.merged.push_back({link_name(floating), link_name(onto), why.str()});
+    note_rigid(uf_.find(floating), uf_.find(onto), "fastened_face", why.str());
     uf_.unite(floating, onto);
     return true;
   }
@@ -796,6 +1360,20 @@ class Extractor {
       ModelLink ml{names[l], {}};
       for (int p : parts_of(l)) ml.parts.push_back(info_[static_cast<std::size_t>(p)].name);
       m.links.push_back(ml);
+    }
+    // Every touching pair of parts in one link, with why.
+    for (const auto& [k, c] : contacts_) {
+      if (uf_.find(k.first) != uf_.find(k.second)) continue;
+      Model::Rigid e;
+      e.parts = {info_[static_cast<std::size_t>(k.first)].name, info_[static_cast<std::size_t>(k.second)].name};
+      const auto it = rigid_.find(k);
+      if (it != rigid_.end()) {
+        e.kind = it->second.first;
+        e.reason = it->second.second;
+      } else {
+        e.reason = "in one link through their other contacts";
+      }
+      m.rigid.push_back(std::move(e));
     }
     for (const auto& [k, r] : rs) {
       const std::vector<std::string> parts{info_[static_cast<std::size_t>(r.part_a)].name, info_[static_cast<std::size_t>(r.part_b)].name};
@@ -1024,7 +1602,7 @@ class Extractor {
         mo.point = j.point;
         mo.direction = j.direction.normalized();
         detail::SweepOptions so;
-        so.tolerance = tol_;
+        so.tolerance = tol_ + allowance(pl.moving) + allowance(pl.obstacles);
         so.rate = turn ? std::max(pl.rmax, tol_) : 1.0;
         so.precision = 0.01 * tol_ / so.rate;
         Limits l;
@@ -1082,9 +1660,14 @@ class Extractor {
   std::vector<double> volume_;
   std::set<int> base_;
   std::set<int> clamp_links_;
+  std::map<int, Revolved> revolved_;
+  std::vector<std::string> fastener_log_;
+  std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;
+  std::map<std::pair<int, int>, std::array<std::vector<Patch>, 2>> patch_cache_;
+  std::map<int, double> sagitta_;  // each part's chordal error on its curved contact surfaces
 };
 
 }  // namespace
