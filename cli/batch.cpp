@@ -721,6 +721,7 @@ nlohmann::ordered_json run_options(const std::vector<std::string>& formats, cons
   std::vector<std::string> base = x.base;
   std::sort(base.begin(), base.end());
   o["base"] = base;
+  o["keep_fasteners"] = x.keep_fasteners;
   return o;
 }
 
@@ -1090,8 +1091,10 @@ std::string run_difference(const nlohmann::json& a, const nlohmann::json& b) {
     const nlohmann::json& x = a["options"].contains(key) ? a["options"][key] : none;
     const nlohmann::json& y = b["options"].contains(key) ? b["options"][key] : none;
     if (x == y) continue;
+    std::string flag = key;  // the option's name on the command line
+    std::replace(flag.begin(), flag.end(), '_', '-');
     std::string item = "--";
-    item.append(key).append(" ").append(option_text(x)).append(" and ").append(option_text(y));
+    item.append(flag).append(" ").append(option_text(x)).append(" and ").append(option_text(y));
     d.push_back(item);
   }
   if (d.empty()) d.emplace_back("another run");

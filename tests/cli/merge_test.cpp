@@ -176,6 +176,11 @@ TEST_F(BatchMerge, RefusesShardsOfDifferentRuns) {
   EXPECT_NE(m.err.find("--tolerance the default and 0.05"), std::string::npos) << m.err;
   EXPECT_FALSE(fs::exists(out_ / "summary.csv"));
 
+  EXPECT_EQ(shard("2/2", {"--keep-fasteners"}).code, 0);
+  m = merge();
+  EXPECT_EQ(m.code, 2) << m.err;
+  EXPECT_NE(m.err.find("--keep-fasteners false and true"), std::string::npos) << m.err;
+
   // The same options again: one run.
   EXPECT_EQ(shard("2/2").code, 0);
   EXPECT_EQ(merge().code, 4);
