@@ -82,11 +82,18 @@ KX_INLINE double kx_point_tri_d2(kx_v3 p, kx_v3 a, kx_v3 b, kx_v3 c) {
 }
 
 /* Does segment pq cross triangle abc (touching counts)? Signed-volume test, exact for the
- * non-coplanar case; coplanar segments are left to the distance terms. */
+ * non-coplanar case; coplanar segments are left to the distance terms. A segment whose ends both lie
+ * within rounding of the triangle's plane (1e-10 of the lengths involved) counts as coplanar: there the
+ * signs of dp, dq and u, v, w are rounding noise (and differ between compilers that fuse multiply-adds
+ * and those that do not), while a coplanar overlap always shows in the distance terms (a vertex inside
+ * the other triangle, or two edges crossing). */
 KX_INLINE int kx_seg_crosses_tri(kx_v3 p, kx_v3 q, kx_v3 a, kx_v3 b, kx_v3 c) {
   const kx_v3 n = kx_cross(kx_sub(b, a), kx_sub(c, a));
   const double dp = kx_dot(n, kx_sub(p, a)), dq = kx_dot(n, kx_sub(q, a));
   if ((dp > 0.0 && dq > 0.0) || (dp < 0.0 && dq < 0.0) || (dp == 0.0 && dq == 0.0)) return 0;
+  const kx_v3 ap = kx_sub(p, a), aq = kx_sub(q, a);
+  const double flat = 1e-10 * sqrt(kx_dot(n, n)) * (sqrt(kx_dot(ap, ap)) + sqrt(kx_dot(aq, aq)));
+  if (fabs(dp) <= flat && fabs(dq) <= flat) return 0;
   const kx_v3 pq = kx_sub(q, p);
   const double u = kx_dot(pq, kx_cross(kx_sub(a, p), kx_sub(b, p)));
   const double v = kx_dot(pq, kx_cross(kx_sub(b, p), kx_sub(c, p)));
