@@ -274,8 +274,8 @@ std::vector<RealCase> real_cases() {
   c.push_back({"nop_flat_hinge/clearance_0mm", "nop_flat_hinge/clearance_0mm", 0, {hinge}, {}});
   c.push_back({"nop_flat_hinge/clearance_0p2mm", "nop_flat_hinge/clearance_0p2mm", 0,
                {{"hinge_female isolated (0.2 mm clearance)", "isolated", {}, {}, {}, std::nullopt, female},
-                {"hinge_pin on hinge_male: fixed by design, bare geometry cylindrical about (1,0,0) through (0,-3.5,3.5)",
-                 "cylindrical", {{{"hinge_male"}, {"hinge_pin"}}}, hinge_axis, hinge_point, std::nullopt, {}}},
+                {"hinge_pin on hinge_male: fixed by design; bare geometry revolute (its slide only pulls it out) about (1,0,0) through (0,-3.5,3.5)",
+                 "revolute", {{{"hinge_male"}, {"hinge_pin"}}}, hinge_axis, hinge_point, std::nullopt, {}}},
                female});
   c.push_back({"nop_flat_hinge/clearance_0p2mm", "nop_flat_hinge/clearance_0p2mm", 0.25, {hinge}, {}});
   const PartSet rod_minus{"rod_8x120", "sk8_bracket_zminus"}, rod_plus{"rod_8x120", "sk8_bracket_zplus"};

@@ -73,6 +73,12 @@ constexpr double kGeneratedOffset = 1e-12;
 constexpr double kGeneratedLimit = 1e-10;
 // Turn limits at the lever's stop blocks (radians): measured 1.8e-5 degrees; MODEL.md promises 0.01.
 constexpr double kGeneratedTurnLimit = 1e-4 * std::numbers::pi / 180;
+// The real-CAD kinds, coarse ones included: measured worst 2.8e-13 degrees, 2.6e-14 mm, slide limits 1.1e-13 mm,
+// turn limits 1.7e-5 degrees; the bounds are those of the generated mechanisms above.
+constexpr double kRealCadDeg = kGeneratedDeg;
+constexpr double kRealCadOffset = kGeneratedOffset;
+constexpr double kRealCadSlideLimit = kGeneratedLimit;
+constexpr double kRealCadTurnLimit = kGeneratedTurnLimit;
 
 }  // namespace
 
@@ -152,6 +158,81 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
       }
       EXPECT_TRUE(r.model.unresolved.empty()) << kx::joint_table(r.model);
     }
+}
+
+// The cases of CAD exports with one file per part (MODEL.md, "Reading the geometry"): a servo body seated
+// in a five-sided pocket, a carriage at its end stops, a link on a pin without shoulders, a tube on a
+// longer rod, bolted brackets (named as fasteners, and not), coarse bores and bosses, an arm lying on its
+// base far from the axis, and an arm of four joints combining them. Every link as the truth, every joint's
+// type, axis and (where the truth knows them) limits; every rigid pair with the kind that made it rigid.
+TEST(Extract, RealCadKindsMatchTheirTruth) {
+  double worst_deg = 0, worst_offset = 0, worst_slide = 0, worst_turn = 0;
+  // A few seeds each here (kx_bench_extract runs 20 of every kind).
+  const std::vector<std::pair<std::string, std::vector<std::uint64_t>>> cases = {
+      {"pocket", {1, 2}},  {"endstop", {1}},         {"endstops", {1, 2, 3}},     {"loosepin", {1, 2}},
+      {"tube", {1}},       {"bolted", {1}},          {"bolted_anon", {2}},        {"coarse_revolute", {1, 2}},
+      {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}}};
+  for (const auto& [kind, seeds] : cases)
+    for (std::uint64_t seed : seeds) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      kx::synth::Options o;
+      o.seed = seed;
+      const auto s = kx::synth::make(kind, o);
+      kx::fit::ExtractOptions opt;
+      opt.backend = kx::gpu::Backend::Cpu;
+      const auto r = kx::fit::extract(s.assembly, opt);
+      ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::joint_table(r.model);
+      for (const auto& tl : s.truth.links) {
+        bool same = false;
+        for (const auto& l : r.model.links) same |= std::set<std::string>(l.parts.begin(), l.parts.end()) == std::set<std::string>(tl.parts.begin(), tl.parts.end());
+        EXPECT_TRUE(same) << "link " << tl.name << "\n" << kx::joint_table(r.model);
+      }
+      ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
+      for (const auto& tj : s.truth.joints) {
+        const kx::ModelJoint* j = matching(r.model, s.truth, tj);
+        ASSERT_NE(j, nullptr) << kx::joint_table(r.model);
+        EXPECT_EQ(j->type, tj.type) << j->reason;
+        worst_deg = std::max(worst_deg, angle_deg(j->direction, tj.direction));
+        EXPECT_LT(angle_deg(j->direction, tj.direction), kRealCadDeg) << j->reason;
+        if (tj.type != kx::JointType::Prismatic) {
+          worst_offset = std::max(worst_offset, line_offset(*j, tj.point));
+          EXPECT_LT(line_offset(*j, tj.point), kRealCadOffset);
+        }
+        const bool reversed = j->direction.dot(tj.direction) < 0;
+        const double le = limit_error(j->limits, tj.limits, reversed, "limits");
+        const double te = limit_error(j->turn_limits, tj.turn_limits, reversed, "turn limits");
+        if (tj.type == kx::JointType::Revolute) {
+          worst_turn = std::max(worst_turn, le);
+          EXPECT_LT(le, kRealCadTurnLimit) << "limits";
+        } else {
+          worst_slide = std::max(worst_slide, le);
+          EXPECT_LT(le, kRealCadSlideLimit) << "limits";
+        }
+        worst_turn = std::max(worst_turn, te);
+        EXPECT_LT(te, kRealCadTurnLimit) << "turn limits";
+      }
+      EXPECT_TRUE(r.model.unresolved.empty()) << kx::joint_table(r.model);
+      // Every touching pair in one link says why, and the kind fits the kind of mechanism.
+      std::set<std::string> kinds_seen;
+      for (const auto& e : r.model.rigid) {
+        EXPECT_FALSE(e.reason.empty());
+        kinds_seen.insert(e.kind);
+      }
+      if (kind == "pocket") {
+        EXPECT_TRUE(kinds_seen.count("seated")) << "the servo body in its pocket";
+      }
+      if (kind == "bolted" || kind == "bolted_anon") {
+        EXPECT_TRUE(kinds_seen.count("fastener"));
+        // --keep-fasteners reads the stacks as the geometry says: the nuts turn on their bolts.
+        opt.keep_fasteners = true;
+        const auto kept = kx::fit::extract(s.assembly, opt);
+        EXPECT_GT(kept.model.links.size(), 1u);
+        EXPECT_FALSE(kept.model.joints.empty());
+        for (const auto& e : kept.model.rigid) EXPECT_NE(e.kind, "fastener");
+      }
+    }
+  std::printf("real-CAD kinds: worst axis angle %.3g degrees, worst offset %.3g mm, worst slide limit %.3g mm, worst turn limit %.3g degrees\n",
+              worst_deg, worst_offset, worst_slide, worst_turn * 180 / std::numbers::pi);
 }
 
 // A link at its stop turns one way only: the joint stays revolute, with its limit at 0 on the blocked side.
