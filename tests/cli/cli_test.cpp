@@ -152,3 +152,34 @@ TEST(Cli, ExtractErrorsWriteNothing) {
   for (const auto& e : std::filesystem::directory_iterator(d.path()))
     EXPECT_TRUE(e.path().filename() == "empty.stl" || e.path().filename() == "mech") << e.path();
 }
+
+// kinex explain: the verdict, every contact read between the two with its cues and the motions tried, and
+// what decided; the same as JSON; a name that is neither a part nor a link is bad input naming near names.
+TEST(Cli, ExplainSaysWhatDecided) {
+  kxt::TempDir d;
+  const std::string dir = d.file("pocket");
+  ASSERT_EQ(run_kinex({"synth", "pocket", "--seed", "1", "-o", dir}).code, 0);
+  const auto seated = run_kinex({"explain", dir, "servo", "bracket", "--backend", "cpu"});
+  ASSERT_EQ(seated.code, 0) << seated.err;
+  EXPECT_NE(seated.out.find("verdict: one link"), std::string::npos) << seated.out;
+  EXPECT_NE(seated.out.find("[seated]"), std::string::npos) << seated.out;
+  EXPECT_NE(seated.out.find("pulls off"), std::string::npos) << seated.out;
+  EXPECT_NE(seated.out.find("deeper into"), std::string::npos) << seated.out;
+
+  const auto joint = run_kinex({"explain", dir, "arm", "servo", "--backend", "cpu", "--format", "json"});
+  ASSERT_EQ(joint.code, 0) << joint.err;
+  const auto j = nlohmann::json::parse(joint.out);
+  EXPECT_EQ(j["verdict"].get<std::string>().rfind("revolute joint", 0), 0u) << j["verdict"];
+  EXPECT_EQ(j["joint"]["type"], "revolute");
+  ASSERT_FALSE(j["readings"].empty());
+  bool turned = false;
+  for (const auto& rd : j["readings"])
+    for (const auto& m : rd["motions"]) turned |= m["motion"] == "turn" && m["verdict"] == "free";
+  EXPECT_TRUE(turned) << joint.out;
+
+  const auto typo = run_kinex({"explain", dir, "servvo", "arm", "--backend", "cpu"});
+  EXPECT_EQ(typo.code, 1);
+  EXPECT_NE(typo.err.find("no part or link named 'servvo'"), std::string::npos) << typo.err;
+  EXPECT_NE(typo.err.find("near names: servo"), std::string::npos) << typo.err;
+  EXPECT_TRUE(typo.out.empty());
+}
