@@ -1,0 +1,363 @@
+// The extractor's state and stages (private to fit/): one Extractor reads an assembly's geometry into a
+// kinetic model. Its member functions are defined by stage:
+//   extract.cpp    the run, links and their readings, pins, links held by a face, the model
+//   read.cpp       reading one pair of links: patches, cues (cylinders, rings, face groups), trial motions
+//   fasteners.cpp  bolts, screws, rods and their nuts and washers found by shape (MODEL.md "Fasteners hold")
+//   limits.cpp     sweeping every joint for its limits
+#pragma once
+
+#include "kx/core/angles.h"
+#include "kx/fit/axis.h"
+#include "kx/fit/extract.h"
+#include "sweep.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <array>
+#include <tuple>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <optional>
+#include <set>
+#include <sstream>
+
+namespace kx::fit::detail {
+
+// A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
+// a press fit: rigid.
+constexpr double kPressedShare = 0.25;
+// A cylinder sample's normal within this cosine (about 20 degrees) of radial about the fitted axis.
+constexpr double kRadialCos = 0.94;
+// Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
+// (the mesh geometry's interference window).
+constexpr double kPressDepthTolerances = 20;
+// A free motion keeps the contact (is a joint motion, not a lift-off) when at least this share of the
+// contact's area slides on itself: its normals within 15 degrees of square to the motion.
+constexpr double kKeepShare = 0.2;
+constexpr double kTangentialSin = 0.26;  // sin(15 degrees)
+
+// Plane patches of a contact that face one way (as seen from link a), merged.
+struct FaceGroup {
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double area = 0;
+};
+
+// Contact triangles of one side of one part pair, split into smooth patches.
+struct Patch {
+  int part = -1;
+  std::vector<std::int32_t> elems;
+  OrientedPoints samples;
+  GaussMap gauss;
+  double area = 0;
+};
+
+// What one pair of links' contact says, before and after trial motion.
+// What the reading of a pair of links decided: a joint of one of three types, or none.
+enum class Outcome { Revolute, Prismatic, Cylindrical, Fixed, Stop, Unresolved };
+
+inline bool is_joint(Outcome o) { return o == Outcome::Revolute || o == Outcome::Prismatic || o == Outcome::Cylindrical; }
+
+inline JointType joint_type(Outcome o) {
+  switch (o) {
+    case Outcome::Prismatic: return JointType::Prismatic;
+    case Outcome::Cylindrical: return JointType::Cylindrical;
+    default: return JointType::Revolute;
+  }
+}
+
+inline const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::Revolute: return "revolute";
+    case Outcome::Prismatic: return "prismatic";
+    case Outcome::Cylindrical: return "cylindrical";
+    case Outcome::Fixed: return "fixed";
+    case Outcome::Stop: return "stop";
+    case Outcome::Unresolved: return "unresolved";
+  }
+  return "?";
+}
+
+struct PairReading {
+  enum Kind { Axis, Ring, Faces, Locked, Stop, Unclear } kind = Unclear;
+  std::string cue;  // cylinder | planes
+  std::string surface;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+  std::optional<double> radius;
+  double rms = 0;
+  double gap = 0;  // how closely the sides sit: median distance of contact vertices from the other surface
+  std::optional<double> sigma_deg;
+  std::optional<double> cue_agreement_deg;
+  bool needs_check = false;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double area = 0;
+  long tris_a = 0, tris_b = 0;        // contact triangles on each link's side
+  int part_a = -1, part_b = -1;       // the part pair with the largest contact area
+  // trial motion: does the motion of link a (in +/- direction) penetrate link b?
+  bool slide_pos = false, slide_neg = false, turn_pos = false, turn_neg = false;
+  Outcome type = Outcome::Unresolved;
+  // The contact's sample positions on each side: where a slide's contact ends follows from them.
+  std::vector<Eigen::Vector3d> contact_a, contact_b;
+  std::string reason;
+  std::string rigid_kind;               // for Fixed: blocked | seated | press
+  std::vector<int> parts_a, parts_b;    // the two links' parts when read
+  std::vector<ExtractResult::Cue> cues;      // every cue read, with its fit
+  std::vector<ExtractResult::Trial> trials;  // every motion tried
+};
+
+class UnionFind {
+ public:
+  explicit UnionFind(std::size_t n) : p_(n) { std::iota(p_.begin(), p_.end(), 0); }
+  int find(int x) {
+    while (p_[static_cast<std::size_t>(x)] != x) x = p_[static_cast<std::size_t>(x)] = p_[static_cast<std::size_t>(p_[static_cast<std::size_t>(x)])];
+    return x;
+  }
+  bool unite(int a, int b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return false;
+    p_[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+    return true;
+  }
+
+ private:
+  std::vector<int> p_;
+};
+
+inline Eigen::Vector3d canonical(Eigen::Vector3d d) {
+  // A direction and its reverse are one axis: make the largest component positive.
+  int k = 0;
+  d.cwiseAbs().maxCoeff(&k);
+  return d[k] < 0 ? Eigen::Vector3d(-d) : d;
+}
+
+inline double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * kDegPerRad;
+}
+
+// Distance of point q from the line (p, d).
+inline double line_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& d, const Eigen::Vector3d& q) {
+  const Eigen::Vector3d v = q - p;
+  return (v - v.dot(d) * d).norm();
+}
+
+class Extractor {
+ public:
+  Extractor(Geometry& g, const ExtractOptions& opt) : g_(g), opt_(opt), uf_(static_cast<std::size_t>(g.part_count())) {
+    tol_ = opt.tolerance > 0 ? opt.tolerance : g.default_tolerance();
+    // Trial motions move contact points one step; points four steps from the other part are tracked.
+    g_.set_reach(4 * opt.step_tolerances * tol_);
+    for (int i = 0; i < g.part_count(); ++i) {
+      info_.push_back(g.part(i));
+      by_name_[info_.back().name] = i;
+      volume_.push_back(g.volume(i));
+    }
+  }
+
+  ExtractResult run();
+
+ private:
+  // ---- links -------------------------------------------------------------------------------------
+  // Why the touching part pairs between links la and lb (about to be one link) are rigid; the first reason
+  // given for a pair stands.
+  void note_rigid(int la, int lb, const std::string& kind, const std::string& reason);
+
+  std::vector<int> parts_of(int link);
+  double link_volume(int link);
+  std::string link_name(int link);
+
+  // Readings for every pair of links in contact, keyed by (link a, link b), a < b (representatives).
+  std::map<std::pair<int, int>, PairReading>& readings();
+  std::string signature(int la, int lb);
+
+  // ---- reading one link pair ---------------------------------------------------------------------
+  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& elems);
+
+  // How closely the two sides of a contact sit: the median distance of each side's contact vertices from
+  // the other part's surface (faceting and clearance both show in it).
+  double surface_gap(const std::vector<const Contact*>& cs);
+
+  // The normal of a flat patch from its positions: the plane through its on-surface samples (least squares,
+  // then again without the samples more than a tolerance off it: a fillet's or chamfer's edge), oriented as
+  // its mean normal. Triangles that lean a little (within the patch angle) tilt the mean normal; they lie
+  // off the plane and do not tilt this one.
+  Eigen::Vector3d flat_normal(const Patch& p) const;
+
+  struct RingFit {
+    Eigen::Vector3d centre, normal;
+    double radius, rms, arc_deg;
+  };
+  // The rings of a flat contact, as one axis: circles on the outlines of its plane patches (either side),
+  // grouped by the axis they share (concentric rims, holes and a second ring along the normal agree);
+  // of the groups holding a rim (a circle over 240 degrees or more), the one with the most support (each
+  // circle counts its arc times its radius, so a screw hole weighs little against a rim) wins.
+  // Best-supported circle first; empty when no outline has a rim.
+  std::vector<RingFit> rings(const std::vector<const Patch*>& planes);
+
+
+  // The smooth patches of both sides of a contact (side 0: part a), cached.
+  const std::array<std::vector<Patch>, 2>& contact_patches(const Contact& c);
+
+  // The chordal error of a cylinder patch's tessellation: its corners lie on the surface, its facets'
+  // centroids sag inside by about 0.89 of the chord's sagitta. The corners' circle (an algebraic fit
+  // across the Gauss map's axis) against the centroids' distances (their 90th percentile). 0 for planes,
+  // and for samples that do not say which positions lie on the surface (point clouds).
+  static double chord_sagitta(const Patch& p);
+  double allowance(int part) const;
+  double allowance(const std::vector<int>& parts) const;
+
+  // How far link a slides along sign * d before its contact with b ends: each face that slides on itself
+  // (a face group, or the cylinder patches) ends where its two sides' sliding surfaces stop overlapping;
+  // the contact ends when faces holding half of the sliding area have ended (a carriage lifted off its
+  // rail still grazes a tall end flange, but its walls have left the rail).
+  double contact_travel(const std::vector<Patch>& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+                        const Eigen::Vector3d& d, int sign);
+
+  // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
+  // degrees; each group with its area-weighted normal and centroid.
+  std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la);
+
+  // Share of the significant patches' area whose surface slides on itself in a slide along d.
+  static double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d);
+  // The same for a turn about the line (point, d): each sample's velocity against its normal.
+  static double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
+
+  // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
+  // part of b the deepest went (or which part of b went deepest into a).
+  struct Probe {
+    double depth = 0;
+    int into = -1;
+    double allowance = 0;  // the tessellations' share of the depth that does not count
+    bool blocked = false;
+  };
+  // Blocked where the increase passes the tolerance plus what the two parts' tessellations allow.
+  Probe probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+
+  // A part's extent along d.
+  double part_extent(int part, const Eigen::Vector3d& d);
+
+  // The blocked trials in words: how deep each went, into which part.
+  static std::string deepest(const std::vector<ExtractResult::Trial>& trials);
+  static std::string fmt3(const Eigen::Vector3d& v);
+
+  PairReading read_pair(int la, int lb, const std::vector<const Contact*>& cs);
+
+  // ---- fasteners ---------------------------------------------------------------------------------
+  // A body of revolution (a bolt, a screw, a rod, a nut, a washer): at least 90 % of its surface faces
+  // along one axis or straight away from it (a hexagon's faces within 31 degrees of radial). Its axis
+  // through the centroid of its surface, and its shape.
+  struct Revolved {
+    bool ok = false;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+    double radius = 0;  // largest distance of its surface from the axis
+    double length = 0;  // extent along the axis
+  };
+  const Revolved& revolved(int part);
+
+  // The same test about a given line (a ring on a shaft: a nut's faces may hold a third of its area each
+  // way, which leaves its own axis undetermined): its surface centroid on the line, and 90 % of its
+  // surface facing along the line or straight away from it.
+  Revolved revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir);
+
+  static bool named_as_fastener(const std::string& name);
+
+  // How part p's side of a contact sits about the line (c, d): plane patches facing along it (with the
+  // way the other part's face looks, +1 or -1 along d), cylinder patches about it (convex: a shaft), and
+  // whether every significant patch is one of those.
+  struct Coaxial {
+    bool all = true;
+    double axial_pos = 0, axial_neg = 0;  // area of the other part's faces looking +d / -d
+    double shaft = 0, bore = 0;           // area of p's convex / concave cylinder patches about the line
+  };
+  // Only faces that the shaft passes through count as pressing (a head's underside, a nut's face): the
+  // shaft [shaft_lo, shaft_hi] along d reaches beyond them on the side they face; a pin's end face on the
+  // floor of its bore faces away from the shaft and holds nothing.
+  Coaxial coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d, double shaft_lo, double shaft_hi);
+
+  // Fasteners hold (MODEL.md): a shaft (a bolt, a screw, a rod) with the rings on it (nuts, washers), all
+  // bodies of revolution about one line, that press the parts they pass through from both sides (or from
+  // one side, held by a thread: the shaft in another part's bore), are rigid with those parts, and so are
+  // they with one another. A stack is a fastener when it clamps two parts or more, or when a headed shaft
+  // carries a nut or washer, or when a name says so; a shaft with shoulders in one bore stays a joint.
+  void fasten_stacks();
+
+  // ---- pins --------------------------------------------------------------------------------------
+  bool merge_pins(Model& m);
+
+  // ---- links held by a face only ----------------------------------------------------------------
+
+  // The root of each group of touching links: a --base part's link, else the largest by volume.
+  std::map<int, int> roots_by_group(std::map<std::pair<int, int>, PairReading>& rs, UnionFind& groups);
+
+  // A link that no joint reaches from its root but that lies on a reached link with a face (a stop
+  // reading: one plane, no axis) is fastened to it: a part held only by a face is bolted there (a
+  // gripper's bar on the gripper). The largest such face goes first, one at a time, as each changes
+  // what the next can reach. Links with a joint of their own keep their faces as stops.
+  bool fasten_floating(Model& m);
+
+  // ---- the model ---------------------------------------------------------------------------------
+  void build_model(Model& m, std::vector<std::string>& warnings);
+
+  ModelJoint joint_of(int parent, int child, const PairReading& r, bool parent_is_a, std::map<int, std::string>& names);
+
+  // ---- limits ------------------------------------------------------------------------------------
+  struct SweepInput {
+    std::size_t joint;                                // index in the model's joints
+    int child, parent;                                // links
+    const std::vector<Eigen::Vector3d>* child_contact;  // the contact's samples on the child's side
+    const std::vector<Eigen::Vector3d>* parent_contact;
+  };
+
+  // Positions of every element of a part (cached), for lever arms and thicknesses.
+  const OrientedPoints& all_samples(int part);
+
+  // How far along d the surface that slides on the contact reaches on one side: the samples of the side's
+  // parts that lie on the contact's cross-section (within the tolerance of a contact sample's position
+  // across d) and face across d. A bar longer than its channel slides on its whole length.
+  std::pair<double, double> sliding_extent(const std::vector<int>& parts, const std::vector<Eigen::Vector3d>& contact,
+                                           const Eigen::Vector3d& d);
+
+  // A part's bounding box (cached).
+  const Eigen::AlignedBox3d& part_box(int part);
+
+  // The smallest extent of a part's principal box: how thin a wall of it can be at most.
+  double thickness(int part);
+
+  // Every joint's motion swept both ways (MODEL.md "limits"): the child link and everything beyond it move,
+  // every other part is an obstacle.
+  void sweep_limits(Model& m);
+
+  Geometry& g_;
+  ExtractOptions opt_;
+  std::vector<SweepInput> sweeps_;
+  std::map<int, OrientedPoints> all_samples_;
+  std::map<int, double> thickness_;
+  std::map<int, Eigen::AlignedBox3d> part_box_;
+  std::vector<ExtractResult::Sweep> sweep_log_;
+  std::vector<PartInfo> info_;
+  UnionFind uf_;
+  double tol_ = 0;
+  std::map<std::string, int> by_name_;
+  std::vector<double> volume_;
+  std::set<int> base_;
+  std::set<int> clamp_links_;
+  std::map<int, Revolved> revolved_;
+  std::vector<std::string> fastener_log_;
+  std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
+  std::map<std::pair<int, int>, Contact> contacts_;
+  std::map<std::string, PairReading> cache_;
+  std::map<std::pair<int, int>, PairReading> current_;
+  std::map<std::pair<int, int>, std::array<std::vector<Patch>, 2>> patch_cache_;
+  std::map<int, double> sagitta_;  // each part's chordal error on its curved contact surfaces
+};
+
+}  // namespace kx::fit::detail

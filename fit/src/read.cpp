@@ -1,0 +1,691 @@
+// Reading one pair of links: smooth patches, the cues they give (a cylinder, flat rings, face groups),
+// the trial motions and what they decide (MODEL.md, "Reading the geometry").
+#include "extractor.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+namespace kx::fit::detail {
+
+std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>& elems) {
+  // Region growing over neighbouring elements, while their normals stay within patch_angle.
+  const double cos_limit = std::cos(opt_.patch_angle_deg * kRadPerDeg);
+  const auto nb = g_.adjacency(part, elems);
+  std::vector<Eigen::Vector3d> nrm(elems.size());
+  for (std::size_t i = 0; i < elems.size(); ++i) nrm[i] = g_.normal(part, elems[i]);
+  std::vector<int> label(elems.size(), -1);
+  std::vector<Patch> out;
+  for (std::size_t s = 0; s < elems.size(); ++s) {
+    if (label[s] >= 0) continue;
+    Patch pt;
+    pt.part = part;
+    std::vector<std::size_t> stack{s};
+    label[s] = static_cast<int>(out.size());
+    while (!stack.empty()) {
+      const std::size_t i = stack.back();
+      stack.pop_back();
+      pt.elems.push_back(elems[i]);
+      for (std::size_t j : nb[i])
+        if (label[j] < 0 && nrm[i].dot(nrm[j]) >= cos_limit) {
+          label[j] = label[s];
+          stack.push_back(j);
+        }
+    }
+    std::sort(pt.elems.begin(), pt.elems.end());
+    pt.samples = g_.samples(part, pt.elems);
+    pt.area = g_.area(part, pt.elems);
+    pt.gauss = gauss_map(pt.samples);
+    out.push_back(std::move(pt));
+  }
+  return out;
+}
+
+double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
+  std::vector<double> d;
+  for (const Contact* c : cs)
+    for (int side = 0; side < 2; ++side) {
+      const int from = side ? c->b : c->a, to = side ? c->a : c->b;
+      const OrientedPoints s = g_.samples(from, side ? c->elems_b : c->elems_a);
+      for (std::size_t i = 0; i < s.size(); ++i)
+        if (s.on_surface.empty() || s.on_surface[i]) d.push_back(g_.distance(to, s.p[i], 2 * tol_));
+    }
+  if (d.empty()) return 0;
+  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
+  return d[d.size() / 2];
+}
+
+Eigen::Vector3d Extractor::flat_normal(const Patch& p) const {
+  const OrientedPoints& s = p.samples;
+  Eigen::Vector3d n = p.gauss.direction;
+  std::vector<char> keep(s.size(), 1);
+  for (std::size_t k = 0; k < s.size(); ++k) keep[k] = s.on_surface.empty() || s.on_surface[k];
+  for (int round = 0; round < 3; ++round) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    double W = 0;
+    for (std::size_t k = 0; k < s.size(); ++k)
+      if (keep[k]) c += s.w[k] * s.p[k], W += s.w[k];
+    if (!(W > 0)) return p.gauss.direction;
+    c /= W;
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    std::size_t used = 0;
+    for (std::size_t k = 0; k < s.size(); ++k)
+      if (keep[k]) C += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose(), ++used;
+    if (used < 6) return p.gauss.direction;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+    // Collinear samples (a strip one triangle wide) leave the plane undetermined.
+    if (es.eigenvalues()[1] <= 1e-6 * es.eigenvalues()[2]) return p.gauss.direction;
+    n = es.eigenvectors().col(0);
+    if (n.dot(p.gauss.direction) < 0) n = -n;
+    if (angle_deg(n, p.gauss.direction) > 10) return p.gauss.direction;
+    bool changed = false;
+    for (std::size_t k = 0; k < s.size(); ++k) {
+      const bool on = (s.on_surface.empty() || s.on_surface[k]) && std::abs((s.p[k] - c).dot(n)) <= tol_;
+      changed |= static_cast<bool>(keep[k]) != on;
+      keep[k] = on;
+    }
+    if (!changed) break;
+  }
+  return n;
+}
+
+std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>& planes) {
+  std::vector<RingFit> found;
+  for (const Patch* p : planes) {
+    const Eigen::Vector3d normal = flat_normal(*p);
+    for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
+      if (pts.size() < 12) continue;
+      for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
+        // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
+        // bar, half a circle, is not a rim), on a good part of its loop.
+        // Circles over less (down to half) only corroborate a rim on the same axis.
+        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
+          continue;
+        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg});
+      }
+    }
+  }
+  // Group by axis: parallel normals, centres on one line along them.
+  std::vector<std::vector<RingFit>> groups;
+  for (const auto& f : found) {
+    bool placed = false;
+    for (auto& g : groups) {
+      const RingFit& h = g.front();
+      if (angle_deg(f.normal, h.normal) < 2 && line_distance(h.centre, h.normal, f.centre) <= std::max(tol_, 0.01 * h.radius)) {
+        g.push_back(f);
+        placed = true;
+        break;
+      }
+    }
+    if (!placed) groups.push_back({f});
+  }
+  auto support = [](const std::vector<RingFit>& g) {
+    double s = 0;
+    for (const auto& f : g) s += f.arc_deg / 360.0 * f.radius;
+    return s;
+  };
+  std::vector<RingFit> best;
+  for (auto& g : groups) {
+    const bool rim = std::any_of(g.begin(), g.end(), [](const RingFit& f) { return f.arc_deg >= 240; });
+    if (rim && (best.empty() || support(g) > support(best))) best = g;
+  }
+  std::sort(best.begin(), best.end(), [](const RingFit& x, const RingFit& y) {
+    return x.arc_deg * x.radius > y.arc_deg * y.radius;
+  });
+  return best;
+}
+
+const std::array<std::vector<Patch>, 2>& Extractor::contact_patches(const Contact& c) {
+  const std::pair<int, int> key{c.a, c.b};
+  auto it = patch_cache_.find(key);
+  if (it == patch_cache_.end()) it = patch_cache_.emplace(key, std::array<std::vector<Patch>, 2>{patches(c.a, c.elems_a), patches(c.b, c.elems_b)}).first;
+  return it->second;
+}
+
+double Extractor::chord_sagitta(const Patch& p) {
+  if (p.gauss.kind != SurfaceKind::Cylinder || p.samples.on_surface.empty()) return 0;
+  const Eigen::Vector3d d = p.gauss.direction.normalized();
+  Eigen::Vector3d u = d.unitOrthogonal(), v = d.cross(u);
+  Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d o = p.samples.p.front();
+  std::size_t corners = 0;
+  for (std::size_t k = 0; k < p.samples.size(); ++k) {
+    if (!p.samples.on_surface[k]) continue;
+    const Eigen::Vector3d q = p.samples.p[k] - o;
+    const double x = q.dot(u), y = q.dot(v);
+    const Eigen::Vector3d row(x, y, 1);
+    AtA += row * row.transpose();
+    Atb -= row * (x * x + y * y);
+    ++corners;
+  }
+  if (corners < 6 || std::abs(AtA.determinant()) < 1e-300) return 0;
+  const Eigen::Vector3d D = AtA.ldlt().solve(Atb);
+  const double cx = -D[0] / 2, cy = -D[1] / 2, rr = cx * cx + cy * cy - D[2];
+  if (!(rr > 0)) return 0;
+  const double r = std::sqrt(rr);
+  std::vector<double> sag;
+  for (std::size_t k = 0; k < p.samples.size(); ++k) {
+    if (p.samples.on_surface[k]) continue;
+    const Eigen::Vector3d q = p.samples.p[k] - o;
+    const double x = q.dot(u) - cx, y = q.dot(v) - cy;
+    sag.push_back(std::abs(r - std::hypot(x, y)) / 0.89);
+  }
+  if (sag.empty()) return 0;
+  const std::size_t at = std::min(sag.size() - 1, static_cast<std::size_t>(0.9 * static_cast<double>(sag.size())));
+  std::nth_element(sag.begin(), sag.begin() + static_cast<long>(at), sag.end());
+  return std::min(sag[at], 0.05 * r);  // a patch that is no cylinder says nothing
+}
+
+double Extractor::allowance(int part) const {
+  auto it = sagitta_.find(part);
+  return it == sagitta_.end() ? 0.0 : it->second;
+}
+
+double Extractor::allowance(const std::vector<int>& parts) const {
+  double e = 0;
+  for (int p : parts) e = std::max(e, allowance(p));
+  return e;
+}
+
+double Extractor::contact_travel(const std::vector<Patch>& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+                      const Eigen::Vector3d& d, int sign) {
+  struct Face { Eigen::Vector3d n; bool cylinder; std::vector<Eigen::Vector3d> a, b; double area = 0; };
+  std::vector<Face> faces;
+  for (const Patch& p : all) {
+    if (p.area < significant) continue;
+    const bool in_a = uf_.find(p.part) == la;
+    const bool cyl = p.gauss.kind == SurfaceKind::Cylinder;
+    if (cyl ? angle_deg(p.gauss.direction, d) > 10 : std::abs(p.gauss.direction.dot(d)) > kTangentialSin) continue;
+    const Eigen::Vector3d n = cyl ? canonical(p.gauss.direction) : (in_a ? p.gauss.direction : Eigen::Vector3d(-p.gauss.direction));
+    std::size_t f = 0;
+    for (; f < faces.size(); ++f)
+      if (faces[f].cylinder == cyl && faces[f].n.dot(n) > std::cos(10 * kRadPerDeg)) break;
+    if (f == faces.size()) faces.push_back({n, cyl, {}, {}, 0});
+    auto& to = in_a ? faces[f].a : faces[f].b;
+    to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+    faces[f].area += p.area;
+  }
+  std::vector<std::pair<double, double>> ends;  // (travel, area)
+  double total = 0;
+  for (const Face& f : faces) {
+    if (f.a.empty() || f.b.empty()) continue;
+    const auto [alo, ahi] = sliding_extent(A, f.a, d);
+    const auto [blo, bhi] = sliding_extent(B, f.b, d);
+    ends.push_back({std::max(0.0, sign > 0 ? bhi - alo : ahi - blo), f.area});
+    total += f.area;
+  }
+  if (ends.empty()) return 0;
+  std::sort(ends.begin(), ends.end());
+  double acc = 0;
+  for (const auto& [t, w] : ends)
+    if ((acc += w) >= 0.5 * total) return t;
+  return ends.back().first;
+}
+
+std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& planes, int la) {
+  std::vector<FaceGroup> gs;
+  std::vector<Eigen::Vector3d> sum_n, sum_c;
+  for (const Patch* p : planes) {
+    const Eigen::Vector3d n = uf_.find(p->part) == la ? p->gauss.direction : Eigen::Vector3d(-p->gauss.direction);
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    double w = 0;
+    for (std::size_t k = 0; k < p->samples.size(); ++k) c += p->samples.w[k] * p->samples.p[k], w += p->samples.w[k];
+    if (w > 0) c /= w;
+    std::size_t g = 0;
+    for (; g < gs.size(); ++g)
+      if (gs[g].normal.dot(n) > std::cos(10 * kRadPerDeg)) break;  // facing the same way, not opposite
+    if (g == gs.size()) {
+      gs.push_back({n, c, 0});
+      sum_n.push_back(Eigen::Vector3d::Zero());
+      sum_c.push_back(Eigen::Vector3d::Zero());
+    }
+    sum_n[g] += p->area * n;
+    sum_c[g] += p->area * c;
+    gs[g].area += p->area;
+  }
+  for (std::size_t g = 0; g < gs.size(); ++g) {
+    if (sum_n[g].norm() > 0) gs[g].normal = sum_n[g].normalized();
+    if (gs[g].area > 0) gs[g].centroid = sum_c[g] / gs[g].area;
+  }
+  return gs;
+}
+
+double Extractor::keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d) {
+  double keep = 0, total = 0;
+  for (const Patch& p : all) {
+    if (p.area < significant) continue;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      total += p.samples.w[k];
+      if (std::abs(p.samples.n[k].dot(d)) <= kTangentialSin) keep += p.samples.w[k];
+    }
+  }
+  return total > 0 ? keep / total : 0;
+}
+
+double Extractor::keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+  double keep = 0, total = 0;
+  for (const Patch& p : all) {
+    if (p.area < significant) continue;
+    for (std::size_t k = 0; k < p.samples.size(); ++k) {
+      total += p.samples.w[k];
+      const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
+      if (std::abs(p.samples.n[k].dot(v)) <= kTangentialSin * v.norm()) keep += p.samples.w[k];
+    }
+  }
+  return total > 0 ? keep / total : 0;
+}
+
+Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Probe pr;
+  double excess = -INFINITY;
+  for (int p : moving)
+    for (int q : obstacles) {
+      const double allow = allowance(p) + allowance(q);
+      const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow);
+      if (d - allow > excess) excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
+      if (excess > tol_) {  // blocked: no need for the deepest point
+        pr.blocked = true;
+        return pr;
+      }
+    }
+  return pr;
+}
+
+double Extractor::part_extent(int part, const Eigen::Vector3d& d) {
+  double lo = INFINITY, hi = -INFINITY;
+  for (const auto& x : all_samples(part).p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+  return hi > lo ? hi - lo : 0.0;
+}
+
+std::string Extractor::deepest(const std::vector<ExtractResult::Trial>& trials) {
+  std::ostringstream s;
+  bool first = true;
+  for (const auto& t : trials) {
+    if (!t.blocked) continue;
+    if (!first) s << "; ";
+    first = false;
+    s << t.motion << (t.sign > 0 ? " +" : " -") << " along (" << fmt3(t.direction) << ") goes " << t.depth << " deeper into " << t.into;
+  }
+  return first ? std::string("no motion tried was free") : s.str();
+}
+
+std::string Extractor::fmt3(const Eigen::Vector3d& v) {
+  char b[96];
+  std::snprintf(b, sizeof b, "%.3f, %.3f, %.3f", v.x(), v.y(), v.z());
+  return b;
+}
+
+PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact*>& cs) {
+  PairReading r;
+  const std::vector<int> A = parts_of(la), B = parts_of(lb);
+  r.parts_a = A;
+  r.parts_b = B;
+  std::vector<Patch> all;
+  double best_area = -1;
+  Eigen::Vector3d wc = Eigen::Vector3d::Zero();
+  for (const Contact* c : cs) {
+    // Orient each part pair so that side "a" is in link la.
+    const bool a_in_la = uf_.find(c->a) == la;
+    const int pa = a_in_la ? c->a : c->b, pb = a_in_la ? c->b : c->a;
+    const auto& ta = a_in_la ? c->elems_a : c->elems_b;
+    const auto& tb = a_in_la ? c->elems_b : c->elems_a;
+    r.tris_a += static_cast<long>(ta.size());
+    r.tris_b += static_cast<long>(tb.size());
+    r.area += c->area;
+    wc += c->area * c->centroid;
+    if (c->area > best_area) {
+      best_area = c->area;
+      r.part_a = pa;
+      r.part_b = pb;
+    }
+    const auto& pc = contact_patches(*c);
+    for (const auto& p : pc[a_in_la ? 0 : 1]) all.push_back(p);
+    for (const auto& p : pc[a_in_la ? 1 : 0]) all.push_back(p);
+  }
+  r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
+  // Pressed together: where a good share of the contact is interference (faces passed each other by more than
+  // the tolerance), the two are fitted into one another and rigid; trial motions from an overlap
+  // that deep would say nothing.
+  double overlap = 0;
+  for (const Contact* c : cs) overlap += c->overlap_area;
+  if (overlap > 0 && overlap >= kPressedShare * r.area) {
+    std::ostringstream why;
+    why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
+    r.type = Outcome::Fixed;
+    r.rigid_kind = "press";
+    r.reason = why.str();
+    r.surface = "mixed";
+    return r;
+  }
+
+  // Surface kind of the contact: what its significant patches are.
+  const double significant = 0.02 * r.area;
+  std::set<std::string> kinds;
+  std::vector<const Patch*> cyl, planes;
+  for (const auto& p : all) {
+    if (p.area < significant) continue;
+    kinds.insert(to_string(p.gauss.kind));
+    if (p.gauss.kind == SurfaceKind::Cylinder) cyl.push_back(&p);
+    if (p.gauss.kind == SurfaceKind::Plane) planes.push_back(&p);
+  }
+  r.surface = kinds.size() == 1 ? *kinds.begin() : "mixed";
+  if (kinds.size() == 2 && kinds.count("cylinder") && kinds.count("plane")) r.surface = "cylinder";  // thrust faces beside a bearing
+
+  // One plane (all plane patches parallel: a face, or the two cheeks of a bracket) and how much of the
+  // contact it is.
+  bool one_plane = !planes.empty();
+  for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
+  // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
+  // beside it gives the axis as the line through both centres.
+  auto read_rings = [&](const std::vector<RingFit>& rs) {
+    r.kind = PairReading::Ring;
+    r.surface = "plane";
+    r.cue = "ring";
+    r.direction = rs[0].normal;
+    r.point = rs[0].centre;
+    r.radius = rs[0].radius;
+    r.rms = rs[0].rms;
+    r.needs_check = true;
+    // The two rings of the group furthest apart along the axis: a second ring beside the first.
+    double lo = 0, hi = 0;
+    std::size_t ilo = 0, ihi = 0;
+    for (std::size_t k = 0; k < rs.size(); ++k) {
+      const double at = (rs[k].centre - rs[0].centre).dot(rs[0].normal);
+      if (at < lo) lo = at, ilo = k;
+      if (at > hi) hi = at, ihi = k;
+    }
+    if (ilo != ihi) {
+      const Eigen::Vector3d d = rs[ihi].centre - rs[ilo].centre;
+      const double agree = angle_deg(d, rs[0].normal);
+      if (d.norm() > 2 * rs[0].radius && agree < 2.0) {
+        r.cue = "two_rings";
+        r.direction = canonical(d.normalized());
+        r.cue_agreement_deg = agree;
+        r.needs_check = false;
+      }
+    }
+    r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
+  };
+  // Mostly flat (a servo horn with short walls beside it, or a stop face): the rims of the main plane
+  // give the axis, walls only corroborate it.
+  std::vector<const Patch*> main_planes;
+  double main_area = 0, all_area = 0;
+  if (!planes.empty()) {
+    const Patch* big = *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
+    for (const Patch* p : planes)
+      if (angle_deg(p->gauss.direction, big->gauss.direction) < 10) main_planes.push_back(p), main_area += p->area;
+  }
+  for (const auto& p : all)
+    if (p.area >= significant) all_area += p.area;
+  // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
+  // collars); short walls over part of the arc (bosses in non-round holes) do not.
+  const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [](const Patch* p) { return p->gauss.arc_deg >= 240; });
+  if (!main_planes.empty() && !full_wall && (!cyl.empty() || !one_plane) && main_area >= 0.75 * all_area) {
+    const auto rs = rings(main_planes);
+    if (!rs.empty()) {
+      read_rings(rs);
+      if (!cyl.empty()) {
+        const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+        r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(wall->gauss.direction, r.direction));
+      }
+    }
+  }
+  if (r.kind == PairReading::Unclear && !cyl.empty()) {
+    // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
+    const Patch* ref = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+    std::optional<CylinderFit> best;
+    for (int side = 0; side < 2; ++side) {
+      OrientedPoints s;
+      for (const Patch* p : cyl) {
+        const bool in_a = uf_.find(p->part) == la;
+        if (in_a != (side == 0) || angle_deg(p->gauss.direction, ref->gauss.direction) > opt_.coaxial_deg) continue;
+        append(s, p->samples);
+      }
+      if (s.size() < 6) continue;
+      CylinderFit f = fit_cylinder(s, ref->gauss.direction);
+      if (f.ok) {
+        // Samples whose normal is not radial about the fitted axis are not on the cylinder (a D-shaft's
+        // flat that a patch of estimated normals ran into): fit again without them.
+        OrientedPoints on;
+        for (std::size_t k = 0; k < s.size(); ++k) {
+          const Eigen::Vector3d v = s.p[k] - f.point;
+          const Eigen::Vector3d radial = v - v.dot(f.direction) * f.direction;
+          if (radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= kRadialCos) {
+            on.p.push_back(s.p[k]);
+            on.n.push_back(s.n[k]);
+            on.w.push_back(s.w[k]);
+            if (!s.on_surface.empty()) on.on_surface.push_back(s.on_surface[k]);
+          }
+        }
+        if (on.size() >= 6 && on.size() < s.size()) {
+          const CylinderFit g = fit_cylinder(on, f.direction);
+          if (g.ok) f = g;
+        }
+      }
+      if (f.ok && (!best || f.rms < best->rms)) best = f;
+    }
+    if (best) {
+      r.kind = PairReading::Axis;
+      r.cue = "cylinder";
+      r.direction = canonical(best->direction);
+      r.point = best->point + (r.centroid - best->point).dot(r.direction) * r.direction;
+      r.radius = best->radius;
+      r.rms = best->rms;
+      r.gap = surface_gap(cs);
+      if (std::isfinite(best->direction_sigma_deg)) r.sigma_deg = best->direction_sigma_deg;
+    }
+  }
+  if (r.kind == PairReading::Unclear && !planes.empty()) {
+    const auto rs = one_plane ? rings(planes) : std::vector<RingFit>{};
+    if (one_plane && !rs.empty()) {
+      read_rings(rs);
+    } else if (one_plane) {
+      r.kind = PairReading::Stop;
+    } else {
+      r.kind = PairReading::Faces;
+      r.surface = "plane";
+      r.cue = "planes";
+      r.point = r.centroid;
+    }
+  }
+  {
+    const std::set<int> side_a(A.begin(), A.end());
+    for (const Patch& p : all) {
+      auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
+      to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+    }
+  }
+  // The cues, for `explain`.
+  if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
+    r.cues.push_back({r.cue, r.point, r.direction, r.radius, r.rms, r.area, ""});
+  const std::vector<FaceGroup> groups = face_groups(planes, la);
+  for (const FaceGroup& fg : groups) r.cues.push_back({"plane", fg.centroid, fg.normal, std::nullopt, 0, fg.area, "a face group"});
+
+  // The trial step: a few tolerances, and at least twice the depth that counts as blocked between these
+  // links, so that a face met head-on is not missed where coarse tessellations raise that depth.
+  const double step = std::max(opt_.step_tolerances * tol_, 2 * (tol_ + allowance(A) + allowance(B)));
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  // A small motion of link a, tried against link b, logged.
+  auto try_motion = [&](bool turn, int sign, const Eigen::Vector3d& p, const Eigen::Vector3d& d, double amount) -> ExtractResult::Trial& {
+    ExtractResult::Trial tr;
+    tr.motion = turn ? "turn" : "slide";
+    tr.sign = sign;
+    tr.point = p;
+    tr.direction = d;
+    tr.step = amount;
+    Eigen::Matrix3d R = I;
+    Eigen::Vector3d t = sign * amount * d;
+    if (turn) {
+      R = Eigen::AngleAxisd(sign * amount, d).toRotationMatrix();
+      t = p - R * p;
+    }
+    const Probe pr = probe(A, B, R, t);
+    tr.depth = pr.depth;
+    tr.allowance = pr.allowance;
+    tr.blocked = pr.blocked;
+    if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
+    tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
+    tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
+    r.trials.push_back(tr);
+    return r.trials.back();
+  };
+  // A free slide that keeps the contact: does it only pull a off or out of b (MODEL.md, "Pulling off is no
+  // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
+  auto pulls_off = [&](ExtractResult::Trial& tr) {
+    const Eigen::Vector3d d = tr.direction.normalized();
+    const double travel = contact_travel(all, significant, la, A, B, d, tr.sign);
+    tr.travel = travel;
+    const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
+    if (travel > shorter + 2 * tol_) return false;
+    detail::Motion mo;
+    mo.direction = d;
+    detail::SweepOptions so;
+    so.tolerance = tol_ + allowance(A) + allowance(B);
+    so.range = travel;
+    so.range_is_contact_end = true;
+    so.precision = 0.05 * tol_;
+    double thin = INFINITY;
+    for (int q : A) thin = std::min(thin, thickness(q));
+    for (int q : B) thin = std::min(thin, thickness(q));
+    so.step = std::max({step, 0.5 * (std::isfinite(thin) ? thin : 0.0), travel / opt_.limit_max_steps});
+    std::vector<std::string> names;
+    for (const auto& pi : info_) names.push_back(pi.name);
+    g_.set_reach(travel + 4 * step);
+    const detail::SweepSide side = detail::sweep(g_, A, B, mo, tr.sign, so, names);
+    g_.set_reach(4 * step);
+    const bool stop_first = side.limit && side.reason != "contact ends" && *side.limit < travel - 2 * tol_;
+    if (stop_first) return false;
+    tr.verdict = "pulls off";
+    return true;
+  };
+  auto side_word = [](bool pos, bool neg) { return pos && neg ? "blocked" : (pos || neg ? "free one way" : "free"); };
+  // Turns both ways about the axis, by the angle that moves the farthest contact point one step.
+  auto try_turn = [&] {
+    double rmax = 0;
+    for (const auto& p : all)
+      for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+    const double angle = step / std::max(rmax, step);
+    r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
+    r.turn_neg = try_motion(true, -1, r.point, r.direction, angle).blocked;
+  };
+  switch (r.kind) {
+    case PairReading::Axis: {
+      // A slide that only pulls the part off its shaft or out of its bore is no joint motion.
+      bool slide_joint = false, pulled = false;
+      for (int sign : {+1, -1}) {
+        ExtractResult::Trial& tr = try_motion(false, sign, r.point, r.direction, step);
+        (sign > 0 ? r.slide_pos : r.slide_neg) = tr.blocked;
+        if (tr.blocked) continue;
+        if (pulls_off(r.trials.back())) pulled = true;
+        else slide_joint = true;
+      }
+      try_turn();
+      const bool turn = r.turn_pos && r.turn_neg;
+      const bool slide = !slide_joint;
+      r.type = slide ? (turn ? Outcome::Fixed : Outcome::Revolute) : (turn ? Outcome::Prismatic : Outcome::Cylindrical);
+      r.reason = std::string("cylinder axis; slide ") + (pulled && !slide_joint ? "only pulls it off" : side_word(r.slide_pos, r.slide_neg)) +
+                 ", turn " + side_word(r.turn_pos, r.turn_neg);
+      if (r.type == Outcome::Fixed) {
+        r.rigid_kind = pulled ? "seated" : "blocked";
+        if (pulled) {
+          r.reason = "seated: on its cylinder axis the turn is blocked and the only free slide pulls it out within the shorter part's extent; "
+                     "rigid (needs check: screws and press fits are seldom modelled)";
+        } else {
+          r.reason = "cylinder axis; every slide and turn blocked (" + deepest(r.trials) + ")";
+        }
+      }
+      break;
+    }
+    case PairReading::Ring: {
+      // Lift-off and in-plane slip do not count (the holding shaft is seldom modelled): the turn decides.
+      try_turn();
+      r.slide_pos = r.slide_neg = true;
+      r.type = (r.turn_pos && r.turn_neg) ? Outcome::Fixed : Outcome::Revolute;
+      r.reason = std::string(r.cue == "two_rings" ? "two flat rings" : "a flat ring") + " read as a bearing; turn " + side_word(r.turn_pos, r.turn_neg);
+      if (r.type == Outcome::Fixed) {
+        r.rigid_kind = "blocked";
+        r.reason += " (" + deepest(r.trials) + ")";
+      }
+      break;
+    }
+    case PairReading::Faces: {
+      // Faces in several directions (MODEL.md): each line along which two face groups meet is a candidate
+      // slide, tried both ways. A turn about such a line moves both faces across themselves, so it can
+      // only lift off or penetrate: it is no candidate.
+      std::vector<Eigen::Vector3d> lines;
+      for (std::size_t i = 0; i < groups.size(); ++i)
+        for (std::size_t k = i + 1; k < groups.size(); ++k) {
+          const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
+          if (c.norm() < std::sin(20 * kRadPerDeg)) continue;  // parallel faces meet nowhere
+          const Eigen::Vector3d d = canonical(c.normalized());
+          bool known = false;
+          for (const auto& e : lines) known |= angle_deg(e, d) < 3;
+          if (!known) lines.push_back(d);
+        }
+      std::vector<std::size_t> joint_lines;
+      std::vector<std::array<bool, 2>> blocked_sides;
+      bool pulled = false;
+      for (std::size_t li = 0; li < lines.size(); ++li) {
+        bool joint = false;
+        std::array<bool, 2> bl{false, false};
+        for (int sign : {+1, -1}) {
+          ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, lines[li], step);
+          bl[sign > 0 ? 0 : 1] = tr.blocked;
+          if (tr.blocked || tr.keeps < kKeepShare) continue;
+          if (pulls_off(r.trials.back())) pulled = true;
+          else joint = true;
+        }
+        blocked_sides.push_back(bl);
+        if (joint) joint_lines.push_back(li);
+      }
+      std::ostringstream why;
+      why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
+      if (joint_lines.size() == 1) {
+        const std::size_t li = joint_lines.front();
+        r.direction = lines[li];
+        r.slide_pos = blocked_sides[li][0];
+        r.slide_neg = blocked_sides[li][1];
+        r.turn_pos = r.turn_neg = true;  // faces across the line hold the turn
+        r.type = Outcome::Prismatic;
+        why << "; the slide along their common line is " << side_word(r.slide_pos, r.slide_neg) << " and keeps the contact";
+      } else if (joint_lines.size() > 1) {
+        r.type = Outcome::Unresolved;
+        why << ": slides along " << joint_lines.size() << " lines keep the contact (a planar joint?)";
+      } else if (lines.empty()) {
+        // Only parallel faces (a plate between two faces): no line; rigid only if no principal motion is free.
+        Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+        for (const Patch* p : planes) M += p->area * p->gauss.direction * p->gauss.direction.transpose();
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+        bool all_blocked = true;
+        for (int k = 0; k < 3 && all_blocked; ++k) {
+          const Eigen::Vector3d d = es.eigenvectors().col(k);
+          all_blocked = try_motion(false, +1, r.centroid, d, step).blocked && try_motion(false, -1, r.centroid, d, step).blocked &&
+                        try_motion(true, +1, r.centroid, d, step / 10.0).blocked && try_motion(true, -1, r.centroid, d, step / 10.0).blocked;
+        }
+        r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
+        if (all_blocked) r.rigid_kind = "blocked";
+        why << (all_blocked ? ": faces facing every way hold every motion" : ": parallel faces with no common line; a motion along them is free");
+      } else {
+        r.type = Outcome::Fixed;
+        r.rigid_kind = pulled ? "seated" : "blocked";
+        if (pulled) why << "; the only free slide pulls it out within the shorter part's extent: seated, rigid (needs check: screws and press fits are seldom modelled)";
+        else why << "; every candidate slide is blocked or lifts off (" << deepest(r.trials) << ")";
+      }
+      r.reason = why.str();
+      break;
+    }
+    case PairReading::Locked:
+      break;
+    case PairReading::Stop:
+      r.type = Outcome::Stop;
+      r.reason = "one plane: blocks one direction and defines no axis";
+      break;
+    case PairReading::Unclear:
+      r.type = Outcome::Unresolved;
+      r.reason = "contact has no cylinder or plane patch large enough to read an axis";
+      break;
+  }
+  return r;
+}
+
+}  // namespace kx::fit::detail
