@@ -32,7 +32,7 @@ target_link_libraries(model_test PRIVATE kx::model kx::synth)
 kx_add_test(synth_test synth/synth_test.cpp)
 target_link_libraries(synth_test PRIVATE kx::synth kx::gpu)
 
-kx_add_test(export_test export/urdf_test.cpp)
+kx_add_test(export_test export/urdf_test.cpp export/tree_test.cpp)
 target_link_libraries(export_test PRIVATE kx::export kx::synth kx::fit)
 kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp)
 add_dependencies(cli_test kinex)

@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -93,8 +94,8 @@ struct XLink {
   int visuals = 0, collisions = 0;
   bool inertial = false;
   double mass = 0;
-  Vec3 com{0, 0, 0}, inertia{0, 0, 0};
-  bool off_diagonal_zero = false;
+  Vec3 com{0, 0, 0}, inertia{0, 0, 0};  ///< com, and the diagonal of the tensor
+  Eigen::Matrix3d tensor = Eigen::Matrix3d::Zero();
 };
 
 struct XJoint {
@@ -163,8 +164,9 @@ Urdf parse(const std::string& path) {
       l.mass = std::stod(attribute(ib, "mass", "value").value());
       l.inertia = {std::stod(attribute(ib, "inertia", "ixx").value()), std::stod(attribute(ib, "inertia", "iyy").value()),
                    std::stod(attribute(ib, "inertia", "izz").value())};
-      l.off_diagonal_zero = attribute(ib, "inertia", "ixy") == "0" && attribute(ib, "inertia", "ixz") == "0" &&
-                            attribute(ib, "inertia", "iyz") == "0";
+      const double ixy = std::stod(attribute(ib, "inertia", "ixy").value()), ixz = std::stod(attribute(ib, "inertia", "ixz").value()),
+                   iyz = std::stod(attribute(ib, "inertia", "iyz").value());
+      l.tensor << l.inertia[0], ixy, ixz, ixy, l.inertia[1], iyz, ixz, iyz, l.inertia[2];
     }
     u.links.push_back(l);
   }
@@ -417,11 +419,10 @@ void expect_matches(const kx::Model& m, const kx::Assembly& a, const std::string
     SCOPED_TRACE(l.name);
     EXPECT_TRUE(l.inertial);
     EXPECT_GT(l.mass, 0);
-    EXPECT_TRUE(l.off_diagonal_zero);
-    for (int k = 0; k < 3; ++k) EXPECT_GT(l.inertia[k], 0);
-    EXPECT_GE(l.inertia[0] + l.inertia[1], l.inertia[2]);
-    EXPECT_GE(l.inertia[1] + l.inertia[2], l.inertia[0]);
-    EXPECT_GE(l.inertia[0] + l.inertia[2], l.inertia[1]);
+    // A physical tensor: principal moments positive and within the triangle inequality.
+    const Vec3 pm = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(l.tensor).eigenvalues();
+    for (int k = 0; k < 3; ++k) EXPECT_GT(pm[k], 0);
+    EXPECT_GE(pm[0] + pm[1], pm[2]);
   }
 
   if (have_check_urdf()) {
@@ -485,7 +486,7 @@ TEST(Urdf, CylindricalIsPrismaticIntoASlideLinkThenContinuous) {
     EXPECT_NEAR(*slide->lower, -diag, 1e-15);
     EXPECT_NEAR(*slide->upper, diag, 1e-15);
     ASSERT_EQ(r.warnings.size(), 1u);
-    EXPECT_NE(r.warnings[0].find("joint 'tube__rod': no measured travel; URDF limit set to"), std::string::npos) << r.warnings[0];
+    EXPECT_NE(r.warnings[0].find("joint 'tube__rod': no measured travel; limit set to"), std::string::npos) << r.warnings[0];
     const XLink* added = u.link("rod__slide");
     ASSERT_NE(added, nullptr);
     EXPECT_EQ(added->visuals, 0);
@@ -522,7 +523,7 @@ TEST(Urdf, PrismaticWithoutLimitsWarnsAndSpansTheDiagonal) {
 
   kx::UrdfResult r = kx::write_urdf(s.truth, s.assembly, path);
   ASSERT_EQ(r.warnings.size(), 1u);
-  EXPECT_EQ(r.warnings[0].rfind("joint 'channel__bar': no measured travel; URDF limit set to", 0), 0u) << r.warnings[0];
+  EXPECT_EQ(r.warnings[0].rfind("joint 'channel__bar': no measured travel; limit set to", 0), 0u) << r.warnings[0];
   Urdf u = parse(path);
   const XJoint* j = u.joint("channel__bar");
   ASSERT_NE(j, nullptr);
@@ -632,7 +633,7 @@ TEST(Urdf, UnitsScaleOriginsAndMeshes) {
   EXPECT_THROW(kx::write_urdf(fx.m, fx.a, tmp.file("m.urdf")), kx::InputError);
 }
 
-TEST(Urdf, InertialFromVolumeAndBoundingBox) {
+TEST(Urdf, InertialFromTheMeshes) {
   Fixture fx;
   fx.add("cube", {1, 2, 3}, 10);  // 10 mm cube: 1e-6 m^3, 1e-3 kg
   fx.add("plate", {20, 0, 0}, 10);
@@ -640,22 +641,59 @@ TEST(Urdf, InertialFromVolumeAndBoundingBox) {
   fx.m.joints.push_back(make_joint("j", "revolute", "cube", "plate", {20, 0, 0}, {0, 0, 1}));
   kxt::TempDir tmp;
   const std::string path = tmp.file("m.urdf");
-  kx::write_urdf(fx.m, fx.a, path);
+  const kx::UrdfResult r = kx::write_urdf(fx.m, fx.a, path);
   const Urdf u = parse(path);
   const XLink* cube = u.link("cube");
   ASSERT_NE(cube, nullptr);
   EXPECT_NEAR(cube->mass, 1e-3, 1e-15);
   EXPECT_NEAR((cube->com - Vec3(0.006, 0.007, 0.008)).norm(), 0, 1e-15);
-  const double i = 1e-3 / 12 * (1e-4 + 1e-4);
-  EXPECT_NEAR((cube->inertia - Vec3(i, i, i)).norm(), 0, 1e-20);
+  // A solid cube: m s^2 / 6 about every axis through its centre, no products; the writer adds 1e-6 of the
+  // trace to each principal moment (3e-6 i), and the sums lose ~1e-15 relative.
+  const double i = 1e-3 / 6 * 1e-4;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(cube->tensor(k, k), i, 4e-6 * i);
+  EXPECT_NEAR(cube->tensor(0, 1), 0, 1e-12 * i);
+  EXPECT_NEAR(cube->tensor(1, 2), 0, 1e-12 * i);
   const XLink* plate = u.link("plate");
   ASSERT_NE(plate, nullptr);
-  EXPECT_GT(plate->mass, 0);
+  // The flat plate (its sides collapsed) has a flat hull: a 10 x 10 x 0.1 mm box (1% of the longest side).
+  EXPECT_NEAR(plate->mass, 1e-5, 1e-17);
+  EXPECT_TRUE(has_warning(r, "and its convex hull is flat; mass properties from its bounding box")) << r.warnings.size();
   for (int k = 0; k < 3; ++k) EXPECT_GT(plate->inertia[k], 0);
   EXPECT_GT(plate->inertia[0] + plate->inertia[1], plate->inertia[2]);  // strictly: a thin box, not a sheet
   if (have_check_urdf()) {
     EXPECT_EQ(check_urdf(path).code, 0);
   }
+}
+
+TEST(Urdf, NoMimicIsInvented) {
+  // The fixture's joints (and every generator kind) are independent: kinex reads no coupling.
+  for (const std::string& kind : {std::string("chain"), std::string("scene")}) {
+    kx::synth::Options o;
+    o.seed = 3;
+    o.resolution = 0.5;
+    const kx::synth::Scene s = kx::synth::make(kind, o);
+    kxt::TempDir tmp;
+    const std::string path = tmp.file("model.urdf");
+    kx::write_urdf(s.truth, s.assembly, path);
+    const std::string text = read_text(path);
+    EXPECT_NE(text.find("<joint "), std::string::npos) << kind;
+    EXPECT_EQ(text.find("<mimic"), std::string::npos) << kind;
+  }
+}
+
+TEST(Urdf, MeshUriRelativeFileOrPackage) {
+  Fixture fx;
+  fx.add("cube", {0, 0, 0}, 10);
+  kxt::TempDir tmp;
+  const std::string path = tmp.file("m.urdf");
+  kx::write_urdf(fx.m, fx.a, path, {}, kx::UrdfOptions{"package://my_robot"});
+  EXPECT_EQ(parse(path).link("cube")->mesh, "package://my_robot/m_meshes/cube.stl");
+  kx::write_urdf(fx.m, fx.a, path, {}, kx::UrdfOptions{"file"});
+  const std::string abs = parse(path).link("cube")->mesh;
+  ASSERT_EQ(abs.rfind("file:///", 0), 0u) << abs;
+  EXPECT_TRUE(fs::is_regular_file(abs.substr(7))) << abs;
+  for (const char* bad : {"http://x", "package://", "package://a b", "files"})
+    EXPECT_THROW(kx::write_urdf(fx.m, fx.a, path, {}, kx::UrdfOptions{bad}), kx::UsageError) << bad;
 }
 
 TEST(Urdf, SafeFileName) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "kx/core/files.h"
+#include "kx/export/tree.h"
 
 #include "kx/mesh/mesh.h"
 #include "kx/model/model.h"
@@ -11,10 +12,16 @@
 
 namespace kx {
 
-struct UrdfResult {
-  std::vector<std::string> warnings;  ///< one line each, naming the joint or link
-  std::vector<std::string> files;     ///< every file written: the meshes, then the URDF
+using UrdfResult = ExportResult;
+
+struct UrdfOptions {
+  /// How the URDF names its meshes: "" relative to the URDF ("<stem>_meshes/<file>.stl"), "file" absolute
+  /// file:// URIs, "package://NAME" as "package://NAME/<stem>_meshes/<file>.stl" (ROS tools).
+  std::string mesh_uri;
 };
+
+/// UsageError unless `uri` is "", "file" or "package://NAME".
+void check_mesh_uri(const std::string& uri);
 
 /// Writes `path` (the URDF) and one binary STL per link with triangles into the folder `<stem>_meshes/`
 /// beside it (created if needed; its parent must exist), referenced relatively as
@@ -46,18 +53,22 @@ struct UrdfResult {
 /// - planar: "planar" with axis = the plane's normal.
 /// effort and velocity limits are placeholders (kinex measures geometry only).
 ///
-/// Inertials on every link: mass = |mesh volume| x 1000 kg/m^3; inertia = diagonal, that of a solid box
-/// filling the link's bounding box, about the box centre (the inertial origin). Added links get a tiny
-/// positive mass and inertia.
+/// Inertials on every link, written explicitly (full tensor about the centre of mass): the tree's
+/// (build_robot_tree: from the meshes at ExportOptions::density). Added links get a tiny positive mass and
+/// inertia.
 ///
 /// Names: link and joint names are XML-escaped in attributes (control characters and invalid UTF-8,
 /// which XML cannot hold, become '_'; names that then coincide get _2, _3). Mesh file names are
 /// safe_file_name(link name) + ".stl", uniquified with _2, _3 on a (case-insensitive) collision, so
 /// nothing is written outside the meshes folder.
 ///
-/// Throws InputError on I/O failure, and on a model it cannot write: an unknown or repeated link
-/// name, a part not in the assembly, a joint of unknown type or naming an unknown link, a non-finite
-/// axis or limit, a zero axis direction, lower limit above upper, an unknown unit.
-UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path);
+/// No <mimic> is ever written: kinex reads no coupling between joints.
+///
+/// Throws InputError on I/O failure, and on a model it cannot write (see build_robot_tree); UsageError
+/// for a bad mesh_uri.
+UrdfResult write_urdf(const RobotTree& t, const std::string& path, const UrdfOptions& opt = {});
+/// build_robot_tree, then the above; the tree's warnings first in the result.
+UrdfResult write_urdf(const Model& m, const Assembly& a, const std::string& path, const ExportOptions& eo = {},
+                      const UrdfOptions& opt = {});
 
 }  // namespace kx
