@@ -10,10 +10,10 @@
 
 namespace kx::cli {
 
-Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool urdf) {
+Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool meshes) {
   Extracted x;
   if (cloud::is_cloud_input(input)) {
-    if (urdf) throw UsageError(input + ": point clouds carry no meshes for the URDF's links; write json");
+    if (meshes) throw UsageError(input + ": point clouds carry no meshes for the links of a URDF, MJCF, SDF or HTML page; write json");
     x.cloud = true;
     cloud::CloudAssembly c = cloud::read_cloud_assembly(input);
     c.units = units;

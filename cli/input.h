@@ -15,8 +15,8 @@ struct Extracted {
 };
 
 /// Reads `input` (point clouds when cloud::is_cloud_input says so, else meshes), prints the reader's
-/// warnings on stderr and extracts. `urdf`: the caller will write URDF, which needs meshes (UsageError
+/// warnings on stderr and extracts. `meshes`: the caller will write URDF, MJCF, SDF or HTML, which need meshes (UsageError
 /// for clouds, before anything is read).
-Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool urdf);
+Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool meshes);
 
 }  // namespace kx::cli

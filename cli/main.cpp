@@ -10,11 +10,16 @@
 #include "kx/mesh/mesh.h"
 #include "kx/model/model.h"
 #include "kx/synth/synth.h"
+#include "kx/export/html.h"
+#include "kx/export/mjcf.h"
+#include "kx/export/sdf.h"
+#include "kx/export/tree.h"
 #include "kx/export/urdf.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <chrono>
 #include <cmath>
 
@@ -112,32 +117,55 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
 }
 
 struct ExtractArgs {
-  std::string input, units = "mm", out, format, backend = "auto";
-  double tolerance = 0;
+  std::string input, units = "mm", out, format, backend = "auto", mesh_uri;
+  double tolerance = 0, density = 1000;
   std::vector<std::string> base;
 };
+
+/// The format an output file's extension names, or "" for none.
+std::string format_of_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".json") return "json";
+  if (ext == ".urdf") return "urdf";
+  if (ext == ".xml" || ext == ".mjcf") return "mjcf";
+  if (ext == ".sdf") return "sdf";
+  if (ext == ".html" || ext == ".htm") return "html";
+  return "";
+}
 
 int cmd_extract(const ExtractArgs& x) {
   // Output format: --format, else the -o file's extension, else the table (JSON with --format json).
   std::string format = x.format;
   if (format.empty() && !x.out.empty()) {
-    const std::string ext = std::filesystem::path(x.out).extension().string();
-    if (ext == ".json") format = "json";
-    else if (ext == ".urdf") format = "urdf";
-    else throw kx::UsageError("-o " + x.out + ": say --format json or urdf (the extension '" + ext + "' names neither)");
+    format = format_of_extension(x.out);
+    if (format.empty())
+      throw kx::UsageError("-o " + x.out + ": say --format json, urdf, mjcf, sdf or html (the extension '" +
+                           std::filesystem::path(x.out).extension().string() + "' names none of them)");
   }
-  if (format == "urdf" && x.out.empty()) throw kx::UsageError("--format urdf needs -o FILE (its meshes are written beside it)");
+  const bool simulator = format == "urdf" || format == "mjcf" || format == "sdf" || format == "html";
+  if (simulator && x.out.empty()) throw kx::UsageError("--format " + format + " needs -o FILE (its meshes are written beside it)");
+  kx::check_mesh_uri(x.mesh_uri);
+  if (!x.mesh_uri.empty() && format != "urdf") throw kx::UsageError("--mesh-uri is for URDF output only");
   const auto t0 = std::chrono::steady_clock::now();
   const kx::gpu::Backend backend = kx::gpu::parse_backend(x.backend);
   kx::fit::ExtractOptions opt;
   opt.tolerance = x.tolerance;
   opt.base = x.base;
   opt.backend = backend;
-  const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, format == "urdf");
+  const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, simulator);
   const kx::fit::ExtractResult& r = ext.result;
   const kx::Assembly& a = ext.mesh;
-  if (format == "urdf") {
-    const kx::UrdfResult u = kx::write_urdf(r.model, a, x.out);
+  if (simulator) {
+    kx::ExportOptions eo;
+    eo.density = x.density;
+    const kx::RobotTree tree = kx::build_robot_tree(r.model, a, eo);
+    for (const auto& w : tree.warnings) std::cerr << "warning: " << w << "\n";
+    kx::ExportResult u;
+    if (format == "urdf") u = kx::write_urdf(tree, x.out, kx::UrdfOptions{x.mesh_uri});
+    else if (format == "mjcf") u = kx::write_mjcf(tree, x.out);
+    else if (format == "sdf") u = kx::write_sdf(tree, x.out);
+    else u = kx::write_html(tree, r.model, x.out);
     for (const auto& w : u.warnings) std::cerr << "warning: " << w << "\n";
   } else if (format == "json") {
     const std::string text = kx::to_json(r.model);
@@ -220,15 +248,34 @@ int main(int argc, char** argv) {
   contacts->add_option("--format", format, "text or json")->check(CLI::IsMember({"text", "json"}));
 
   ExtractArgs ex;
-  auto* extract = app.add_subcommand("extract", "Write the kinetic model: links, joints, axes (JSON, URDF or a table)");
-  extract->add_option("INPUT", ex.input, "a folder of part files or a multi-object OBJ")->required();
-  extract->add_option("-o,--out", ex.out, "output file (format from --format or the extension .json / .urdf)");
-  extract->add_option("--format", ex.format, "json or urdf; without -o and --format a table is printed")->check(CLI::IsMember({"json", "urdf"}));
-  extract->add_option("--units", ex.units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
-  extract->add_option("--tolerance", ex.tolerance, "contact tolerance in model units (default 2e-4 x bounding-box diagonal)")
-      ->check(CLI::PositiveNumber);
-  extract->add_option("--base", ex.base, "parts that stay put (comma-separated)")->delimiter(',');
-  extract->add_option("--backend", ex.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  const CLI::Validator positive_finite(
+      [](std::string& v) -> std::string {
+        double d = 0;
+        std::istringstream in(v);
+        return (in >> d) && in.eof() && std::isfinite(d) && d > 0 ? std::string() : "must be a finite number above 0, not " + v;
+      },
+      "KG/M^3");
+  auto add_extract_options = [&](CLI::App* sub) {
+    sub->add_option("INPUT", ex.input, "a folder of part files or a multi-object OBJ")->required();
+    sub->add_option("--units", ex.units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
+    sub->add_option("--tolerance", ex.tolerance, "contact tolerance in model units (default 2e-4 x bounding-box diagonal)")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--base", ex.base, "parts that stay put (comma-separated)")->delimiter(',');
+    sub->add_option("--backend", ex.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+    sub->add_option("--density", ex.density, "kg/m^3 of every part, for the simulator formats' inertials (default 1000)")
+        ->check(positive_finite);
+  };
+  auto* extract = app.add_subcommand("extract", "Write the kinetic model: links, joints, axes (JSON, URDF, MJCF, SDF, HTML or a table)");
+  add_extract_options(extract);
+  extract->add_option("-o,--out", ex.out, "output file (format from --format or the extension .json .urdf .xml (MJCF) .sdf .html)");
+  extract->add_option("--format", ex.format, "json, urdf, mjcf, sdf or html; without -o and --format a table is printed")
+      ->check(CLI::IsMember({"json", "urdf", "mjcf", "sdf", "html"}));
+  extract->add_option("--mesh-uri", ex.mesh_uri, "URDF mesh references: relative (default), file (absolute file://) or package://NAME");
+
+  std::string view_out;
+  auto* view = app.add_subcommand("view", "Write a self-contained HTML page of the model: parts by link, axes, a slider per joint");
+  add_extract_options(view);
+  view->add_option("-o,--out", view_out, "the page (default: <input's base name>.html in the current folder)");
 
   std::string kind, out;
   std::uint64_t seed = 1;
@@ -289,6 +336,22 @@ int main(int argc, char** argv) {
   try {
     if (*info) return cmd_info(input, units);
     if (*extract) return cmd_extract(ex);
+    if (*view) {
+      ExtractArgs v = ex;
+      v.format = "html";
+      v.out = view_out;
+      if (v.out.empty()) {
+        std::string base = v.input;
+        while (base.size() > 1 && base.back() == '/') base.pop_back();
+        std::filesystem::path p(base);
+        std::string stem = std::filesystem::is_directory(p) ? p.filename().string() : p.stem().string();
+        if (stem.empty() || stem == "." || stem == "..") stem = "model";
+        v.out = kx::safe_file_name(stem) + ".html";
+      }
+      const int rc = cmd_extract(v);
+      std::cerr << "wrote " << v.out << " (open it in a browser; it needs no network)\n";
+      return rc;
+    }
     if (*contacts) return cmd_contacts(input, units, tolerance, backend, format);
     if (*synth) return cmd_synth(kind, out, seed, resolution, no_pose);
     if (*sample) return cmd_sample(sample_in, sample_out, sample_opt);
