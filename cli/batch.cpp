@@ -10,6 +10,9 @@
 #include "kx/mesh/io.h"
 #include "kx/mesh/mesh.h"
 #include "kx/model/model.h"
+#include "kx/export/html.h"
+#include "kx/export/mjcf.h"
+#include "kx/export/sdf.h"
 #include "kx/export/urdf.h"
 
 #include <nlohmann/json.hpp>
@@ -154,13 +157,16 @@ std::string format_duration(double secs) {
 }
 
 
-/// The formats in a fixed order (json, then urdf), each once.
+constexpr std::initializer_list<const char*> kFormats = {"json", "urdf", "mjcf", "sdf", "html"};
+
+/// The formats in a fixed order (json, urdf, mjcf, sdf, html), each once.
 std::vector<std::string> normalised_formats(const std::vector<std::string>& formats) {
   std::vector<std::string> out;
-  for (const char* f : {"json", "urdf"})
+  for (const char* f : kFormats)
     if (std::find(formats.begin(), formats.end(), f) != formats.end()) out.emplace_back(f);
   for (const std::string& f : formats)
-    if (f != "json" && f != "urdf") throw UsageError("--format " + f + ": expected json, urdf or json,urdf");
+    if (std::find(kFormats.begin(), kFormats.end(), f) == kFormats.end())
+      throw UsageError("--format " + f + ": expected a comma-separated list of json, urdf, mjcf, sdf, html");
   if (out.empty()) out.emplace_back("json");
   return out;
 }
@@ -227,7 +233,10 @@ std::vector<std::string> entries_of(const std::string& dir, const std::string& o
 
 // ---- outputs ----------------------------------------------------------------------------------------
 
-fs::path model_path(const fs::path& dir, const std::string& format) { return dir / (std::string(kModelStem) + "." + format); }
+/// DIR/model.<extension>: the format's name, but .xml for MJCF (what MuJoCo's tools expect).
+fs::path model_path(const fs::path& dir, const std::string& format) {
+  return dir / (std::string(kModelStem) + "." + (format == "mjcf" ? std::string("xml") : format));
+}
 fs::path meshes_dir(const fs::path& dir) { return dir / (std::string(kModelStem) + "_meshes"); }
 
 /// True when every format's model file is present and valid: a kinex-model/1 of this input, a URDF
@@ -249,11 +258,15 @@ bool complete_output(const fs::path& dir, const std::vector<std::string>& format
         return false;
       }
     } else {
-      if (text->find("</robot>") == std::string::npos) return false;
-      const std::string key = "filename=\"";
+      // Whole (its closing tag present) and every mesh it names present.
+      const char* end_tag = f == "urdf" ? "</robot>" : f == "mjcf" ? "</mujoco>" : f == "sdf" ? "</sdf>" : "</html>";
+      if (text->find(end_tag) == std::string::npos) return false;
+      if (f == "html") continue;  // self-contained
+      const std::string key = f == "urdf" ? "filename=\"" : f == "mjcf" ? "file=\"" : "<uri>";
+      const char close = f == "sdf" ? '<' : '"';
       for (std::size_t at = text->find(key); at != std::string::npos; at = text->find(key, at)) {
         at += key.size();
-        const std::size_t end = text->find('"', at);
+        const std::size_t end = text->find(close, at);
         if (end == std::string::npos) return false;
         if (!fs::is_regular_file(dir / text->substr(at, end - at), ec)) return false;
       }
@@ -293,11 +306,13 @@ void remove_stale_summary_temporaries(const fs::path& out) {
   }
 }
 
-/// Removes the URDF mesh folder of a worker that did not finish its URDF (a worker killed between its
-/// meshes and its URDF leaves whole meshes that no URDF names).
+/// Removes the mesh folder of a worker that did not finish any model that names it (a worker killed
+/// between its meshes and its URDF, MJCF or SDF leaves whole meshes that no model names).
 void remove_orphan_meshes(const fs::path& dir) {
   std::error_code ec;
-  if (fs::exists(model_path(dir, "urdf"), ec) || !fs::is_directory(meshes_dir(dir), ec)) return;
+  for (const char* f : {"urdf", "mjcf", "sdf"})
+    if (fs::exists(model_path(dir, f), ec)) return;
+  if (!fs::is_directory(meshes_dir(dir), ec)) return;
   fs::remove_all(meshes_dir(dir), ec);
 }
 
@@ -533,6 +548,10 @@ std::vector<std::string> worker_argv(const Row& r, const fs::path& dir, const st
     v.emplace_back("--tolerance");
     v.push_back(format_number("%.17g", x.tolerance));
   }
+  if (x.density != 1000) {
+    v.emplace_back("--density");
+    v.push_back(format_number("%.17g", x.density));
+  }
   if (!x.base.empty()) {
     v.emplace_back("--base");
     v.push_back(join(x.base, ','));
@@ -654,6 +673,8 @@ void add_extract_options(CLI::App* sub, ExtractOptionsArgs& x) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--base", x.base, "parts that stay put (comma-separated)")->delimiter(',');
   sub->add_option("--backend", x.backend, "triangle tests on auto|opencl|cpu")->check(CLI::IsMember({"auto", "opencl", "cpu"}));
+  sub->add_option("--density", x.density, "kg/m^3 of every part, for the simulator formats' inertials (default 1000)")
+      ->check(CLI::PositiveNumber);
 }
 
 }  // namespace
@@ -664,9 +685,9 @@ CLI::App* add_batch_subcommand(CLI::App& app, BatchArgs& a) {
   sub->add_option("-o,--out", a.out, "output folder: OUT/<name>/model.<format>, summary.csv, summary.json")->required();
   sub->add_option("--each", a.each, "take every entry of this folder as one assembly");
   sub->add_option("--jobs", a.jobs, "assemblies at a time (default: the number of cores)")->check(CLI::Range(1, 4096));
-  sub->add_option("--format", a.formats, "json, urdf or json,urdf (default json)")
+  sub->add_option("--format", a.formats, "comma-separated: json, urdf, mjcf (model.xml), sdf, html (default json)")
       ->delimiter(',')
-      ->check(CLI::IsMember({"json", "urdf"}));
+      ->check(CLI::IsMember({"json", "urdf", "mjcf", "sdf", "html"}));
   sub->add_option("--shard", a.shard, "K/N: every N-th input of the sorted list, from the K-th")
       ->check(CLI::Validator([](std::string& s) { return shard_error(s); }, "K/N"));
   sub->add_flag("--force", a.force, "redo assemblies whose outputs are already complete");
@@ -688,7 +709,7 @@ CLI::App* add_worker_subcommand(CLI::App& app, WorkerArgs& w) {
   sub->group("");  // internal: how batch runs one assembly
   sub->add_option("INPUT", w.input)->required();
   sub->add_option("--dir", w.dir)->required();
-  sub->add_option("--format", w.formats)->delimiter(',')->check(CLI::IsMember({"json", "urdf"}));
+  sub->add_option("--format", w.formats)->delimiter(',')->check(CLI::IsMember({"json", "urdf", "mjcf", "sdf", "html"}));
   add_extract_options(sub, w.extract);
   return sub;
 }
@@ -701,15 +722,27 @@ int run_worker(const WorkerArgs& w) {
   opt.tolerance = w.extract.tolerance;
   opt.base = w.extract.base;
   opt.backend = backend;
-  const bool urdf = std::find(formats.begin(), formats.end(), "urdf") != formats.end();
-  const Extracted ext = extract_input(w.input, w.extract.units, opt, urdf);
+  auto wants = [&](const char* f) { return std::find(formats.begin(), formats.end(), f) != formats.end(); };
+  const bool meshes = wants("urdf") || wants("mjcf") || wants("sdf") || wants("html");
+  const Extracted ext = extract_input(w.input, w.extract.units, opt, meshes);
   const fit::ExtractResult& r = ext.result;
   const Assembly& a = ext.mesh;
   const fs::path dir(w.dir);
-  // The URDF first: it is the one that can refuse a model; a JSON beside a missing URDF is redone on resume.
-  if (std::find(formats.begin(), formats.end(), "urdf") != formats.end()) {
-    const UrdfResult u = write_urdf(r.model, a, model_path(dir, "urdf").string());
-    for (const auto& s : u.warnings) std::cerr << "warning: " << s << "\n";
+  // The simulator formats first: they are the ones that can refuse a model; a JSON beside a missing one is
+  // redone on resume. One robot tree for all of them.
+  if (meshes) {
+    ExportOptions eo;
+    eo.density = w.extract.density;
+    const RobotTree tree = build_robot_tree(r.model, a, eo);
+    for (const auto& s : tree.warnings) std::cerr << "warning: " << s << "\n";
+    for (const std::string& f : formats) {
+      ExportResult u;
+      if (f == "urdf") u = write_urdf(tree, model_path(dir, f).string());
+      else if (f == "mjcf") u = write_mjcf(tree, model_path(dir, f).string());
+      else if (f == "sdf") u = write_sdf(tree, model_path(dir, f).string());
+      else if (f == "html") u = write_html(tree, r.model, model_path(dir, f).string());
+      for (const auto& s : u.warnings) std::cerr << "warning: " << s << "\n";
+    }
   }
   if (std::find(formats.begin(), formats.end(), "json") != formats.end())
     write_file_atomic(model_path(dir, "json").string(), to_json(r.model));

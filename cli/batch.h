@@ -12,6 +12,7 @@ namespace kx::cli {
 struct ExtractOptionsArgs {
   std::string units = "mm", backend = "auto";
   double tolerance = 0;
+  double density = 1000;  ///< kg/m^3, for the simulator formats' inertials
   std::vector<std::string> base;
 };
 

@@ -303,6 +303,36 @@ TEST(Batch, JsonAndUrdfFormats) {
   EXPECT_EQ(summary(out2).at("hinge").at("status"), "ok");
 }
 
+TEST(Batch, EverySimulatorFormatOnceFromOneTree) {
+  kxt::TempDir tmp;
+  write_mechanism("cylindrical", tmp.path() / "in" / "slide");
+  const fs::path out = tmp.path() / "out";
+  const std::vector<std::string> cmd = {"batch", (tmp.path() / "in" / "slide").string(), "--out", out.string(), "--format",
+                                        "html,sdf,mjcf,urdf,json", "--density", "2700"};
+  auto r = run_kinex(args(cmd));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const fs::path d = out / "slide";
+  std::set<std::string> entries;
+  for (const auto& e : fs::directory_iterator(d)) entries.insert(e.path().filename().string());
+  EXPECT_EQ(entries, (std::set<std::string>{"model.json", "model.urdf", "model.xml", "model.sdf", "model.html", "model_meshes"}));
+  EXPECT_NE(slurp(d / "model.xml").find("</mujoco>"), std::string::npos);
+  EXPECT_NE(slurp(d / "model.sdf").find("<sdf version=\"1.9\">"), std::string::npos);
+  EXPECT_NE(slurp(d / "model.html").find("</html>"), std::string::npos);
+  // --density reaches the inertials: the same link's mass in the URDF and the MJCF, 2.7 times water's.
+  EXPECT_NE(slurp(d / "model.urdf").find("2700 kg/m^3"), std::string::npos);
+  EXPECT_NE(slurp(d / "model.xml").find("2700 kg/m^3"), std::string::npos);
+  // Complete: a rerun skips it; without its meshes the MJCF is not complete, and the rerun writes them again.
+  r = run_kinex(args(cmd));
+  EXPECT_EQ(summary(out).at("slide").at("status"), "skipped");
+  fs::remove_all(d / "model_meshes");
+  r = run_kinex(args({"batch", (tmp.path() / "in" / "slide").string(), "--out", out.string(), "--format", "mjcf"}));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(summary(out).at("slide").at("status"), "ok");
+  EXPECT_FALSE(fs::is_empty(d / "model_meshes"));
+  r = run_kinex(args({"batch", (tmp.path() / "in" / "slide").string(), "--out", out.string(), "--format", "mjcf,obj"}));
+  EXPECT_EQ(r.code, 2) << r.err;
+}
+
 TEST(Batch, TimeoutKillsTheWorker) {
   kxt::TempDir tmp;
   kx::synth::Options o;
