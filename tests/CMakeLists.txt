@@ -74,3 +74,10 @@ if(sdformat12_FOUND)
 else()
   message(STATUS "sdformat 12 not found (libsdformat-dev): sdf_test not built")
 endif()
+
+# The HTML page in headless Chromium (skipped where chromium is not installed); its screenshot is left in
+# test-artefacts/ of the build folder.
+kx_add_test(html_test export/html_test.cpp)
+target_link_libraries(html_test PRIVATE kx::export kx::synth)
+target_compile_definitions(html_test PRIVATE KINEX_TEST_ARTEFACTS="${CMAKE_BINARY_DIR}/test-artefacts")
+add_dependencies(html_test kinex)

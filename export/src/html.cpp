@@ -188,12 +188,12 @@ body { display: flex; }
 #view { flex: 1; position: relative; min-width: 200px; background: #f4f4f4; }
 #view canvas { display: block; }
 #nowebgl { position: absolute; top: 1em; left: 1em; color: #a00; }
-#side { width: 460px; overflow: auto; padding: 8px; border-left: 1px solid #ccc; }
+#side { width: 560px; overflow: auto; padding: 8px; border-left: 1px solid #ccc; }
 table { border-collapse: collapse; width: 100%; }
 td, th { border-bottom: 1px solid #ddd; padding: 2px 4px; text-align: left; vertical-align: top; }
 tr.check td { background: #fde0e0; }
 .sw { display: inline-block; width: 10px; height: 10px; margin-right: 4px; }
-input[type=range] { width: 160px; }
+input[type=range] { width: 110px; }
 #kinex-errors { color: #a00; white-space: pre-wrap; }
 )css";
 
@@ -298,7 +298,7 @@ constexpr const char* kScript = R"js(
       input.type = 'range';
       input.min = x.dof.lower;
       input.max = x.dof.upper;
-      input.step = (x.dof.upper - x.dof.lower) / 1000;
+      input.step = 'any';
       input.value = 0;
       input.title = x.dof.name + ' (' + x.dof.type + (x.dof.type === 'turn' ? ', rad)' : ', m)');
       input.dataset.dof = index;
