@@ -13,6 +13,8 @@ packages=(
   libfcl-dev lld
   liburdfdom-tools python3 python3-jsonschema
   clang libclang-rt-14-dev
+  libqhull-dev libjs-three
+  libmujoco-dev libsdformat-dev chromium
 )
 
 missing=()
