@@ -5,6 +5,8 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
+#include <map>
 #include <sstream>
 
 namespace kx {
@@ -23,7 +25,11 @@ std::string range(const std::pair<double, double>& r) { return num(r.first) + " 
 
 class Writer {
  public:
-  explicit Writer(const RobotTree& t) : t_(t) {}
+  explicit Writer(const RobotTree& t) : t_(t), names_(false) {
+    // MuJoCo's world body is "world": a link of that name is renamed (bodies, their geoms and meshes alike).
+    names_.take("world");
+    for (std::size_t i = 1; i < t.links.size(); ++i) body_[i] = names_.take(t.links[i].name == "world" ? "kx_world" : t.links[i].name);
+  }
 
   std::string text(const std::string& folder) {
     o_ << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
@@ -37,9 +43,9 @@ class Writer {
        << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
        << "  <option gravity=\"0 0 -9.81\"/>\n"
        << "  <asset>\n";
-    for (const TreeLink& l : t_.links)
-      if (!l.mesh_file.empty())
-        o_ << "    <mesh name=\"" << xml_attr(l.name) << "\" file=\"" << xml_attr(folder + "/" + l.mesh_file) << "\"/>\n";
+    for (std::size_t i = 1; i < t_.links.size(); ++i)
+      if (!t_.links[i].mesh_file.empty() && !t_.links[i].flat)
+        o_ << "    <mesh name=\"" << xml_attr(body_.at(i)) << "\" file=\"" << xml_attr(folder + "/" + t_.links[i].mesh_file) << "\"/>\n";
     o_ << "  </asset>\n"
        << "  <worldbody>\n";
     for (const std::size_t k : t_.child_joints(0)) body(k, 2);
@@ -47,7 +53,7 @@ class Writer {
     if (!t_.neighbours.empty()) {
       o_ << "  <contact>\n";
       for (const auto& [a, b] : t_.neighbours)
-        o_ << "    <exclude body1=\"" << xml_attr(t_.links[a].name) << "\" body2=\"" << xml_attr(t_.links[b].name) << "\"/>\n";
+        o_ << "    <exclude body1=\"" << xml_attr(body_.at(a)) << "\" body2=\"" << xml_attr(body_.at(b)) << "\"/>\n";
       o_ << "  </contact>\n";
     }
     o_ << "</mujoco>\n";
@@ -67,7 +73,8 @@ class Writer {
   void body(std::size_t k, int depth) {
     const TreeJoint& j = t_.joints[k];
     const TreeLink& l = t_.links[j.child];
-    o_ << pad(depth) << "<body name=\"" << xml_attr(l.name) << "\" pos=\"" << num3(j.xyz) << "\">\n";
+    const std::string& name = body_.at(j.child);
+    o_ << pad(depth) << "<body name=\"" << xml_attr(name) << "\" pos=\"" << num3(j.xyz) << "\">\n";
     const int in = depth + 1;
     if (j.model_joint && j.needs_check) o_ << pad(in) << "<!-- needs_check: the geometry allows this joint; a designer may mean otherwise -->\n";
     switch (j.kind) {
@@ -92,10 +99,19 @@ class Writer {
     o_ << pad(in) << "<inertial pos=\"" << num3(mp.com) << "\" mass=\"" << num(mp.mass) << "\" fullinertia=\"" << num(I(0, 0))
        << " " << num(I(1, 1)) << " " << num(I(2, 2)) << " " << num(I(0, 1)) << " " << num(I(0, 2)) << " " << num(I(1, 2))
        << "\"/>\n";
-    if (!l.mesh_file.empty()) {
-      const auto c = exporter::link_colour(j.child - 1);
-      o_ << pad(in) << "<geom name=\"" << xml_attr(l.name) << "\" type=\"mesh\" mesh=\"" << xml_attr(l.name) << "\" rgba=\""
-         << num(c[0]) << " " << num(c[1]) << " " << num(c[2]) << " 1\"/>\n";
+    const auto c = exporter::link_colour(j.child - 1);
+    const std::string rgba = num(c[0]) + " " + num(c[1]) + " " + num(c[2]) + " 1";
+    if (!l.mesh_file.empty() && !l.flat) {
+      o_ << pad(in) << "<geom name=\"" << xml_attr(name) << "\" type=\"mesh\" mesh=\"" << xml_attr(name) << "\" rgba=\"" << rgba
+         << "\"/>\n";
+    } else if (!l.mesh_file.empty()) {
+      // MuJoCo collides a mesh by its convex hull, which a flat mesh has not: its bounding box, every side at
+      // least 1% of the longest, instead.
+      const Vec3 lo = l.V.colwise().minCoeff().transpose(), hi = l.V.colwise().maxCoeff().transpose();
+      const Vec3 half = ((hi - lo).cwiseMax(std::max(0.01 * (hi - lo).maxCoeff(), 1e-6))) / 2;
+      o_ << pad(in) << "<geom name=\"" << xml_attr(name) << "\" type=\"box\" pos=\"" << num3((lo + hi) / 2) << "\" size=\""
+         << num3(half) << "\" rgba=\"" << rgba << "\"/>\n";
+      warnings_.push_back("link " + display_name(l.name) + ": its mesh is flat (no convex hull for MuJoCo); the MJCF gives it its bounding box as a geom");
     }
     for (const std::size_t c : t_.child_joints(j.child)) body(c, in);
     o_ << pad(depth) << "</body>\n";
@@ -104,6 +120,13 @@ class Writer {
   static std::string pad(int depth) { return std::string(static_cast<std::size_t>(depth) * 2, ' '); }
 
   const RobotTree& t_;
+  exporter::Names names_;
+  std::map<std::size_t, std::string> body_;  ///< link index -> body (and geom and mesh) name
+
+ public:
+  std::vector<std::string> warnings_;
+
+ private:
   std::ostringstream o_;
 };
 
@@ -111,7 +134,9 @@ class Writer {
 
 ExportResult write_mjcf(const RobotTree& t, const std::string& path) {
   ExportResult r;
-  r.files = write_model_files(t, path, true, [&](const std::string& folder) { return Writer(t).text(folder); });
+  Writer w(t);
+  r.files = write_model_files(t, path, true, [&](const std::string& folder) { return w.text(folder); });
+  r.warnings = w.warnings_;
   return r;
 }
 

@@ -373,6 +373,7 @@ RobotTree build_robot_tree(const Model& m, const Assembly& a, const ExportOption
       f0 += p->F.rows();
     }
     l.inertial = mass_properties(sum, t.density, method);
+    l.flat = !exporter::convex_hull(l.V).has_value();
     l.mesh_file = files.take(safe_file_name(l.name)) + ".stl";
     box[i + 1] = {l.V.colwise().minCoeff().transpose() + l.origin, l.V.colwise().maxCoeff().transpose() + l.origin};
   }

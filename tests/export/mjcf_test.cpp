@@ -196,6 +196,40 @@ TEST(Mjcf, EachJointsQposTurnsOrSlidesItsBodyAboutKinexsAxis) {
   EXPECT_GE(checked, 20u);  // every kind's joints, the fixture's five, the ball and the planar turn
 }
 
+TEST(Mjcf, OddNamesAndAFlatPartStillLoad) {
+  // Names MuJoCo gives meaning to or that XML must escape, and a part with no volume (a sheet).
+  kx::Assembly a;
+  kx::Model m;
+  const std::vector<std::string> names = {"world", "a<b>&\"c'", "sheet", "x y"};
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    a.parts.push_back(kxt::cube(names[i], 10, Vec3(20.0 * static_cast<double>(i), 0, 0)));
+    a.reports.emplace_back();
+    m.links.push_back({names[i], {names[i]}});
+  }
+  a.parts[2].V.col(2) *= 0;  // flat
+  m.roots = {"world"};
+  m.joints.push_back(kxt::joint_of("world", kx::JointType::Revolute, "world", "a<b>&\"c'", {15, 0, 0}, {0, 0, 1}));
+  m.joints.push_back(kxt::joint_of("j", kx::JointType::Revolute, "a<b>&\"c'", "sheet", {35, 0, 0}, {0, 1, 0}));
+  m.joints.push_back(kxt::joint_of("k", kx::JointType::Prismatic, "sheet", "x y", {55, 0, 0}, {1, 0, 0}));
+  const kx::RobotTree t = kx::build_robot_tree(m, a);
+  kxt::TempDir tmp;
+  const std::string path = tmp.file("odd.xml");
+  const kx::ExportResult r = kx::write_mjcf(t, path);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("link 'sheet': its mesh is flat"), std::string::npos) << r.warnings[0];
+  Loaded l;
+  load(path, l);
+  ASSERT_NE(l.m, nullptr) << l.error;
+  EXPECT_TRUE(mujoco_warnings().empty()) << mujoco_warnings().front();
+  EXPECT_EQ(l.m->nbody, 5);
+  EXPECT_GE(mj_name2id(l.m, mjOBJ_BODY, "kx_world"), 1);
+  EXPECT_EQ(l.m->geom_type[mj_name2id(l.m, mjOBJ_GEOM, "sheet")], mjGEOM_BOX);
+  EXPECT_GE(mj_name2id(l.m, mjOBJ_BODY, "a<b>&\"c'"), 1);
+  EXPECT_GE(mj_name2id(l.m, mjOBJ_BODY, "x y"), 1);
+  for (int s = 0; s < 100; ++s) mj_step(l.m, l.d);
+  for (int i = 0; i < l.m->nq; ++i) EXPECT_TRUE(std::isfinite(l.d->qpos[i]));
+}
+
 TEST(Mjcf, RealFlatHingeFromTheCommandLineLoadsAndSteps) {
   const std::string shared = kxt::shared_dir();
   const std::string input = shared + "/data/real/nop_flat_hinge/clearance_0mm";

@@ -18,7 +18,10 @@ namespace kx {
 ///   limited), prismatic `slide` (always limited), cylindrical a `slide` and a `hinge` on the same axis in
 ///   one body (the tree's auxiliary joint names), spherical `ball`, planar two `slide`s in the plane and a
 ///   `hinge` about its normal.
-/// - One mesh geom per link with triangles, coloured by link.
+/// - One mesh geom per link with triangles, coloured by link. Bodies, geoms and meshes take the link's
+///   name; a link named "world" (MuJoCo's world body) becomes "kx_world" (made unique). A link whose mesh
+///   is flat (MuJoCo collides convex hulls, and a sheet has none) gets its bounding box, every side at
+///   least 1% of the longest, as a box geom instead, with a warning.
 /// - `<contact><exclude>` for every pair of the tree's neighbours (overlapping bounding boxes): MuJoCo
 ///   collides convex hulls, which overlap wherever a part sits in another's bore.
 /// - Gravity -9.81 m/s^2 along z of the input frame (the default): the input says nothing about up.

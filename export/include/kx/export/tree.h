@@ -54,6 +54,7 @@ struct TreeLink {
   std::string mesh_file;                 ///< file name in the meshes folder (safe_file_name, unique); empty for none
   std::vector<std::string> parts;
   std::vector<Eigen::Index> part_faces;  ///< faces of each part in F, in parts' order
+  bool flat = false;                     ///< the mesh's convex hull has no volume (a sheet): no simulator hull
   MassProperties inertial;
   std::optional<std::size_t> parent_joint;  ///< index into RobotTree::joints; nullopt for the world
   bool needs_check = false;              ///< the joint that holds it is needs_check
