@@ -228,7 +228,7 @@ constexpr const char* kScript = R"js(
 
   // node[i]: the link's frame in its parent's moving frame (at the joint); move[i]: the joint's motion.
   const node = [], move = [];
-  let meshes = 0;
+  let meshes = 0, unresolvedMeshes = 0;
   data.links.forEach(function (l, i) {
     node[i] = new THREE.Group();
     move[i] = new THREE.Group();
@@ -245,6 +245,7 @@ constexpr const char* kScript = R"js(
       mesh.name = p.name;
       move[i].add(mesh);
       ++meshes;
+      if (p.unresolved) ++unresolvedMeshes;
     });
   });
   world.add(node[0]);
@@ -372,6 +373,8 @@ constexpr const char* kScript = R"js(
     document.getElementById('kinex-selftest').textContent = JSON.stringify(out);
   }
   document.body.dataset.meshes = meshes;
+  document.body.dataset.unresolvedMeshes = unresolvedMeshes;
+  document.body.dataset.checkRows = tbody.querySelectorAll('tr.check').length;
   document.body.dataset.sliders = inputs.filter(function (x) { return x; }).length;
   document.body.dataset.webgl = renderer ? 'yes' : 'no';
   document.body.dataset.kinex = 'ready';

@@ -101,9 +101,16 @@ std::size_t dofs_of(const kx::Model& m) {
 TEST(Html, LoadsInChromiumWithoutErrorsAndItsSlidersMoveChildrenAboutKinexsAxes) {
   if (!have_chromium()) GTEST_SKIP() << "chromium not installed: the page is not checked in a browser";
   std::size_t checked = 0;
-  for (const kxt::ExportCase& c : kxt::export_cases()) {
+  for (kxt::ExportCase& c : kxt::export_cases()) {
     if (c.name != "fixture" && c.name != "chain" && c.name != "ball_and_planar") continue;
     SCOPED_TRACE(c.name);
+    // Highlights: the fixture's first joint to check, and two of its parts in an unresolved contact.
+    std::size_t to_check = 0, unresolved = 0;
+    if (c.name == "fixture") {
+      c.model.joints[0].needs_check = true;
+      c.model.unresolved.push_back({{c.model.parts[0].name, c.model.parts[1].name}, "no readable face"});
+      to_check = 1, unresolved = 2;
+    }
     const kx::RobotTree t = kx::build_robot_tree(c.model, c.assembly);
     kxt::TempDir tmp;
     const std::string path = fs::absolute(tmp.file("model.html")).string();
@@ -124,6 +131,8 @@ TEST(Html, LoadsInChromiumWithoutErrorsAndItsSlidersMoveChildrenAboutKinexsAxes)
     EXPECT_EQ(attr(dom, "data-webgl"), "yes") << "software WebGL (SwiftShader) did not start";
     EXPECT_EQ(attr(dom, "data-meshes"), std::to_string(c.model.parts.size()));
     EXPECT_EQ(attr(dom, "data-sliders"), std::to_string(dofs_of(c.model)));
+    EXPECT_EQ(attr(dom, "data-unresolved-meshes"), std::to_string(unresolved));
+    EXPECT_EQ(attr(dom, "data-check-rows"), std::to_string(to_check));
 
     const nlohmann::json moves = nlohmann::json::parse(element_text(dom, "kinex-selftest"));
     ASSERT_EQ(moves.size(), dofs_of(c.model));

@@ -17,7 +17,8 @@ namespace kx {
 /// model's `unresolved` contacts in magenta, and the joint table beside the view. No meshes folder.
 ///
 /// The page publishes its state for checks: `document.body.dataset.kinex` is "ready" once built,
-/// `data-meshes` and `data-sliders` count them, `data-webgl` says whether it could draw, `#kinex-errors`
+/// `data-meshes` and `data-sliders` count them, `data-unresolved-meshes` the magenta parts and
+/// `data-check-rows` the red (needs_check) rows of the table, `data-webgl` says whether it could draw, `#kinex-errors`
 /// lists any script error, and with `#selftest` in the URL `#kinex-selftest` holds, for each slider moved
 /// alone to 70% of its range, the child link's world transform before and after (JSON, column-major).
 ExportResult write_html(const RobotTree& t, const Model& m, const std::string& path);
