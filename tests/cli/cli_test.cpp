@@ -4,6 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
 using kxt::run_kinex;
 
 TEST(Cli, HelpAndVersion) {
@@ -131,6 +136,34 @@ TEST(Cli, ExtractUrdfLoadsInCheckUrdf) {
   EXPECT_NE(urdf.find("type=\"continuous\""), std::string::npos);  // revolute without measured limits
   if (std::system("command -v check_urdf >/dev/null 2>&1") != 0) GTEST_SKIP() << "check_urdf absent";
   EXPECT_EQ(std::system(("check_urdf '" + d.file("robot.urdf") + "' >/dev/null 2>&1").c_str()), 0);
+}
+
+TEST(Cli, ExtractSimulatorFormatsByExtensionOrFormat) {
+  kxt::TempDir d;
+  write_revolute(d);
+  // The extension picks the format; --format wins over it.
+  for (const auto& [file, tag] : std::vector<std::pair<std::string, std::string>>{
+           {"m.xml", "<mujoco "}, {"m.sdf", "<sdf version=\"1.9\">"}, {"m.html", "<!DOCTYPE html>"}, {"m.URDF", "<robot "}}) {
+    auto r = run_kinex({"extract", d.file("mech"), "-o", d.file(file), "--backend", "cpu"});
+    ASSERT_EQ(r.code, 0) << file << ": " << r.err;
+    EXPECT_NE(kxt::read_text(d.file(file)).find(tag), std::string::npos) << file;
+  }
+  EXPECT_TRUE(std::filesystem::is_directory(d.file("m_meshes")));
+  auto r = run_kinex({"extract", d.file("mech"), "-o", d.file("as_mjcf.txt"), "--format", "mjcf", "--density", "7850", "--backend", "cpu"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(kxt::read_text(d.file("as_mjcf.txt")).find("7850 kg/m^3"), std::string::npos);
+  // Usage errors: no -o for a format with meshes, a bad density, --mesh-uri outside URDF or malformed.
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"--format", "mjcf"}, {"--format", "html"}, {"-o", d.file("x.xml"), "--density", "0"},
+        {"-o", d.file("x.xml"), "--density", "nan"}, {"-o", d.file("x.xml"), "--mesh-uri", "file"},
+        {"-o", d.file("x.urdf"), "--mesh-uri", "ftp://x"}}) {
+    std::vector<std::string> args{"extract", d.file("mech")};
+    args.insert(args.end(), bad.begin(), bad.end());
+    const auto e = run_kinex(args);
+    EXPECT_EQ(e.code, 2) << bad.back() << ": " << e.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(d.file("x.xml")));
+  EXPECT_FALSE(std::filesystem::exists(d.file("x.urdf")));
 }
 
 TEST(Cli, ExtractErrorsWriteNothing) {
