@@ -758,6 +758,7 @@ int run_batch(const BatchArgs& a) {
   if (a.inputs.empty() && a.each.empty()) throw UsageError("batch: give INPUT... or --each DIR");
   if (a.out.empty()) throw UsageError("batch: --out DIR is required");
   if (a.timeout < 0 || !std::isfinite(a.timeout)) throw UsageError("--timeout must be 0 or a positive number of seconds");
+  if (!(a.extract.density > 0) || !std::isfinite(a.extract.density)) throw UsageError("--density must be a finite number of kg/m^3 above 0");
   const std::vector<std::string> formats = normalised_formats(a.formats);
   const auto [shard_k, shard_n] = a.shard.empty() ? std::pair<long, long>{1, 1} : parse_shard(a.shard);
   const std::size_t jobs = a.jobs > 0 ? static_cast<std::size_t>(a.jobs) : hardware_threads();

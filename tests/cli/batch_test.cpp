@@ -331,6 +331,8 @@ TEST(Batch, EverySimulatorFormatOnceFromOneTree) {
   EXPECT_FALSE(fs::is_empty(d / "model_meshes"));
   r = run_kinex(args({"batch", (tmp.path() / "in" / "slide").string(), "--out", out.string(), "--format", "mjcf,obj"}));
   EXPECT_EQ(r.code, 2) << r.err;
+  r = run_kinex(args({"batch", (tmp.path() / "in" / "slide").string(), "--out", out.string(), "--format", "mjcf", "--density", "inf"}));
+  EXPECT_EQ(r.code, 2) << r.err;
 }
 
 TEST(Batch, TimeoutKillsTheWorker) {
