@@ -14,6 +14,8 @@ packages=(
   liburdfdom-tools python3 python3-jsonschema
   clang libclang-rt-14-dev
   slurm-wlm munge
+  libqhull-dev libjs-three
+  libmujoco-dev libsdformat-dev chromium
 )
 
 missing=()

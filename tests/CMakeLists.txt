@@ -32,7 +32,7 @@ target_link_libraries(model_test PRIVATE kx::model kx::synth)
 kx_add_test(synth_test synth/synth_test.cpp)
 target_link_libraries(synth_test PRIVATE kx::synth kx::gpu)
 
-kx_add_test(export_test export/urdf_test.cpp)
+kx_add_test(export_test export/urdf_test.cpp export/tree_test.cpp)
 target_link_libraries(export_test PRIVATE kx::export kx::synth kx::fit)
 kx_add_test(cli_test cli/cli_test.cpp cli/batch_test.cpp cli/corpus_test.cpp cli/faults_test.cpp cli/merge_test.cpp cli/slurm_test.cpp)
 add_dependencies(cli_test kinex)
@@ -56,3 +56,28 @@ target_link_libraries(cloud_test PRIVATE kx::cloud kx::mesh)
 kx_add_test(cloud_extract_test cloud/cloud_extract_test.cpp)
 target_link_libraries(cloud_extract_test PRIVATE kx::cloud kx::fit)
 add_dependencies(cloud_extract_test kinex)
+
+# The simulator formats loaded by the simulators' own libraries (Debian's libmujoco-dev and
+# libsdformat-dev, test-only: kinex itself never links them). Without them the tests are not built.
+find_package(mujoco CONFIG QUIET)
+if(mujoco_FOUND)
+  kx_add_test(mjcf_test export/mjcf_test.cpp)
+  target_link_libraries(mjcf_test PRIVATE kx::export kx::synth mujoco::mujoco)
+  add_dependencies(mjcf_test kinex)
+else()
+  message(STATUS "MuJoCo not found (libmujoco-dev): mjcf_test not built")
+endif()
+find_package(sdformat12 CONFIG QUIET)
+if(sdformat12_FOUND)
+  kx_add_test(sdf_test export/sdf_test.cpp)
+  target_link_libraries(sdf_test PRIVATE kx::export kx::synth sdformat12::sdformat12)
+else()
+  message(STATUS "sdformat 12 not found (libsdformat-dev): sdf_test not built")
+endif()
+
+# The HTML page in headless Chromium (skipped where chromium is not installed); its screenshot is left in
+# test-artefacts/ of the build folder.
+kx_add_test(html_test export/html_test.cpp)
+target_link_libraries(html_test PRIVATE kx::export kx::synth)
+target_compile_definitions(html_test PRIVATE KINEX_TEST_ARTEFACTS="${CMAKE_BINARY_DIR}/test-artefacts")
+add_dependencies(html_test kinex)
