@@ -96,6 +96,15 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
       }
     }
 
+  const bool faced = !p.face_of_triangle.empty();
+  if (faced && p.face_of_triangle.size() != static_cast<std::size_t>(p.F.rows()))
+    throw InputError(where(p) + ": " + std::to_string(p.face_of_triangle.size()) + " B-rep face ids for " + std::to_string(p.F.rows()) + " triangles");
+  if (faced)
+    for (std::int32_t id : p.face_of_triangle)
+      if (id < 0 || static_cast<std::size_t>(id) >= p.brep_faces.size())
+        throw InputError(where(p) + ": a triangle refers to B-rep face " + std::to_string(id) + ", but there are only " +
+                         std::to_string(p.brep_faces.size()));
+
   weld(p);
   const auto nv = static_cast<std::size_t>(p.V.rows());
 
@@ -103,6 +112,7 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
   const double scale = (p.V.colwise().maxCoeff() - p.V.colwise().minCoeff()).norm();
   const double min_double_area = 1e-24 * scale * scale;
   std::vector<std::array<std::int32_t, 3>> kept;
+  std::vector<std::int32_t> kept_face;  // B-rep face of each kept triangle (parts with face ids)
   kept.reserve(static_cast<std::size_t>(p.F.rows()));
   for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
     const std::array<std::int32_t, 3> t{p.F(f, 0), p.F(f, 1), p.F(f, 2)};
@@ -116,6 +126,7 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
       continue;
     }
     kept.push_back(t);
+    if (faced) kept_face.push_back(p.face_of_triangle[static_cast<std::size_t>(f)]);
   }
   if (kept.empty())
     throw InputError(where(p) + ": only degenerate (zero-area) triangles, " + std::to_string(p.F.rows()) + " of them");
@@ -134,7 +145,11 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
     }
     std::size_t w = 0;
     for (std::size_t f = 0; f < kept.size(); ++f)
-      if (!drop[f]) kept[w++] = kept[f];
+      if (!drop[f]) {
+        if (faced) kept_face[w] = kept_face[f];
+        kept[w++] = kept[f];
+      }
+    if (faced) kept_face.resize(w);
     r.duplicate_faces_removed = kept.size() - w;
     kept.resize(w);
   }
@@ -258,6 +273,7 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
     const auto& t = kept[f];
     p.F.row(static_cast<Eigen::Index>(f)) << t[0], fl ? t[2] : t[1], fl ? t[1] : t[2];
   }
+  if (faced) p.face_of_triangle = std::move(kept_face);
   // Vertices no longer referenced (only in dropped triangles) are kept: indices stay stable and the
   // arrays stay plain; they cost nothing downstream, which walks faces.
 

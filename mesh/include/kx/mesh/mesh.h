@@ -19,12 +19,33 @@ using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 /// F  #F by 3 vertex indices into V, counter-clockwise seen from outside for a closed, outward mesh.
 using Faces = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
+/// A circular edge of a B-rep face (a STEP file's exact geometry), in the assembly's frame.
+struct BrepCircle {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::UnitZ();
+  double radius = 0;
+};
+
+/// The exact surface of one B-rep face a part's triangles were tessellated from, in the assembly's frame.
+/// Axis-symmetric kinds carry their axis (point on it, unit direction) and radius (cone: at `point`;
+/// torus: the major radius); a sphere its centre (`point`) and radius; a plane a point and its normal.
+struct BrepFace {
+  enum class Kind { Plane, Cylinder, Cone, Sphere, Torus, Other };
+  Kind kind = Kind::Other;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
+  double radius = 0;
+  std::vector<BrepCircle> circles;  ///< the face's circular edges (a plane's rims and holes)
+};
+
 /// One rigid part of an assembly: a triangle mesh in the assembly's common frame and unit.
 struct Part {
   std::string name;    ///< unique within the assembly (file stem or object name)
   std::string source;  ///< the file it came from (plus "#object" for a multi-object file)
   Vertices V;
   Faces F;
+  /// Parts read from a B-rep (STEP): the face of `brep_faces` each triangle came from, one per row of F.
+  /// Both empty for mesh files; check_part keeps them in step with F.
+  std::vector<std::int32_t> face_of_triangle;
+  std::vector<BrepFace> brep_faces;
 };
 
 /// What the input checks found on a part that is usable but not clean. Counts, not booleans.
