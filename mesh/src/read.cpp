@@ -10,6 +10,7 @@
 #include "kx/core/files.h"
 #include "files.h"
 #include "parse.h"
+#include "step.h"
 
 #include <OpenMesh/Core/IO/IOManager.hh>
 #include <OpenMesh/Core/IO/MeshIO.hh>
@@ -177,6 +178,11 @@ Part to_part(detail::Soup&& s) {
 
 }  // namespace
 
+bool is_step_file(const std::string& path) {
+  const std::string e = lower_ext(path);
+  return e == ".step" || e == ".stp";
+}
+
 bool is_mesh_file(const std::string& path) {
   const std::string e = lower_ext(path);
   return e == ".stl" || e == ".obj" || e == ".ply" || e == ".off";
@@ -208,13 +214,22 @@ Part read_mesh_file(const std::string& path) {
 }
 
 Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
-  if (opt.units != "mm" && opt.units != "m" && opt.units != "in")
+  if (!opt.units.empty() && opt.units != "mm" && opt.units != "m" && opt.units != "in")
     throw UsageError("--units must be mm, m or in, not '" + opt.units + "'");
   Assembly a;
   a.source = path;
-  a.units = opt.units;
+  a.units = opt.units.empty() ? "mm" : opt.units;
   std::error_code ec;
   if (!fs::exists(path, ec)) missing(path, "no such file or folder");
+  if (!fs::is_directory(path, ec) && is_step_file(path)) {
+    a = detail::read_step(path, opt);  // the file's own unit
+    check_unique_names(a.parts);
+    std::vector<std::vector<std::string>> warn(a.parts.size());
+    a.reports.resize(a.parts.size());
+    parallel_for(a.parts.size(), [&](std::size_t k) { a.reports[k] = check_part(a.parts[k], warn[k]); });
+    for (auto& w : warn) a.warnings.insert(a.warnings.end(), w.begin(), w.end());
+    return a;
+  }
   if (fs::is_directory(path, ec)) {
     std::vector<std::string> files;  // a folder named like a mesh file is listed too: reading it says what it is
     for (fs::directory_iterator it(path, ec), end; !ec && it != end; it.increment(ec))
