@@ -2,6 +2,7 @@
 #include "kx/fit/extract.h"
 
 #include "kx/fit/axis.h"
+#include "brep_cues.h"
 #include "sweep.h"
 
 #include <Eigen/Eigenvalues>
@@ -523,6 +524,10 @@ class Extractor {
         r.surface = "plane";
       }
     }
+
+    // STEP input: the exact axis of the B-rep faces the contact lies on; the mesh fit is the cross-check.
+    if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
+      apply_brep_cue(g_, cs, r.centroid, tol_, opt_.coaxial_deg, {r.cue, r.point, r.direction, r.radius, r.cue_agreement_deg});
 
     const double step = opt_.step_tolerances * tol_;
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();

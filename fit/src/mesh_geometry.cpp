@@ -31,6 +31,11 @@ class MeshGeometry final : public Geometry {
   double volume(int i) const override { return volume_[static_cast<std::size_t>(i)]; }
   double default_tolerance() const override { return gpu::default_tolerance(a_); }
   std::string backend_name() const override { return engine_.backend_name(); }
+  BrepView brep(int i) const override {
+    const Part& p = at(i);
+    if (p.face_of_triangle.empty() || p.face_of_triangle.size() != static_cast<std::size_t>(p.F.rows())) return {};
+    return {&p.face_of_triangle, &p.brep_faces};
+  }
 
   std::vector<Contact> contacts(double tolerance) override {
     gpu::ContactResult cr = engine_.contacts(tolerance);

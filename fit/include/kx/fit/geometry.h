@@ -39,6 +39,14 @@ struct Contact {
   double overlap_area = 0;
 };
 
+/// A part's B-rep faces where the input has them (STEP): the face of each element and the faces' exact
+/// surfaces (kx::BrepFace). Both null for meshes without faces and for point clouds.
+struct BrepView {
+  const std::vector<std::int32_t>* face_of = nullptr;
+  const std::vector<BrepFace>* faces = nullptr;
+  explicit operator bool() const { return face_of && faces; }
+};
+
 class Geometry {
  public:
   virtual ~Geometry() = default;
@@ -82,6 +90,11 @@ class Geometry {
   virtual double inside_share(int i, int j, double min_depth) const = 0;
   /// Distance from p to the part's surface, or `cap` where none of it is nearer.
   virtual double distance(int part, const Eigen::Vector3d& p, double cap) const = 0;
+  /// The part's B-rep faces, where it has them.
+  virtual BrepView brep(int part) const {
+    (void)part;
+    return {};
+  }
 };
 
 /// A mesh assembly's geometry: OBB trees and the contact kernels of gpu/. The assembly must outlive it.
