@@ -16,7 +16,7 @@ Extracted extract_input(const std::string& input, const std::string& units, cons
     if (urdf) throw UsageError(input + ": point clouds carry no meshes for the URDF's links; write json");
     x.cloud = true;
     cloud::CloudAssembly c = cloud::read_cloud_assembly(input);
-    c.units = units;
+    c.units = units.empty() ? "mm" : units;
     for (const auto& w : c.warnings) std::cerr << "warning: " << w << "\n";
     cloud::CloudStats stats;
     const auto g = cloud::cloud_geometry(c, &stats);
@@ -25,7 +25,7 @@ Extracted extract_input(const std::string& input, const std::string& units, cons
     x.result = fit::extract(*g, opt);
   } else {
     const gpu::BackendWarmup warmup(opt.backend);  // waits for the set-up on every way out, errors included
-    x.mesh = read_assembly(input, {units});
+    x.mesh = read_assembly(input, {units, opt.tolerance});  // a STEP file is tessellated at the tolerance
     for (const auto& w : x.mesh.warnings) std::cerr << "warning: " << w << "\n";
     x.result = fit::extract(x.mesh, opt);
   }

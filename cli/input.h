@@ -16,7 +16,7 @@ struct Extracted {
 
 /// Reads `input` (point clouds when cloud::is_cloud_input says so, else meshes), prints the reader's
 /// warnings on stderr and extracts. `urdf`: the caller will write URDF, which needs meshes (UsageError
-/// for clouds, before anything is read).
+/// for clouds, before anything is read). `units` empty: not stated (mm, or a STEP file's own unit).
 Extracted extract_input(const std::string& input, const std::string& units, const fit::ExtractOptions& opt, bool urdf);
 
 }  // namespace kx::cli

@@ -53,8 +53,21 @@ int cmd_info_cloud(const std::string& input, const std::string& units) {
   return kOk;
 }
 
+// `units` empty: not stated (mm, or what a STEP file says).
+// A STEP part's B-rep faces by surface type (" brep: 6 plane, 3 cylinder"), empty for meshes.
+std::string brep_summary(const kx::Part& p) {
+  if (p.brep_faces.empty()) return {};
+  static const char* const kinds[] = {"plane", "cylinder", "cone", "sphere", "torus", "other"};
+  std::size_t n[6] = {0, 0, 0, 0, 0, 0};
+  for (const auto& f : p.brep_faces) ++n[static_cast<int>(f.kind)];
+  std::string s = "  faces:";
+  for (int k = 0; k < 6; ++k)
+    if (n[k]) s.append(" ").append(std::to_string(n[k])).append(" ").append(kinds[k]);
+  return s;
+}
+
 int cmd_info(const std::string& input, const std::string& units) {
-  if (kx::cloud::is_cloud_input(input)) return cmd_info_cloud(input, units);
+  if (kx::cloud::is_cloud_input(input)) return cmd_info_cloud(input, units.empty() ? "mm" : units);
   const kx::Assembly a = kx::read_assembly(input, {units});
   print_warnings(a);
   std::printf("%s: %zu parts, units %s, bounding-box diagonal %.6g\n", a.source.c_str(), a.parts.size(), a.units.c_str(),
@@ -63,8 +76,8 @@ int cmd_info(const std::string& input, const std::string& units) {
   for (std::size_t i = 0; i < a.parts.size(); ++i) {
     const auto& p = a.parts[i];
     const auto& r = a.reports[i];
-    std::printf("%-32s %10ld %10ld %14.6g %s\n", p.name.c_str(), static_cast<long>(p.F.rows()), static_cast<long>(p.V.rows()),
-                kx::signed_volume(p.V, p.F), r.closed() ? "closed" : "open");
+    std::printf("%-32s %10ld %10ld %14.6g %s%s\n", p.name.c_str(), static_cast<long>(p.F.rows()), static_cast<long>(p.V.rows()),
+                kx::signed_volume(p.V, p.F), r.closed() ? "closed" : "open", brep_summary(p).c_str());
   }
   return kOk;
 }
@@ -73,7 +86,7 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
                  const std::string& format) {
   const auto t0 = std::chrono::steady_clock::now();
   const kx::gpu::BackendWarmup warmup(kx::gpu::parse_backend(backend));  // waited for on every way out
-  const kx::Assembly a = kx::read_assembly(input, {units});
+  const kx::Assembly a = kx::read_assembly(input, {units, tolerance});
   print_warnings(a);
   const double tol = tolerance > 0 ? tolerance : kx::gpu::default_tolerance(a);
   const auto t1 = std::chrono::steady_clock::now();
@@ -286,6 +299,9 @@ int main(int argc, char** argv) {
     return kBadUsage;
   }
 
+  // --units not given: not stated, so a STEP file's own unit is taken without a word.
+  if ((*info && info->count("--units") == 0) || (*contacts && contacts->count("--units") == 0)) units.clear();
+  if (*extract && extract->count("--units") == 0) ex.units.clear();
   try {
     if (*info) return cmd_info(input, units);
     if (*extract) return cmd_extract(ex);
