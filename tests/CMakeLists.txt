@@ -56,3 +56,11 @@ target_link_libraries(cloud_test PRIVATE kx::cloud kx::mesh)
 kx_add_test(cloud_extract_test cloud/cloud_extract_test.cpp)
 target_link_libraries(cloud_extract_test PRIVATE kx::cloud kx::fit)
 add_dependencies(cloud_extract_test kinex)
+
+# STEP input: assemblies written through OpenCASCADE's writer and read back (mesh/src/step.cpp), extracted.
+find_package(OpenCASCADE REQUIRED)
+kx_add_test(step_test mesh/step_test.cpp)
+target_link_libraries(step_test PRIVATE kx::fit TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo TKBRep TKGeomBase
+  TKG3d TKG2d TKMath TKernel)
+target_include_directories(step_test SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+add_dependencies(step_test kinex)

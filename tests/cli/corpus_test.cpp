@@ -197,6 +197,26 @@ const std::vector<Entry>& corpus() {
       bad("off_face_colours_without_coff.off", "off_face_colours_without_coff.off:21: more values than the face's 3 vertex indices"),
       bad("off_nan.off", "off_nan.off:10: 'nan' is not a finite number in float range"),
       bad("off_binary.off", "binary OFF is not supported"),
+      // ---- STEP (written by OpenCASCADE 7.6.3's STEPCAFControl_Writer, then cut or broken by hand) ----
+      bad("step_truncated.step", "the STEP file does not end with 'END-ISO-10303-21;' (truncated?)"),
+      bad("step_garbage.step", "malformed STEP data (76 syntax errors; the first: Line 11: Incorrect syntax: unexpected IDENT, expecting ENTITY)"),
+      bad("step_not_step.stp", "not a STEP file (it does not start with 'ISO-10303-21;')"),
+      bad("step_no_shapes.step", "no shapes (the STEP file has nothing to transfer)"),
+      bad("step_no_solids.step", "no solids (1 shells without a volume)"),
+      bad("step_shell_without_volume.step", "no solids (1 shells without a volume)"),
+      bad("step_absurd_size.step", "absurd size: coordinates reach 1e+12 mm (limit 1e+09 model units)"),
+      bad("step_centimetre.step", "length unit 'centimetre' is not one kinex reads (mm, m or inch)"),
+      good("step_two_parts.step",
+           [](const kx::Model& m, const std::string& err) {
+             // Two instances of two products in metres, apart; the instance names made file-safe.
+             EXPECT_EQ(m.units, "m");
+             EXPECT_EQ(names(m.parts), (std::vector<std::string>{"left_block_1", "right_.._block_1"}));
+             EXPECT_EQ(m.isolated, (std::vector<std::string>{"left_block_1", "right_.._block_1"}));
+             EXPECT_NEAR(m.tolerance, 2e-4 * std::sqrt(0.06 * 0.06 + 0.02 * 0.02 + 0.03 * 0.03), 1e-12);
+             for (const auto& p : m.parts) EXPECT_EQ(p.source.rfind(kCorpus + "/step_two_parts.step#", 0), 0u) << p.source;
+             EXPECT_TRUE(m.joints.empty());
+             EXPECT_EQ(err.find("warning"), std::string::npos) << err;
+           }),
       // ---- point clouds: PCD ----
       bad("pcd_empty.pcd", ": empty file"),
       bad("pcd_garbage_header.pcd", "not a PCD file (its header starts with 'Lorem')"),
