@@ -3,7 +3,7 @@ find_package(OpenMesh REQUIRED)
 find_package(OpenCASCADE REQUIRED)
 
 kx_add_library(mesh
-  SOURCES src/mesh.cpp src/parse.cpp src/read.cpp src/check.cpp src/step.cpp
+  SOURCES src/mesh.cpp src/parse.cpp src/read.cpp src/check.cpp src/files.cpp src/step.cpp
   DEPS kx::core Eigen3::Eigen
   PRIVATE_DEPS OpenMeshCore
     TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKMesh TKTopAlgo TKGeomAlgo TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)

@@ -50,6 +50,14 @@
 #include <gp_Torus.hxx>
 
 #include <algorithm>
+#include <cerrno>
+#include <csignal>
+#include <cstring>
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <cctype>
 #include <chrono>
 #include <cmath>
@@ -362,6 +370,21 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
       throw InputError(path + ": malformed STEP data (" + std::to_string(check->NbFails()) + " syntax errors; the first: " + text(first) + ")");
     }
   }
+  {  // Entities whose parameters the parser could not read as their type says leave null references behind,
+     // on which OpenCASCADE's transfer dereferences (a crash, found by fuzz_step): refused. A name given as `$`
+     // instead of a string (as some CAD systems write them) is harmless and let through.
+    for (Standard_Integer i = 1; i <= model->NbEntities(); ++i) {
+      if (!model->IsErrorEntity(i)) continue;
+      const Handle(Interface_Check) c = model->Check(i, Standard_True);
+      for (Standard_Integer k = 1; !c.IsNull() && k <= c->NbFails(); ++k) {
+        const std::string fail = c->CFail(k);
+        if (fail.find("not a quoted String") != std::string::npos) continue;
+        const Handle(TCollection_HAsciiString) id = model->StringLabel(model->Value(i));
+        throw InputError(path + ": malformed STEP data (entity " + (id.IsNull() ? std::to_string(i) : text(id->ToCString())) + " " +
+                         text(model->TypeName(model->Value(i))) + ": " + text(fail) + ")");
+      }
+    }
+  }
   {  // each instance of a product in an assembly is one NEXT_ASSEMBLY_USAGE_OCCURRENCE: refused before the transfer
     std::size_t uses = 0;
     for (Standard_Integer i = 1; i <= model->NbEntities(); ++i)
@@ -436,7 +459,7 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
   const double tolerance = opt.tolerance > 0 ? opt.tolerance : 2e-4 * diagonal;
   if (!(tolerance > 0)) throw InputError(path + ": the solids have no extent (bounding-box diagonal 0)");
 
-  // Each solid is tessellated once, however often it is placed; BRepMesh works on several faces at once.
+  // Each solid is tessellated once, however often it is placed.
   {
     TopoDS_Compound all;
     BRep_Builder bb;
@@ -448,7 +471,7 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
     prm.Deflection = tolerance / 4;
     prm.Angle = 0.5;
     prm.Relative = Standard_False;
-    prm.InParallel = Standard_True;
+    prm.InParallel = Standard_False;  // the reader runs in a forked child, where no thread is started
     BRepMesh_IncrementalMesh mesher(all, prm, deadline->Start());
     if (deadline->UserBreak())
       throw InputError(path + ": tessellating the STEP file took more than " + std::to_string(static_cast<int>(kMaxStepSeconds)) + " s (stopped)");
@@ -496,14 +519,231 @@ std::string step_part_name(const std::vector<std::string>& path) {
   return safe_file_name(joined.empty() ? std::string("solid") : joined);
 }
 
+namespace {
+
+// ---- the reader's child process -----------------------------------------------------------------
+// OpenCASCADE's transfer trusts the file's references: a hostile or damaged file can make it dereference
+// null or recurse without end (fuzz_step found both). The transfer and tessellation therefore run in a
+// forked child (stdout to /dev/null, killed with its parent, a time limit), which sends the assembly back
+// through a pipe; a child that dies is a file OpenCASCADE could not read.
+
+struct Writer {
+  std::string b;
+  void u64(std::uint64_t v) { b.append(reinterpret_cast<const char*>(&v), 8); }
+  void f64(double v) { b.append(reinterpret_cast<const char*>(&v), 8); }
+  void str(const std::string& s) {
+    u64(s.size());
+    b.append(s);
+  }
+  void vec(const Eigen::Vector3d& v) {
+    for (int k = 0; k < 3; ++k) f64(v[k]);
+  }
+};
+
+struct Reader {
+  const std::string& b;
+  std::size_t at = 0;
+  void need(std::size_t n) {
+    if (b.size() - at < n) throw RuntimeFailure("the STEP reader's child sent a short message");
+  }
+  std::uint64_t u64() {
+    need(8);
+    std::uint64_t v;
+    std::memcpy(&v, b.data() + at, 8);
+    at += 8;
+    return v;
+  }
+  double f64() {
+    need(8);
+    double v;
+    std::memcpy(&v, b.data() + at, 8);
+    at += 8;
+    return v;
+  }
+  std::string str() {
+    const std::uint64_t n = u64();
+    need(n);
+    std::string s = b.substr(at, n);
+    at += n;
+    return s;
+  }
+  Eigen::Vector3d vec() {
+    Eigen::Vector3d v;
+    for (int k = 0; k < 3; ++k) v[k] = f64();
+    return v;
+  }
+};
+
+std::string serialise(const Assembly& a) {
+  Writer w;
+  w.str(a.units);
+  w.u64(a.warnings.size());
+  for (const auto& s : a.warnings) w.str(s);
+  w.u64(a.parts.size());
+  for (const Part& p : a.parts) {
+    w.str(p.name);
+    w.str(p.source);
+    w.u64(static_cast<std::uint64_t>(p.V.rows()));
+    w.b.append(reinterpret_cast<const char*>(p.V.data()), static_cast<std::size_t>(p.V.size()) * sizeof(double));
+    w.u64(static_cast<std::uint64_t>(p.F.rows()));
+    w.b.append(reinterpret_cast<const char*>(p.F.data()), static_cast<std::size_t>(p.F.size()) * sizeof(std::int32_t));
+    w.b.append(reinterpret_cast<const char*>(p.face_of_triangle.data()), p.face_of_triangle.size() * sizeof(std::int32_t));
+    w.u64(p.brep_faces.size());
+    for (const BrepFace& f : p.brep_faces) {
+      w.u64(static_cast<std::uint64_t>(f.kind));
+      w.vec(f.point);
+      w.vec(f.direction);
+      w.f64(f.radius);
+      w.u64(f.circles.size());
+      for (const BrepCircle& c : f.circles) {
+        w.vec(c.centre);
+        w.vec(c.normal);
+        w.f64(c.radius);
+      }
+    }
+  }
+  return std::move(w.b);
+}
+
+Assembly deserialise(const std::string& b, const std::string& path) {
+  Reader r{b};
+  Assembly a;
+  a.source = path;
+  a.units = r.str();
+  for (std::uint64_t n = r.u64(), i = 0; i < n; ++i) a.warnings.push_back(r.str());
+  const std::uint64_t parts = r.u64();
+  for (std::uint64_t i = 0; i < parts; ++i) {
+    Part p;
+    p.name = r.str();
+    p.source = r.str();
+    const std::uint64_t nv = r.u64();
+    r.need(nv * 3 * sizeof(double));
+    p.V.resize(static_cast<Eigen::Index>(nv), 3);
+    std::memcpy(p.V.data(), b.data() + r.at, nv * 3 * sizeof(double));
+    r.at += nv * 3 * sizeof(double);
+    const std::uint64_t nf = r.u64();
+    r.need(nf * 4 * sizeof(std::int32_t));  // the triangles and their face ids
+    p.F.resize(static_cast<Eigen::Index>(nf), 3);
+    std::memcpy(p.F.data(), b.data() + r.at, nf * 3 * sizeof(std::int32_t));
+    r.at += nf * 3 * sizeof(std::int32_t);
+    p.face_of_triangle.resize(nf);
+    std::memcpy(p.face_of_triangle.data(), b.data() + r.at, nf * sizeof(std::int32_t));
+    r.at += nf * sizeof(std::int32_t);
+    for (std::uint64_t n = r.u64(), k = 0; k < n; ++k) {
+      BrepFace f;
+      const std::uint64_t kind = r.u64();
+      if (kind > static_cast<std::uint64_t>(BrepFace::Kind::Other)) throw RuntimeFailure("the STEP reader's child sent a bad face");
+      f.kind = static_cast<BrepFace::Kind>(kind);
+      f.point = r.vec();
+      f.direction = r.vec();
+      f.radius = r.f64();
+      for (std::uint64_t m = r.u64(), c = 0; c < m; ++c) {
+        BrepCircle ci;
+        ci.centre = r.vec();
+        ci.normal = r.vec();
+        ci.radius = r.f64();
+        f.circles.push_back(ci);
+      }
+      p.brep_faces.push_back(std::move(f));
+    }
+    a.parts.push_back(std::move(p));
+  }
+  return a;
+}
+
+void write_all(int fd, const std::string& s) {
+  for (std::size_t at = 0; at < s.size();) {
+    const ssize_t n = ::write(fd, s.data() + at, s.size() - at);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return;
+    at += static_cast<std::size_t>(n);
+  }
+}
+
+[[noreturn]] void child(int fd, const std::string& path, const ReadOptions& opt) {
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  const int null = ::open("/dev/null", O_WRONLY);
+  if (null >= 0) ::dup2(null, STDOUT_FILENO);  // whatever OpenCASCADE prints, it is not kinex's output
+  char tag = 'A';
+  std::string body;
+  try {
+    body = serialise(read_locked(path, opt));
+  } catch (const InputError& e) {
+    tag = 'E', body = e.what();
+  } catch (const Standard_Failure& e) {
+    tag = 'E', body = path + ": OpenCASCADE failed reading it (" + text(e.GetMessageString() ? e.GetMessageString() : "") + ")";
+  } catch (const std::bad_alloc&) {
+    tag = 'M';
+  } catch (const std::exception& e) {
+    tag = 'X', body = e.what();
+  } catch (...) {
+    tag = 'X', body = "unknown exception";
+  }
+  std::string msg(1, tag);
+  const std::uint64_t n = body.size();
+  msg.append(reinterpret_cast<const char*>(&n), 8).append(body);
+  write_all(fd, msg);
+  ::_exit(0);  // no static destructors, no exit handlers: the parent owns them
+}
+
+}  // namespace
+
 Assembly read_step(const std::string& path, const ReadOptions& opt) {
   require_regular_file(path, "a STEP file");
   check_envelope(path);
-  std::lock_guard<std::mutex> lock(occt_mutex());
-  try {
-    return read_locked(path, opt);
-  } catch (const Standard_Failure& e) {
-    throw InputError(path + ": OpenCASCADE failed reading it (" + text(e.GetMessageString() ? e.GetMessageString() : "") + ")");
+  std::lock_guard<std::mutex> lock(occt_mutex());  // one child at a time
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) throw RuntimeFailure(std::string("cannot open a pipe for the STEP reader (") + std::strerror(errno) + ")");
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    const int err = errno;
+    ::close(fds[0]);
+    ::close(fds[1]);
+    throw RuntimeFailure(std::string("cannot start the STEP reader's process (") + std::strerror(err) + ")");
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    child(fds[1], path, opt);
+  }
+  ::close(fds[1]);
+  // Read everything the child sends, within the time limit (a margin beyond the child's own).
+  std::string got;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(kMaxStepSeconds + 30));
+  bool timed_out = false;
+  for (char buf[1 << 16];;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now()).count();
+    if (left <= 0) {
+      timed_out = true;
+      break;
+    }
+    pollfd pfd{fds[0], POLLIN, 0};
+    const int pr = ::poll(&pfd, 1, static_cast<int>(std::min<long long>(left, 1000)));
+    if (pr < 0 && errno == EINTR) continue;
+    if (pr <= 0) continue;
+    const ssize_t n = ::read(fds[0], buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  if (timed_out) ::kill(pid, SIGKILL);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (timed_out)
+    throw InputError(path + ": reading the STEP file took more than " + std::to_string(static_cast<int>(kMaxStepSeconds)) + " s (stopped)");
+  std::uint64_t n = 0;
+  if (got.size() < 9 || (std::memcpy(&n, got.data() + 1, 8), got.size() - 9 != n)) {
+    if (WIFSIGNALED(status))
+      throw InputError(path + ": malformed STEP data (OpenCASCADE's reader died on it with signal " + std::to_string(WTERMSIG(status)) + ")");
+    throw InputError(path + ": malformed STEP data (OpenCASCADE's reader stopped without an answer)");
+  }
+  const std::string body = got.substr(9);
+  switch (got[0]) {
+    case 'A': return deserialise(body, path);
+    case 'E': throw InputError(body);
+    case 'M': throw std::bad_alloc();
+    default: throw RuntimeFailure("the STEP reader failed: " + body);
   }
 }
 
