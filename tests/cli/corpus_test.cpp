@@ -200,6 +200,7 @@ const std::vector<Entry>& corpus() {
       // ---- STEP (written by OpenCASCADE 7.6.3's STEPCAFControl_Writer, then cut or broken by hand) ----
       bad("step_truncated.step", "the STEP file does not end with 'END-ISO-10303-21;' (truncated?)"),
       bad("step_garbage.step", "malformed STEP data (76 syntax errors; the first: Line 11: Incorrect syntax: unexpected IDENT, expecting ENTITY)"),
+      bad("step_bad_reference.step", "malformed STEP data (entity #315 ADVANCED_FACE: Parameter n0.1 (face_bound) : Entity has illegal type)"),
       bad("step_not_step.stp", "not a STEP file (it does not start with 'ISO-10303-21;')"),
       bad("step_no_shapes.step", "no shapes (the STEP file has nothing to transfer)"),
       bad("step_no_solids.step", "no solids (1 shells without a volume)"),

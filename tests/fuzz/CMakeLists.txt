@@ -27,3 +27,19 @@ foreach(target fuzz_stl fuzz_obj fuzz_ply_off fuzz_check fuzz_pcd)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer ${KX_SANITIZE})
   kx_warnings(${target})
 endforeach()
+
+# The STEP reader (mesh/src/step.cpp) on OpenCASCADE, which is not instrumented: kinex's side is.
+find_package(OpenCASCADE REQUIRED)
+add_library(kx_fuzz_step STATIC ${PROJECT_SOURCE_DIR}/mesh/src/step.cpp ${PROJECT_SOURCE_DIR}/mesh/src/files.cpp
+  ${PROJECT_SOURCE_DIR}/core/src/files.cpp)
+target_include_directories(kx_fuzz_step PUBLIC ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
+target_include_directories(kx_fuzz_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(kx_fuzz_step PUBLIC Eigen3::Eigen
+  TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKMesh TKTopAlgo TKGeomAlgo TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)
+target_compile_options(kx_fuzz_step PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
+kx_warnings(kx_fuzz_step)
+add_executable(fuzz_step fuzz_step.cpp)
+target_link_libraries(fuzz_step PRIVATE kx_fuzz_step)
+target_compile_options(fuzz_step PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_step PRIVATE -fsanitize=fuzzer ${KX_SANITIZE})
+kx_warnings(fuzz_step)

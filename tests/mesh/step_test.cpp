@@ -4,6 +4,7 @@
 // the exact B-rep axes.
 #include "kx/fit/extract.h"
 #include "kx/mesh/io.h"
+#include "kx/model/model.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
@@ -379,6 +380,68 @@ TEST(Step, TenThousandInstancesAreRefused) {
   EXPECT_NE(r.err.find("kinex: error: " + f + ": 10000 instances in the assembly tree, more than the 5000 parts kinex reads"), std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(out));
+}
+
+// The command line end to end on the example hinge: extract (JSON, URDF), contacts, batch (named after the
+// file's stem) and info all read the STEP file; the axis is the instance transform's.
+TEST(Step, CommandLineReadsStepEverywhere) {
+  const std::string hinge = std::string(KINEX_SOURCE_DIR) + "/examples/step/hinge.step";
+  kxt::TempDir d;
+  gp_Trsf pose;  // as examples/step/hinge.step was written: about (1, 2, 3) by 0.7 rad, then moved to (120, -40, 35)
+  pose.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 2, 3)), 0.7);
+  pose.SetTranslationPart(gp_Vec(120, -40, 35));
+  const Eigen::Vector3d td = apply_dir(pose, {0, 0, 1}), tp = apply(pose, {0, 0, 0});
+
+  const kxt::Run e = kxt::run_kinex({"extract", hinge, "-o", d.file("m.json"), "--backend", "cpu"});
+  ASSERT_EQ(e.code, 0) << e.err;
+  EXPECT_TRUE(e.out.empty());
+  EXPECT_EQ(e.err.find("warning"), std::string::npos) << e.err;
+  const kx::Model m = kx::model_from_json(kxt::read_text(d.file("m.json")), "m.json");
+  EXPECT_EQ(m.units, "mm");
+  ASSERT_EQ(m.joints.size(), 1u);
+  EXPECT_EQ(m.joints[0].type, kx::JointType::Revolute);
+  EXPECT_EQ(m.joints[0].axis_cue, "brep_cylinder");
+  EXPECT_LT(angle_deg(m.joints[0].direction, td), 1e-6);
+  EXPECT_LT(line_offset(m.joints[0], tp), 1e-6);
+
+  const kxt::Run u = kxt::run_kinex({"extract", hinge, "-o", d.file("hinge.urdf"), "--backend", "cpu", "--units", "m"});
+  ASSERT_EQ(u.code, 0) << u.err;
+  EXPECT_NE(u.err.find("the STEP file's length unit is mm; --units m ignored"), std::string::npos) << u.err;
+  EXPECT_TRUE(fs::exists(d.file("hinge.urdf")));
+
+  const kxt::Run c = kxt::run_kinex({"contacts", hinge, "--backend", "cpu"});
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_NE(c.out.find("2 parts, tolerance"), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("1 touching pairs"), std::string::npos) << c.out;
+
+  const kxt::Run i = kxt::run_kinex({"info", hinge});
+  ASSERT_EQ(i.code, 0) << i.err;
+  EXPECT_NE(i.out.find("shaft_1"), std::string::npos) << i.out;
+  EXPECT_NE(i.out.find("faces: 6 plane 5 cylinder"), std::string::npos) << i.out;
+
+  const kxt::Run b = kxt::run_kinex({"batch", hinge, "-o", d.file("out"), "--backend", "cpu", "-q"});
+  ASSERT_EQ(b.code, 0) << b.err;
+  ASSERT_TRUE(fs::exists(d.file("out/hinge/model.json"))) << b.err;
+  const kx::Model bm = kx::model_from_json(kxt::read_text(d.file("out/hinge/model.json")), "model.json");
+  ASSERT_EQ(bm.joints.size(), 1u);
+  EXPECT_EQ(bm.joints[0].axis_cue, "brep_cylinder");
+}
+
+// A file on which OpenCASCADE's transfer itself dies (found by fuzz_step: an oriented edge whose edge is
+// itself, recursed into until the stack ends): the reader's child process dies, kinex says so.
+TEST(Step, ReaderThatDiesIsBadInputNotACrash) {
+  const std::string f = std::string(KINEX_SOURCE_DIR) + "/tests/mesh/data/step_edge_cycle.step";
+  try {
+    (void)read(f);
+    ADD_FAILURE() << "read";
+  } catch (const kx::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(f + ": malformed STEP data (OpenCASCADE's reader died on it with signal "), std::string::npos) << e.what();
+  }
+  kxt::TempDir d;
+  const kxt::Run r = kxt::run_kinex({"extract", f, "-o", d.file("m.json"), "--backend", "cpu"});
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_FALSE(fs::exists(d.file("m.json")));
 }
 
 }  // namespace
