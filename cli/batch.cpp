@@ -205,7 +205,8 @@ std::string base_name(const std::string& input) {
   std::error_code ec;
   std::string ext = p.extension().string();
   for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  if (!fs::is_directory(p, ec) && (is_mesh_file(p.string()) || ext == ".pcd") && !p.stem().empty()) name = p.stem().string();
+  if (!fs::is_directory(p, ec) && (is_mesh_file(p.string()) || is_step_file(p.string()) || ext == ".pcd") && !p.stem().empty())
+    name = p.stem().string();
   return safe_file_name(name);
 }
 
