@@ -1,4 +1,5 @@
-# libFuzzer targets: the byte-level parsers (mesh/src/parse.h, cloud/src/check.h) and the part check (check_part), each
+# libFuzzer targets: the byte-level parsers (mesh/src/parse.h, cloud/src/check.h), the part check (check_part) and the
+# STEP reader (mesh/src/step.h), each
 # built with -fsanitize=fuzzer,address,undefined. The mesh sources they reach are compiled here with the
 # same instrumentation; OpenMesh (not instrumented) is kept out. Configure with CC=clang CXX=clang++.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
