@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 namespace kx::detail {
 
@@ -19,10 +20,19 @@ inline constexpr double kMaxStepSeconds = 300;                        ///< trans
 /// file's frame, in the file's own length unit, tessellated by BRepMesh at a chordal deviation of a
 /// quarter of the tolerance (opt.tolerance, else 2e-4 times the B-rep's bounding-box diagonal), with the
 /// B-rep face of every triangle and each face's exact surface (Part::face_of_triangle, brep_faces).
+/// OpenCASCADE runs in a forked child from the module libkx_step.so (step.cpp), loaded on first use.
 /// Parts are unchecked (read_assembly checks them). Throws InputError naming the file and the problem.
 Assembly read_step(const std::string& path, const ReadOptions& opt);
 
-/// The file-safe, unique part name for a path of product and instance names (untrusted text).
+/// The child's entry in the module: reads `path` and writes the answer to `fd` (see step.cpp). 0 when written.
+using StepChildFn = int (*)(int fd, const char* path, const char* units, double tolerance);
+/// read_step with the child running `fn` instead of the module's entry (null: the module's; the fuzz target
+/// links step.cpp and passes kx_step_child_read).
+Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn);
+
+/// The file-safe part name for a path of product and instance names (untrusted text).
 std::string step_part_name(const std::vector<std::string>& path);
 
 }  // namespace kx::detail
+
+extern "C" int kx_step_child_read(int fd, const char* path, const char* units, double tolerance);

@@ -34,7 +34,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (size) std::fwrite(data, 1, size, f);
   std::fclose(f);
   try {
-    const kx::Assembly a = kx::detail::read_step(path, {});
+    const kx::Assembly a = kx::detail::read_step_with(path, {}, &kx_step_child_read);
     for (const kx::Part& p : a.parts) {
       if (p.face_of_triangle.size() != static_cast<std::size_t>(p.F.rows())) __builtin_trap();
       for (const std::int32_t id : p.face_of_triangle)
