@@ -8,9 +8,9 @@
 namespace kx {
 
 struct ReadOptions {
-  /// mm | m | in: declares the unit, nothing is converted. Empty: not stated (mm, or a STEP file's own).
-  /// A STEP file's own unit wins; a stated unit that differs from it is a warning.
-  std::string units = "mm";
+  /// mm | m | in: declares the unit, nothing is converted. Empty (the default): not stated, so mm, or a
+  /// STEP file's own unit. A STEP file's own unit wins; a stated unit that differs from it is a warning.
+  std::string units;
   /// The contact tolerance the assembly will be read at (<= 0: CLI.md's default, from the bounding box).
   /// Only a B-rep input uses it: its tessellation's chordal deviation is at most a quarter of it.
   double tolerance = 0;
