@@ -81,3 +81,11 @@ kx_add_test(html_test export/html_test.cpp)
 target_link_libraries(html_test PRIVATE kx::export kx::synth)
 target_compile_definitions(html_test PRIVATE KINEX_TEST_ARTEFACTS="${CMAKE_BINARY_DIR}/test-artefacts")
 add_dependencies(html_test kinex)
+
+# STEP input: assemblies written through OpenCASCADE's writer and read back (mesh/src/step.cpp), extracted.
+find_package(OpenCASCADE REQUIRED)
+kx_add_test(step_test mesh/step_test.cpp)
+target_link_libraries(step_test PRIVATE kx::fit TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo TKBRep TKGeomBase
+  TKG3d TKG2d TKMath TKernel)
+target_include_directories(step_test SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+add_dependencies(step_test kinex)

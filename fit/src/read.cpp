@@ -2,6 +2,8 @@
 // the trial motions and what they decide (MODEL.md, "Reading the geometry").
 #include "extractor.h"
 
+#include "brep_cues.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
@@ -488,6 +490,9 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.point = r.centroid;
     }
   }
+  // STEP input: the exact axis of the B-rep faces the contact lies on; the mesh fit is the cross-check.
+  if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
+    apply_brep_cue(g_, cs, r.centroid, tol_, opt_.coaxial_deg, {r.cue, r.point, r.direction, r.radius, r.cue_agreement_deg});
   {
     const std::set<int> side_a(A.begin(), A.end());
     for (const Patch& p : all) {
