@@ -592,7 +592,11 @@ void drain(int& fd, std::string& buf, std::size_t keep) {
 std::vector<std::string> worker_argv(const Row& r, const fs::path& dir, const std::vector<std::string>& formats,
                                      const ExtractOptionsArgs& x) {
   std::vector<std::string> v{"kinex", kWorkerCommand, "--dir", dir.string(), "--format", join(formats, ','),
-                             "--units", x.units, "--backend", x.backend};
+                             "--backend", x.backend};
+  if (!x.units.empty()) {
+    v.emplace_back("--units");
+    v.push_back(x.units);
+  }
   if (x.tolerance > 0) {
     v.emplace_back("--tolerance");
     v.push_back(format_number("%.17g", x.tolerance));

@@ -10,7 +10,7 @@ namespace kx::cli {
 
 /// The extract options every assembly of a batch is read with.
 struct ExtractOptionsArgs {
-  std::string units = "mm", backend = "auto";
+  std::string units, backend = "auto";  ///< units empty: not stated (mm, or a STEP file's own unit)
   double tolerance = 0;
   double density = 1000;  ///< kg/m^3, for the simulator formats' inertials
   std::vector<std::string> base;

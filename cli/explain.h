@@ -9,7 +9,7 @@
 namespace kx::cli {
 
 struct ExplainArgs {
-  std::string input, a, b, format = "text", units = "mm", backend = "auto";
+  std::string input, a, b, format = "text", units, backend = "auto";  // units empty: not stated
   double tolerance = 0;
   std::vector<std::string> base;
   bool keep_fasteners = false;

@@ -131,7 +131,7 @@ int cmd_contacts(const std::string& input, const std::string& units, double tole
 }
 
 struct ExtractArgs {
-  std::string input, units = "mm", out, format, backend = "auto", mesh_uri;
+  std::string input, units, out, format, backend = "auto", mesh_uri;  // units empty: not stated
   double tolerance = 0, density = 1000;
   std::vector<std::string> base;
   bool keep_fasteners = false;
