@@ -322,9 +322,11 @@ class Extractor {
 
   // How far along d the surface that slides on the contact reaches on one side: the samples of the side's
   // parts that lie on the contact's cross-section (within the tolerance of a contact sample's position
-  // across d) and face across d. A bar longer than its channel slides on its whole length.
+  // across d) and face across d. A bar longer than its channel slides on its whole length. With `facing`,
+  // only samples facing within 25 degrees of it count (one face group: another face of the part that
+  // crosses the same cross-section, such as an end flange, is not this face).
   std::pair<double, double> sliding_extent(const std::vector<int>& parts, const std::vector<Eigen::Vector3d>& contact,
-                                           const Eigen::Vector3d& d);
+                                           const Eigen::Vector3d& d, const Eigen::Vector3d* facing = nullptr);
 
   // A part's bounding box (cached).
   const Eigen::AlignedBox3d& part_box(int part);

@@ -14,7 +14,8 @@ const OrientedPoints& Extractor::all_samples(int part) {
 }
 
 std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& parts, const std::vector<Eigen::Vector3d>& contact,
-                                         const Eigen::Vector3d& d) {
+                                         const Eigen::Vector3d& d, const Eigen::Vector3d* facing) {
+  const double cos_facing = std::cos(25 * kRadPerDeg);
   const double cell = tol_;
   auto across = [&](const Eigen::Vector3d& x) { return Eigen::Vector3d(x - x.dot(d) * d); };
   std::set<std::array<long, 3>> grid;
@@ -28,6 +29,7 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
     const OrientedPoints& s = all_samples(p);
     for (std::size_t i = 0; i < s.size(); ++i) {
       if (std::abs(s.n[i].dot(d)) > 0.1) continue;
+      if (facing && s.n[i].dot(*facing) < cos_facing) continue;
       const std::array<long, 3> k = key(across(s.p[i]));
       bool near = false;
       for (long dx = -1; dx <= 1 && !near; ++dx)

@@ -211,8 +211,9 @@ double Extractor::contact_travel(const std::vector<Patch>& all, double significa
   double total = 0;
   for (const Face& f : faces) {
     if (f.a.empty() || f.b.empty()) continue;
-    const auto [alo, ahi] = sliding_extent(A, f.a, d);
-    const auto [blo, bhi] = sliding_extent(B, f.b, d);
+    const Eigen::Vector3d na = f.n, nb = -f.n;  // a plane group faces along n from a's side
+    const auto [alo, ahi] = sliding_extent(A, f.a, d, f.cylinder ? nullptr : &na);
+    const auto [blo, bhi] = sliding_extent(B, f.b, d, f.cylinder ? nullptr : &nb);
     ends.push_back({std::max(0.0, sign > 0 ? bhi - alo : ahi - blo), f.area});
     total += f.area;
   }
@@ -350,6 +351,26 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // that deep would say nothing.
   double overlap = 0;
   for (const Contact* c : cs) overlap += c->overlap_area;
+  // Coarse curved surfaces poke into each other by up to their chordal errors without being pressed: there
+  // the interference counts only deeper than the tolerance plus both parts' sagittas.
+  if (overlap > 0 && overlap >= kPressedShare * r.area && allowance(A) + allowance(B) > 0) {
+    double deep = 0;
+    for (const Contact* c : cs) {
+      const double allow = allowance(c->a) + allowance(c->b);
+      if (allow <= 0) {
+        deep += c->overlap_area;
+        continue;
+      }
+      for (const auto& [i, j] : {std::pair{c->a, c->b}, std::pair{c->b, c->a}}) {
+        double area = 0;
+        const OrientedPoints& s = all_samples(i);
+        for (std::size_t k = 0; k < s.size(); ++k)
+          if (s.on_surface.empty() || !s.on_surface[k]) area += s.w[k];
+        deep = std::max(deep, g_.inside_share(i, j, tol_ + allow) * area);
+      }
+    }
+    overlap = std::min(overlap, deep);
+  }
   if (overlap > 0 && overlap >= kPressedShare * r.area) {
     std::ostringstream why;
     why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
