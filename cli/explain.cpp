@@ -180,6 +180,10 @@ int run_explain(const ExplainArgs& a) {
       if (joint->turn_limit_reasons) jt["turn_limit_reasons"] = reasons(*joint->turn_limit_reasons);
       jt["reason"] = joint->reason;
       if (joint->needs_check) jt["needs_check"] = true;
+      jt["sweeps"] = ordered_json::array();
+      for (const auto& sw : r.sweeps)
+        if (sw.joint == joint->name)
+          jt["sweeps"].push_back({{"motion", sw.turn ? "turn" : "slide"}, {"sign", sw.sign}, {"queries", sw.queries}, {"limited", sw.limited}});
       j["joint"] = jt;
     }
     j["rigid"] = ordered_json::array();
@@ -237,6 +241,10 @@ int run_explain(const ExplainArgs& a) {
     const bool turn_only = joint->type == JointType::Revolute;
     lim(turn_only ? "turn" : "slide", joint->limits, joint->limit_reasons, turn_only);
     lim("turn", joint->turn_limits, joint->turn_limit_reasons, true);
+    for (const auto& sw : r.sweeps)
+      if (sw.joint == joint->name)
+        o << "  swept " << (sw.turn ? "turn" : "slide") << (sw.sign > 0 ? " +" : " -") << ": " << sw.queries << " collision queries, "
+          << (sw.limited ? "stopped (the limit above)" : "free over the whole range") << "\n";
   }
   for (const auto* e : rigid) o << "  rigid " << e->parts[0] << " / " << e->parts[1] << " [" << (e->kind.empty() ? "-" : e->kind) << "]: " << e->reason << "\n";
   for (const auto* e : stops) o << "  stop " << join(e->parts) << ": " << e->reason << "\n";
