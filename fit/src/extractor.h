@@ -35,6 +35,9 @@ namespace kx::fit::detail {
 // A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
 // a press fit: rigid.
 constexpr double kPressedShare = 0.25;
+// On coarse curved surfaces interference over less than this share is looked at again deeper down: chord
+// pokes cover strips along the vertices, a press fit the whole contact.
+constexpr double kPressedByChordsShare = 0.6;
 // A cylinder sample's normal within this cosine (about 20 degrees) of radial about the fitted axis.
 constexpr double kRadialCos = 0.94;
 // Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another

@@ -353,10 +353,13 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   for (const Contact* c : cs) overlap += c->overlap_area;
   // Coarse curved surfaces poke into each other by up to their chordal errors without being pressed: there
   // the interference counts only deeper than the tolerance plus both parts' sagittas.
-  if (overlap > 0 && overlap >= kPressedShare * r.area && allowance(A) + allowance(B) > 0) {
+  // A vertex of a shaft pokes into a bore's material by at most the bore's sagitta (the bore's chords stand
+  // proud of its circle; the shaft's recede), so the larger of the two parts' sagittas is what chords explain;
+  // and they explain only strips along the vertices, never most of a contact.
+  if (overlap > 0 && overlap >= kPressedShare * r.area && overlap < kPressedByChordsShare * r.area && allowance(A) + allowance(B) > 0) {
     double deep = 0;
     for (const Contact* c : cs) {
-      const double allow = allowance(c->a) + allowance(c->b);
+      const double allow = std::max(allowance(c->a), allowance(c->b));
       if (allow <= 0) {
         deep += c->overlap_area;
         continue;
