@@ -91,7 +91,7 @@ inline const char* to_string(Outcome o) {
 }
 
 struct PairReading {
-  enum Kind { Axis, Ring, Faces, Locked, Stop, Unclear } kind = Unclear;
+  enum Kind { Axis, Ring, Faces, Stop, Unclear } kind = Unclear;
   std::string cue;  // cylinder | planes
   std::string surface;
   Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
@@ -356,7 +356,6 @@ class Extractor {
   std::set<int> base_;
   std::set<int> clamp_links_;
   std::map<int, Revolved> revolved_;
-  std::vector<std::string> fastener_log_;
   std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;

@@ -196,7 +196,6 @@ void Extractor::fasten_stacks() {
       for (std::size_t j = 1; j < i; ++j) note_rigid(uf_.find(all[j]), uf_.find(all[i]), "fastener", why.str());
       uf_.unite(all[0], all[i]);
     }
-    fastener_log_.push_back(why.str());
   }
 }
 

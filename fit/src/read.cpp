@@ -703,8 +703,6 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.reason = why.str();
       break;
     }
-    case PairReading::Locked:
-      break;
     case PairReading::Stop:
       r.type = Outcome::Stop;
       r.reason = "one plane: blocks one direction and defines no axis";
