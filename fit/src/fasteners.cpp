@@ -24,24 +24,10 @@ const Extractor::Revolved& Extractor::revolved(int part) {
     const Eigen::Vector3d l = es.eigenvalues();
     // The axis is the eigenvector whose eigenvalue stands apart from the other two (equal by symmetry).
     const Eigen::Vector3d d = (l[1] - l[0] < l[2] - l[1]) ? es.eigenvectors().col(2) : es.eigenvectors().col(0);
-    const double cos31 = std::cos(31 * kRadPerDeg);
-    double ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
-    for (std::size_t k = 0; k < s.size(); ++k) {
-      const Eigen::Vector3d v = s.p[k] - c;
-      const double along = v.dot(d);
-      const Eigen::Vector3d radial = v - along * d;
-      lo = std::min(lo, along), hi = std::max(hi, along);
-      rmax = std::max(rmax, radial.norm());
-      const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
-      const bool outward = radial.norm() > 1e-12 && std::abs(s.n[k].dot(radial.normalized())) >= cos31;
-      if (axial || outward) ok += s.w[k];
-    }
+    // The shape test about that axis through the surface's centroid (which lies on it by construction).
     const bool distinct = std::abs(l[2] - l[1]) + std::abs(l[1] - l[0]) > 0.05;
-    rv.ok = distinct && ok >= 0.9 * W;
-    rv.point = c;
-    rv.direction = canonical(d);
-    rv.radius = rmax;
-    rv.length = hi - lo;
+    rv = revolved_about(part, c, d);
+    rv.ok = rv.ok && distinct;
   }
   return revolved_.emplace(part, rv).first->second;
 }
