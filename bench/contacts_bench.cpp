@@ -1,7 +1,10 @@
 // kx_bench_contacts: contact detection on generated scenes, kinex against FCL, whole process each.
 //
 //   kx_bench_contacts [--sizes 10000,100000,1000000] [--kinex PATH] [--peer PATH] [--repeat N]
-//                     [--backend auto|opencl|cpu] [--seed S] [--workdir DIR]
+//                     [--backend auto|opencl|cpu] [--seed S] [--workdir DIR] [--extract]
+//
+// With --extract, the whole `kinex extract DIR -o FILE` (limits included) is timed instead of contacts,
+// its phases read from its log line, and its model compared with the scene's truth (`kinex compare`).
 //
 // For each size: generate a 12-part scene with `kinex synth scene` at the resolution that reaches the
 // size (kept under the work folder and reused), run `kinex contacts DIR --format json` once untimed to
@@ -46,9 +49,11 @@ struct Options {
   std::string backend = "auto";
   std::uint64_t seed = 1;
   fs::path workdir = fs::temp_directory_path() / "kx_bench_contacts";
+  bool extract = false;  // time the whole extraction, not contact detection
 };
 
 struct ChildRun {
+  int exit_code = -1;
   double wall_s = 0;
   long maxrss_kb = 0;
   std::string out, err;
@@ -63,8 +68,9 @@ std::string slurp(const fs::path& p) {
 
 std::string tail(const std::string& s, std::size_t n = 2000) { return s.size() <= n ? s : "..." + s.substr(s.size() - n); }
 
-// Runs argv[0] with stdout and stderr sent to files under `scratch`; throws when it does not exit 0.
-ChildRun run_child(const std::vector<std::string>& args, const fs::path& scratch) {
+// Runs argv[0] with stdout and stderr sent to files under `scratch`; throws when it does not exit 0
+// (or, with `any_exit`, only when it does not exit at all).
+ChildRun run_child(const std::vector<std::string>& args, const fs::path& scratch, bool any_exit = false) {
   const fs::path out_path = scratch / "child.out", err_path = scratch / "child.err";
   std::vector<char*> argv;
   for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
@@ -95,7 +101,8 @@ ChildRun run_child(const std::vector<std::string>& args, const fs::path& scratch
   std::string cmd;
   for (const auto& a : args) cmd += (cmd.empty() ? "" : " ") + a;
   if (WIFEXITED(status) && WEXITSTATUS(status) == 127) throw std::runtime_error("cannot execute " + args[0]);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
+  if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && !any_exit)) {
     const std::string how = WIFEXITED(status) ? "exit code " + std::to_string(WEXITSTATUS(status))
                                               : "signal " + std::to_string(WTERMSIG(status));
     throw std::runtime_error(cmd + " failed (" + how + "):\n" + tail(r.err));
@@ -191,7 +198,32 @@ struct Row {
   std::size_t f_pairs = 0, f_tri_pairs = 0;
   double f_read = 0, f_build = 0, f_collide = 0;
   std::string f_peer;
+  // --extract: the log line's counts and phases, and the model against the truth.
+  std::size_t x_joints = 0, x_links = 0, truth_joints = 0;
+  std::vector<std::pair<std::string, double>> x_phases;
+  bool x_right = false;
 };
+
+// kinex extract prints "J joints, L links; tolerance T U; backend NAME; X s (read R, trees ..., write W)".
+void parse_extract_stderr(const std::string& err, Row& row) {
+  static const std::regex line(R"((\d+) joints, (\d+) links; tolerance [^;]+; backend ([^;]+); ([0-9.eE+-]+) s \(([^)\n]*)\))");
+  std::smatch m;
+  if (!std::regex_search(err, m, line)) throw std::runtime_error("kinex extract printed no summary line: " + err);
+  row.x_joints = std::stoull(m[1]);
+  row.x_links = std::stoull(m[2]);
+  row.k_backend = m[3];
+  row.k_inner_s = std::stod(m[4]);
+  row.k_phases = m[5];
+  row.x_phases.clear();
+  std::stringstream ss(row.k_phases);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const auto sp = item.find_last_of(' ');
+    std::string name = item.substr(0, sp);
+    name.erase(0, name.find_first_not_of(' '));
+    row.x_phases.emplace_back(name, std::stod(item.substr(sp + 1)));
+  }
+}
 
 // kinex contacts prints "backend NAME, N candidate triangle pairs, X s" on stderr, possibly followed by
 // its phases in parentheses.
@@ -230,7 +262,7 @@ std::vector<std::size_t> parse_sizes(const std::string& s) {
 void usage(std::FILE* f) {
   std::fprintf(f,
                "usage: kx_bench_contacts [--sizes 10000,100000,1000000] [--kinex PATH] [--peer PATH] [--repeat N]\n"
-               "                         [--backend auto|opencl|cpu] [--seed S] [--workdir DIR]\n");
+               "                         [--backend auto|opencl|cpu] [--seed S] [--workdir DIR] [--extract]\n");
 }
 
 double nlogn(double n) { return n * std::log(n); }
@@ -253,6 +285,7 @@ int main(int argc, char** argv) {
       else if (a == "--backend") o.backend = value();
       else if (a == "--seed") o.seed = std::stoull(value());
       else if (a == "--workdir") o.workdir = value();
+      else if (a == "--extract") o.extract = true;
       else if (a == "-h" || a == "--help") {
         usage(stdout);
         return 0;
@@ -278,7 +311,10 @@ int main(int argc, char** argv) {
       const std::string dir = row.scene.dir.string();
       std::fprintf(stderr, "%zu triangles (resolution %s): %s\n", row.scene.triangles,
                    format_resolution(row.scene.resolution).c_str(), dir.c_str());
-      const std::vector<std::string> kinex_cmd{o.kinex, "contacts", dir, "--format", "json", "--backend", o.backend};
+      const std::string model = (o.workdir / ("model-" + std::to_string(row.scene.triangles) + ".json")).string();
+      const std::vector<std::string> kinex_cmd =
+          o.extract ? std::vector<std::string>{o.kinex, "extract", dir, "-o", model, "--backend", o.backend}
+                    : std::vector<std::string>{o.kinex, "contacts", dir, "--format", "json", "--backend", o.backend};
       const std::vector<std::string> peer_cmd{o.peer, dir};
       run_child(kinex_cmd, o.workdir);
       for (int rep = 0; rep < o.repeat; ++rep) {
@@ -286,8 +322,16 @@ int main(int argc, char** argv) {
         row.k_kb = std::max(row.k_kb, k.maxrss_kb);
         if (k.wall_s < row.k_s) {
           row.k_s = k.wall_s;
-          row.k_pairs = nlohmann::json::parse(k.out).at("contacts").size();
-          parse_kinex_stderr(k.err, row);
+          if (o.extract) {
+            parse_extract_stderr(k.err, row);
+            const ChildRun c = run_child({o.kinex, "compare", (row.scene.dir / "truth.json").string(), model}, o.workdir, true);
+            row.x_right = c.exit_code == 0;
+            std::ifstream tf(row.scene.dir / "truth.json");
+            row.truth_joints = nlohmann::json::parse(tf).at("joints").size();
+          } else {
+            row.k_pairs = nlohmann::json::parse(k.out).at("contacts").size();
+            parse_kinex_stderr(k.err, row);
+          }
         }
         const ChildRun f = run_child(peer_cmd, o.workdir);
         row.f_kb = std::max(row.f_kb, f.maxrss_kb);
@@ -309,25 +353,49 @@ int main(int argc, char** argv) {
 
     rusage self{};
     getrusage(RUSAGE_SELF, &self);
-    std::printf("contact detection, whole process (reading included), best of %d; peak RSS the largest over runs\n", o.repeat);
-    std::printf("cores: %u; kinex backend: %s; peer: %s; POCL_CACHE_DIR=%s\n\n", std::thread::hardware_concurrency(),
-                rows.front().k_backend.c_str(), rows.front().f_peer.c_str(), std::getenv("POCL_CACHE_DIR"));
-    std::printf("| triangles | kinex s | kinex MiB | kinex B/tri | kinex pairs | FCL s | FCL MiB | FCL B/tri | FCL pairs | FCL tri pairs | FCL/kinex |\n");
-    std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-    for (const auto& r : rows) {
-      const double n = static_cast<double>(r.scene.triangles);
-      std::printf("| %zu | %.3f | %.1f | %.0f | %zu | %.3f | %.1f | %.0f | %zu | %zu | %.2fx |\n", r.scene.triangles, r.k_s,
-                  static_cast<double>(r.k_kb) / 1024.0, static_cast<double>(r.k_kb) * 1024.0 / n, r.k_pairs, r.f_s,
-                  static_cast<double>(r.f_kb) / 1024.0, static_cast<double>(r.f_kb) * 1024.0 / n, r.f_pairs, r.f_tri_pairs,
-                  r.f_s / r.k_s);
+    if (o.extract) {
+      std::printf("whole extraction (kinex extract, limits included; reading included), best of %d; peak RSS the largest over runs\n", o.repeat);
+    } else {
+      std::printf("contact detection, whole process (reading included), best of %d; peak RSS the largest over runs\n", o.repeat);
     }
-
-    std::printf("\nkinex inside the process (its stderr) and FCL's phases, best run:\n\n");
-    std::printf("| triangles | kinex candidate tri pairs | kinex s (own clock) | kinex phases s | FCL read s | FCL build s | FCL collide s |\n");
-    std::printf("|---:|---:|---:|---|---:|---:|---:|\n");
-    for (const auto& r : rows)
-      std::printf("| %zu | %zu | %.3f | %s | %.3f | %.3f | %.3f |\n", r.scene.triangles, r.k_candidates, r.k_inner_s,
-                  r.k_phases.c_str(), r.f_read, r.f_build, r.f_collide);
+    std::printf("cores: %u; kinex backend: %s; peer: %s (collision only); POCL_CACHE_DIR=%s\n\n", std::thread::hardware_concurrency(),
+                rows.front().k_backend.c_str(), rows.front().f_peer.c_str(), std::getenv("POCL_CACHE_DIR"));
+    if (o.extract) {
+      std::printf("| triangles | kinex s | kinex MiB | kinex B/tri | joints (truth) | model matches truth | FCL s | FCL MiB | FCL/kinex |\n");
+      std::printf("|---:|---:|---:|---:|---:|---|---:|---:|---:|\n");
+      for (const auto& r : rows) {
+        const double n = static_cast<double>(r.scene.triangles);
+        std::printf("| %zu | %.3f | %.1f | %.0f | %zu (%zu) | %s | %.3f | %.1f | %.2fx |\n", r.scene.triangles, r.k_s,
+                    static_cast<double>(r.k_kb) / 1024.0, static_cast<double>(r.k_kb) * 1024.0 / n, r.x_joints, r.truth_joints,
+                    r.x_right ? "yes" : "no", r.f_s, static_cast<double>(r.f_kb) / 1024.0, r.f_s / r.k_s);
+      }
+      std::printf("\nkinex's phases (its log line, seconds, best run) and FCL's:\n\n| triangles |");
+      for (const auto& [name, secs] : rows.front().x_phases) std::printf(" %s |", name.c_str());
+      std::printf(" FCL read | FCL build | FCL collide |\n|---:|");
+      for (std::size_t i = 0; i < rows.front().x_phases.size() + 3; ++i) std::printf("---:|");
+      std::printf("\n");
+      for (const auto& r : rows) {
+        std::printf("| %zu |", r.scene.triangles);
+        for (const auto& [name, secs] : r.x_phases) std::printf(" %.3f |", secs);
+        std::printf(" %.3f | %.3f | %.3f |\n", r.f_read, r.f_build, r.f_collide);
+      }
+    } else {
+      std::printf("| triangles | kinex s | kinex MiB | kinex B/tri | kinex pairs | FCL s | FCL MiB | FCL B/tri | FCL pairs | FCL tri pairs | FCL/kinex |\n");
+      std::printf("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+      for (const auto& r : rows) {
+        const double n = static_cast<double>(r.scene.triangles);
+        std::printf("| %zu | %.3f | %.1f | %.0f | %zu | %.3f | %.1f | %.0f | %zu | %zu | %.2fx |\n", r.scene.triangles, r.k_s,
+                    static_cast<double>(r.k_kb) / 1024.0, static_cast<double>(r.k_kb) * 1024.0 / n, r.k_pairs, r.f_s,
+                    static_cast<double>(r.f_kb) / 1024.0, static_cast<double>(r.f_kb) * 1024.0 / n, r.f_pairs, r.f_tri_pairs,
+                    r.f_s / r.k_s);
+      }
+      std::printf("\nkinex inside the process (its stderr) and FCL's phases, best run:\n\n");
+      std::printf("| triangles | kinex candidate tri pairs | kinex s (own clock) | kinex phases s | FCL read s | FCL build s | FCL collide s |\n");
+      std::printf("|---:|---:|---:|---|---:|---:|---:|\n");
+      for (const auto& r : rows)
+        std::printf("| %zu | %zu | %.3f | %s | %.3f | %.3f | %.3f |\n", r.scene.triangles, r.k_candidates, r.k_inner_s,
+                    r.k_phases.c_str(), r.f_read, r.f_build, r.f_collide);
+    }
 
     bool growth_ok = true;
     if (rows.size() > 1) {
@@ -347,8 +415,14 @@ int main(int argc, char** argv) {
     const Row& big = rows.back();
     const double ratio = big.f_s / big.k_s;
     const double bpt = static_cast<double>(big.k_kb) * 1024.0 / static_cast<double>(big.scene.triangles);
-    std::printf("\ntargets at %zu triangles: speed >= 5x FCL: %.2fx %s; peak <= 150 B/triangle: %.0f %s", big.scene.triangles,
-                ratio, ratio >= 5 ? "met" : "NOT met", bpt, bpt <= 150 ? "met" : "NOT met");
+    const double want_ratio = o.extract ? 2 : 5, want_bpt = o.extract ? 200 : 150;
+    std::printf("\ntargets at %zu triangles: speed >= %.0fx FCL: %.2fx %s; peak <= %.0f B/triangle: %.0f %s", big.scene.triangles,
+                want_ratio, ratio, ratio >= want_ratio ? "met" : "NOT met", want_bpt, bpt, bpt <= want_bpt ? "met" : "NOT met");
+    if (o.extract) {
+      bool right = true;
+      for (const auto& r : rows) right = right && r.x_right;
+      std::printf("; every model matches its truth: %s", right ? "yes" : "NO");
+    }
     if (rows.size() > 1) std::printf("; growth <= n log n: %s", growth_ok ? "met" : "NOT met");
     std::printf("\n(the benchmark process itself peaked at %.1f MiB, a floor under the children's peaks)\n",
                 static_cast<double>(self.ru_maxrss) / 1024.0);

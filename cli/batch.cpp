@@ -840,6 +840,7 @@ int run_worker(const WorkerArgs& w) {
   auto wants = [&](const char* f) { return std::find(formats.begin(), formats.end(), f) != formats.end(); };
   const bool meshes = wants("urdf") || wants("mjcf") || wants("sdf") || wants("html");
   const Extracted ext = extract_input(w.input, w.extract.units, opt, meshes);
+  const auto t_write = Clock::now();
   const fit::ExtractResult& r = ext.result;
   const Assembly& a = ext.mesh;
   const fs::path dir(w.dir);
@@ -863,8 +864,9 @@ int run_worker(const WorkerArgs& w) {
     write_file_atomic(model_path(dir, "json").string(), to_json(r.model));
   std::cout << counts_json(counts_of(r.model)).dump() << std::endl;
   const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-  std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s\n", r.model.joints.size(), r.model.links.size(),
-               r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs);
+  std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s (%s)\n", r.model.joints.size(),
+               r.model.links.size(), r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs,
+               phase_times(ext, std::chrono::duration<double>(Clock::now() - t_write).count()).c_str());
   return kExitOk;
 }
 

@@ -183,7 +183,7 @@ int run_explain(const ExplainArgs& a) {
       jt["sweeps"] = ordered_json::array();
       for (const auto& sw : r.sweeps)
         if (sw.joint == joint->name)
-          jt["sweeps"].push_back({{"motion", sw.turn ? "turn" : "slide"}, {"sign", sw.sign}, {"queries", sw.queries}, {"limited", sw.limited}});
+          jt["sweeps"].push_back({{"motion", sw.turn ? "turn" : "slide"}, {"sign", sw.sign}, {"queries", sw.queries}, {"limited", sw.limited}, {"seconds", sw.seconds}});
       j["joint"] = jt;
     }
     j["rigid"] = ordered_json::array();
@@ -243,8 +243,8 @@ int run_explain(const ExplainArgs& a) {
     lim("turn", joint->turn_limits, joint->turn_limit_reasons, true);
     for (const auto& sw : r.sweeps)
       if (sw.joint == joint->name)
-        o << "  swept " << (sw.turn ? "turn" : "slide") << (sw.sign > 0 ? " +" : " -") << ": " << sw.queries << " collision queries, "
-          << (sw.limited ? "stopped (the limit above)" : "free over the whole range") << "\n";
+        o << "  swept " << (sw.turn ? "turn" : "slide") << (sw.sign > 0 ? " +" : " -") << ": " << sw.queries << " collision queries in "
+          << fmt("%.3g", sw.seconds) << " s, " << (sw.limited ? "stopped (the limit above)" : "free over the whole range") << "\n";
   }
   for (const auto* e : rigid) o << "  rigid " << e->parts[0] << " / " << e->parts[1] << " [" << (e->kind.empty() ? "-" : e->kind) << "]: " << e->reason << "\n";
   for (const auto* e : stops) o << "  stop " << join(e->parts) << ": " << e->reason << "\n";

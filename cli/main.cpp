@@ -170,6 +170,7 @@ int cmd_extract(const ExtractArgs& x) {
   opt.keep_fasteners = x.keep_fasteners;
   opt.backend = backend;
   const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, simulator);
+  const auto t_write = std::chrono::steady_clock::now();
   const kx::fit::ExtractResult& r = ext.result;
   const kx::Assembly& a = ext.mesh;
   if (simulator) {
@@ -191,8 +192,9 @@ int cmd_extract(const ExtractArgs& x) {
     std::cout << kx::joint_table(r.model);
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s\n", r.model.joints.size(), r.model.links.size(),
-               r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs);
+  std::fprintf(stderr, "%zu joints, %zu links; tolerance %.6g %s; backend %s; %.3f s (%s)\n", r.model.joints.size(),
+               r.model.links.size(), r.model.tolerance, r.model.units.c_str(), r.backend.c_str(), secs,
+               kx::cli::phase_times(ext, std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count()).c_str());
   return kOk;
 }
 

@@ -4,9 +4,14 @@
 namespace kx::fit::detail {
 
 ExtractResult Extractor::run() {
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
   ExtractResult out;
   out.backend = g_.backend_name();
+  auto t0 = Clock::now();
   for (auto& c : g_.contacts(tol_)) contacts_[{c.a, c.b}] = std::move(c);
+  out.phases.push_back({"contacts", since(t0)});
+  t0 = Clock::now();
   // How far each part's tessellation strays from its curved surfaces: what a trial motion may change
   // in penetration without any surface moving into another (MODEL.md: a collision is a patch, not a
   // vertex of a coarse tessellation).
@@ -65,10 +70,13 @@ ExtractResult Extractor::run() {
   }
   // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
   // which would make its sweeps many times slower than the rest of its extraction.
+  const double reading = since(t0);
+  out.phases.push_back({"patches and fits", std::max(0.0, reading - trial_seconds_)});
+  out.phases.push_back({"trial motions", trial_seconds_});
   if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) {
-    const auto t0 = std::chrono::steady_clock::now();
+    t0 = Clock::now();
     sweep_limits(m);
-    out.limit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    out.phases.push_back({"limits", since(t0)});
     out.sweeps = std::move(sweep_log_);
   }
   return out;
@@ -401,8 +409,12 @@ ExtractResult extract(Geometry& g, const ExtractOptions& opt) {
 
 ExtractResult extract(const Assembly& a, const ExtractOptions& opt) {
   if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
+  const auto t0 = std::chrono::steady_clock::now();
   const auto g = mesh_geometry(a, opt.backend);
-  return detail::Extractor(*g, opt).run();
+  const double trees = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ExtractResult r = detail::Extractor(*g, opt).run();
+  r.phases.insert(r.phases.begin(), {"trees", trees});
+  return r;
 }
 
 }  // namespace kx::fit

@@ -362,6 +362,18 @@ class Extractor {
   std::map<std::pair<int, int>, PairReading> current_;
   std::map<std::pair<int, int>, std::array<std::vector<Patch>, 2>> patch_cache_;
   std::map<int, double> sagitta_;  // each part's chordal error on its curved contact surfaces
+
+  // Wall time of the trial motions (probes and pull-off sweeps), outermost calls only.
+  double trial_seconds_ = 0;
+  int timing_trials_ = 0;
+  struct TrialClock {
+    Extractor& x;
+    std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+    explicit TrialClock(Extractor& e) : x(e) { ++x.timing_trials_; }
+    ~TrialClock() {
+      if (--x.timing_trials_ == 0) x.trial_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+  };
 };
 
 }  // namespace kx::fit::detail

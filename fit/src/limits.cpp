@@ -175,8 +175,10 @@ void Extractor::sweep_limits(Model& m) {
           so.range_is_contact_end = true;
         }
         so.step = std::max(h / so.rate, so.range / opt_.limit_max_steps);
+        const auto ts = std::chrono::steady_clock::now();
         const detail::SweepSide side = detail::sweep(g_, pl.moving, pl.obstacles, mo, sign, so, names);
-        sweep_log_.push_back({j.name, turn, sign, side.queries, side.limit.has_value()});
+        sweep_log_.push_back({j.name, turn, sign, side.queries, side.limit.has_value(),
+                              std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count()});
         if (!side.limit) {
           if (turn) break;  // free all the way round: free both ways
           continue;

@@ -178,6 +178,10 @@ class MeshGeometry final : public Geometry {
                               double stop_above) override {
     return engine_.penetration_increase(moving, R, t, obstacles, stop_above);
   }
+  bool penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                  double depth) override {
+    return engine_.penetrates(moving, R, t, obstacles, depth);
+  }
   double distance(int part, const Eigen::Vector3d& p, double cap) const override { return engine_.distance(part, p, cap); }
   double inside_share(int i, int j, double min_depth) const override {
     const Part& p = at(i);

@@ -279,6 +279,7 @@ double Extractor::keep_share_turn(const std::vector<Patch>& all, double signific
 }
 
 Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vector<int>& obstacles, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  const TrialClock clock(*this);
   Probe pr;
   double excess = -INFINITY;
   for (int p : moving)
@@ -561,6 +562,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // A free slide that keeps the contact: does it only pull a off or out of b (MODEL.md, "Pulling off is no
   // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
   auto pulls_off = [&](ExtractResult::Trial& tr) {
+    const TrialClock clock(*this);
     const Eigen::Vector3d d = tr.direction.normalized();
     const double travel = contact_travel(all, significant, la, A, B, d, tr.sign);
     tr.travel = travel;

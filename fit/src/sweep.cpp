@@ -45,6 +45,15 @@ struct Sweeper {
     ++out.queries;
     return increase(x, stop_above, obstacles);
   }
+  /// Whether the pose at x is blocked (the collision rule): deeper than the tolerance anywhere.
+  bool blocked(double x) {
+    ++out.queries;
+    const Eigen::Matrix3d R = motion.rotation(sign * x);
+    const Eigen::Vector3d t = motion.translation(sign * x);
+    for (int p : moving)
+      if (g.penetrates(p, R, t, obstacles, opt.tolerance)) return true;
+    return false;
+  }
 };
 
 }  // namespace
@@ -57,8 +66,7 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
   double lo = 0, hi = -1;
   for (double x = 0; x < opt.range;) {
     const double nx = std::min(x + opt.step, opt.range);
-    const double inc = s.increase(nx, tol);
-    if (inc > tol) {
+    if (s.blocked(nx)) {
       lo = x;
       hi = nx;
       break;
@@ -75,23 +83,25 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
   // Bisection of the bracket down to the precision: hi blocked, lo not.
   while (hi - lo > opt.precision) {
     const double mid = 0.5 * (lo + hi);
-    if (s.increase(mid, tol) > tol) hi = mid;
+    if (s.blocked(mid)) hi = mid;
     else lo = mid;
   }
   // The touching pose: penetration grows from the baseline as the surfaces pass each other, so the
   // pose where it crosses the tolerance, moved back along its slope, is where it began.
   const double i1 = s.increase(hi, std::numeric_limits<double>::infinity());
   const double dx = std::max(opt.precision, tol / std::max(opt.rate, 1e-300));
-  const double i2 = s.increase(hi + dx, std::numeric_limits<double>::infinity());
-  double touch = lo;
-  if (i2 > i1 && i1 > 0) touch = std::clamp(hi - i1 * dx / (i2 - i1), 0.0, hi);
-  // The part it runs into: the obstacle that alone blocks the pose just past the bracket.
+  // The pose just past the bracket, obstacle by obstacle: the deepest is the part it runs into, and the
+  // largest of them the increase there.
   std::string blocker;
   double deepest = 0;
+  ++s.out.queries;
   for (int q : obstacles) {
     const double inc = s.increase(hi + dx, std::numeric_limits<double>::infinity(), std::vector<int>{q});
     if (inc > deepest) deepest = inc, blocker = part_names[static_cast<std::size_t>(q)];
   }
+  const double i2 = deepest;
+  double touch = lo;
+  if (i2 > i1 && i1 > 0) touch = std::clamp(hi - i1 * dx / (i2 - i1), 0.0, hi);
   s.out.limit = touch;
   s.out.reason = "blocked by " + (blocker.empty() ? std::string("another part") : blocker);
   return s.out;

@@ -36,8 +36,25 @@ BackendWarmup::~BackendWarmup() {
 double default_tolerance(const Assembly& a) { return 2e-4 * bounds(a).diagonal(); }
 
 namespace {
+// Morton code of a point in the unit cube: 21 bits an axis, interleaved.
+std::uint64_t morton(const Eigen::Vector3d& u) {
+  auto spread = [](std::uint64_t v) {
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffULL;
+    v = (v | v << 16) & 0x1f0000ff0000ffULL;
+    v = (v | v << 8) & 0x100f00f00f00f00fULL;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+    v = (v | v << 2) & 0x1249249249249249ULL;
+    return v;
+  };
+  auto q = [](double x) { return static_cast<std::uint64_t>(std::clamp(x, 0.0, 1.0) * 2097151.0); };
+  return spread(q(u.x())) | spread(q(u.y())) << 1 | spread(q(u.z())) << 2;
+}
+
 // Candidate triangle pairs are handed to the backend in batches of this many.
 constexpr std::size_t kBatchPairs = 1 << 16;
+// Penetration samples are looked at on every core from this many on (fewer: the threads cost more).
+constexpr std::size_t kParallelSamples = 4096;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;
@@ -70,24 +87,28 @@ struct ContactEngine::Impl {
   double reach = 0;  // how far from another part samples are tracked for penetration
 
   // Penetration baselines: the samples of part p within reach of part q, with their distance to q's
-  // surface and their depth inside q in the pose as given, ordered by distance.
+  // surface and their depth inside q in the pose as given.
   struct Baseline {
     std::vector<Eigen::Vector3d> pts;
     std::vector<double> dist0, depth0;
-    // Where each sample was when last looked at, and a lower bound of its clearance from the other part's
-    // surface there (0: inside or unknown). A sample that has moved less than that since is still outside:
-    // a sweep's consecutive poses skip most of their distance queries (conservative advancement).
+    // Where each sample was when last looked at, and an upper bound of its signed depth in q there (its
+    // depth inside, minus its clearance outside). Signed depth changes by at most the distance moved, so a
+    // sample that has moved less since than separates that bound from the depth in question need not be
+    // looked at again: a sweep's consecutive poses skip most of their distance queries (conservative
+    // advancement).
     std::vector<Eigen::Vector3d> last_x;
-    std::vector<double> last_clear;
+    std::vector<double> last_u;
+    double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
   };
-  mutable std::vector<std::optional<std::vector<Eigen::Vector3d>>> samples;
-  mutable std::map<std::pair<int, int>, Baseline> baselines;
+  std::vector<std::optional<std::vector<Eigen::Vector3d>>> samples;
+  std::map<std::pair<int, int>, Baseline> baselines;
 
   explicit Impl(const Assembly& as) : a(as) {}
 
-  Baseline& baseline(int p, int q) const {
+  Baseline& baseline(int p, int q) {
     auto it = baselines.find({p, q});
-    if (it != baselines.end()) return it->second;
+    if (it != baselines.end() && it->second.reach >= reach) return it->second;
+    if (it != baselines.end()) baselines.erase(it);
     auto& sp = samples[static_cast<std::size_t>(p)];
     if (!sp) sp = surface_samples(a.parts[static_cast<std::size_t>(p)].V, a.parts[static_cast<std::size_t>(p)].F);
     Eigen::AlignedBox3d box = boxes[static_cast<std::size_t>(q)];
@@ -98,58 +119,103 @@ struct ContactEngine::Impl {
     // farther than that keeps the probe radius as a lower bound of its distance, which is all the
     // queries need (a sample cannot reach q before it has moved that far), and is looked up when it has.
     const double probe = std::min(reach, 0.01 * boxes[static_cast<std::size_t>(q)].diagonal().norm());
-    std::vector<std::pair<double, std::size_t>> near;
     std::vector<Nearest> info(sp->size());
+    std::vector<std::uint8_t> in_box(sp->size(), 0);
+    const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
+    parallel_ranges(sp->size(), [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t i = lo; i < hi; ++i) {
+        if (!box.contains((*sp)[i])) continue;
+        in_box[i] = 1;
+        info[i] = closest(pq.V, pq.F, tq, (*sp)[i], probe);
+      }
+    }, sp->size() < kParallelSamples ? 1 : 0);
+    std::vector<std::pair<double, std::size_t>> near;
     for (std::size_t i = 0; i < sp->size(); ++i) {
-      if (!box.contains((*sp)[i])) continue;
-      info[i] = closest(pq.V, pq.F, *trees[static_cast<std::size_t>(q)], (*sp)[i], probe);
+      if (!in_box[i]) continue;
       if (info[i].found) near.emplace_back(info[i].inside ? 0.0 : info[i].dist, i);
       else if (probe < reach) near.emplace_back(probe, i);
     }
-    std::sort(near.begin(), near.end());
+    // In space-filling-curve order, so that consecutive samples are neighbours and each one's nearest
+    // face is a good first guess for the next.
+    Eigen::AlignedBox3d span;
+    for (const auto& [d, i] : near) span.extend((*sp)[i]);
+    const Eigen::Vector3d lo = span.min(), size = (span.max() - span.min()).cwiseMax(1e-300);
+    std::vector<std::pair<std::uint64_t, std::size_t>> keyed;
+    keyed.reserve(near.size());
+    for (const auto& [d, i] : near) keyed.emplace_back(morton((((*sp)[i] - lo).array() / size.array()).matrix()), keyed.size());
+    std::sort(keyed.begin(), keyed.end());
     Baseline b;
-    for (const auto& [d, i] : near) {
+    for (const auto& [key, k] : keyed) {
+      const auto& [d, i] = near[k];
       b.pts.push_back((*sp)[i]);
       b.dist0.push_back(d);
       b.depth0.push_back(info[i].inside ? info[i].dist : 0.0);
+      b.last_u.push_back(info[i].inside ? info[i].dist : -d);
     }
     b.last_x = b.pts;
-    b.last_clear = b.dist0;
+    b.reach = reach;
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
 
-  // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q.
-  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above) const {
+  // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q, stopping
+  // once above stop_above. With `only_whether`, the question is only whether it exceeds stop_above: the
+  // result is then above stop_above when it does, and otherwise at most stop_above (not the largest
+  // increase), which lets a sample be cleared by any face within the depth in question.
+  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, bool only_whether) {
     Baseline& b = baseline(p, q);
     if (b.pts.empty()) return 0.0;
-    // A rigid motion's displacement is convex in x: its largest over p's box is at a corner.
+    // A rigid motion's displacement is convex in x: its largest over p's box is at a corner. Samples
+    // farther than that from q cannot end up inside (the list is sorted by distance).
     const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];
     double disp = 0;
     for (int c = 0; c < 8; ++c) {
       const Eigen::Vector3d x = box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c));
       disp = std::max(disp, (R * x + t - x).norm());
     }
+    const std::size_t n = b.pts.size();
     const Part& pq = a.parts[static_cast<std::size_t>(q)];
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
-    double worst = 0;
-    for (std::size_t i = 0; i < b.pts.size(); ++i) {
-      // Samples farther than the motion's reach cannot end up inside (the list is sorted by distance),
-      // nor can one farther from the other part than it moves.
-      if (b.dist0[i] > disp) break;
-      const Eigen::Vector3d x = R * b.pts[i] + t;
-      const double moved = (x - b.pts[i]).norm();
-      if (b.dist0[i] > moved) continue;
-      if (b.last_clear[i] > 0 && (x - b.last_x[i]).norm() < b.last_clear[i]) continue;  // still outside
-      const double radius = b.depth0[i] + moved + 1e-12;
-      const Nearest n = closest(pq.V, pq.F, tq, x, radius);
-      const double depth = n.found && n.inside ? n.dist : 0.0;
-      b.last_x[i] = x;
-      b.last_clear[i] = !n.found ? radius : n.inside ? 0.0 : n.dist;
-      worst = std::max(worst, depth - b.depth0[i]);
-      if (worst > stop_above) break;
-    }
-    return worst;
+    const double extra = only_whether ? stop_above : 0.0;
+    if (n == 0) return 0.0;
+    std::atomic<bool> done{false};
+    const std::size_t chunks = n < kParallelSamples ? 1 : hardware_threads();
+    std::vector<double> worst_of(chunks, 0.0);
+    parallel_for(chunks, [&](std::size_t k) {
+      const std::size_t lo = n * k / chunks, hi = n * (k + 1) / chunks;
+      double worst = 0;
+      std::int64_t hint = -1;  // the face the last sample looked at found
+      for (std::size_t i = lo; i < hi && !done.load(std::memory_order_relaxed); ++i) {
+        if (b.dist0[i] > disp) continue;  // farther from q than any point of p moves
+        const Eigen::Vector3d x = R * b.pts[i] + t;
+        const double moved = (x - b.pts[i]).norm();
+        if (b.dist0[i] > moved) continue;  // farther from q than it moves
+        // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
+        // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
+        const double matters = b.depth0[i] + extra;
+        const double bound = std::min(b.last_u[i] + (x - b.last_x[i]).norm(), b.depth0[i] + moved);
+        if (bound <= matters) continue;
+        // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
+        // within it shows the sample outside by at least that much.
+        const double radius = bound + 1e-12;
+        const Nearest nq = closest(pq.V, pq.F, tq, x, radius, only_whether ? matters : -1.0, hint);
+        if (nq.found) hint = nq.face;
+        b.last_x[i] = x;
+        if (nq.early) {
+          b.last_u[i] = nq.dist;  // some face is that near: no deeper than that inside
+          continue;
+        }
+        const double depth = nq.found && nq.inside ? nq.dist : 0.0;
+        b.last_u[i] = !nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist;
+        worst = std::max(worst, depth - b.depth0[i]);
+        if (worst > stop_above) done.store(true, std::memory_order_relaxed);
+      }
+      worst_of[k] = worst;
+    }, chunks);
+    return *std::max_element(worst_of.begin(), worst_of.end());
   }
+
+  double increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                  double stop_above, bool only_whether);
 
   MeshView view(int i) const {
     const Part& p = a.parts[static_cast<std::size_t>(i)];
@@ -278,7 +344,6 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
 void ContactEngine::set_reach(double reach) {
   if (!(reach > 0)) throw UsageError("set_reach: reach must be positive");
   impl_->reach = reach;
-  impl_->baselines.clear();
 }
 
 std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth, double max_depth, double facing_angle_deg) const {
@@ -309,23 +374,33 @@ double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius
   return n.found ? n.dist : radius;
 }
 
-double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                                           const std::vector<int>& obstacles, double stop_above) const {
-  const int n = static_cast<int>(impl_->a.parts.size());
+double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                     const std::vector<int>& obstacles, double stop_above, bool only_whether) {
+  const int n = static_cast<int>(a.parts.size());
   if (moving < 0 || moving >= n) throw UsageError("penetration_increase: no part " + std::to_string(moving));
-  if (impl_->samples.empty()) impl_->samples.resize(static_cast<std::size_t>(n));
+  if (samples.empty()) samples.resize(static_cast<std::size_t>(n));
   // The inverse motion places the obstacles' samples in the moving part's given frame.
   const Eigen::Matrix3d Ri = R.transpose();
   const Eigen::Vector3d ti = -(Ri * t);
   double worst = 0;
   for (int q : obstacles) {
     if (q == moving || q < 0 || q >= n) continue;
-    worst = std::max(worst, impl_->deepen(moving, q, R, t, stop_above));
+    worst = std::max(worst, deepen(moving, q, R, t, stop_above, only_whether));
     if (worst > stop_above) break;
-    worst = std::max(worst, impl_->deepen(q, moving, Ri, ti, stop_above));
+    worst = std::max(worst, deepen(q, moving, Ri, ti, stop_above, only_whether));
     if (worst > stop_above) break;
   }
   return worst;
+}
+
+double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                           const std::vector<int>& obstacles, double stop_above) {
+  return impl_->increase(moving, R, t, obstacles, stop_above, false);
+}
+
+bool ContactEngine::penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                               double depth) {
+  return impl_->increase(moving, R, t, obstacles, depth, true) > depth;
 }
 
 std::size_t ContactEngine::memory_bytes() const {

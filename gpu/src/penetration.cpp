@@ -28,7 +28,8 @@ kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
 
 }  // namespace
 
-Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius) {
+Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
+                std::int64_t hint) {
   Nearest out;
   double best_facing = -1;  // |cos| between (p - c) and the face normal, to break ties at edges and vertices
   const auto& nodes = tree.nodes();
@@ -42,11 +43,46 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   // rounding grows with the coordinates' magnitude.
   const double tie_eps = 1e-10 * (1.0 + p.cwiseAbs().maxCoeff());
   double best = radius;
+  double beyond2 = INFINITY;  // nearest box left unopened, squared
+  // One face looked at; true when the search may end (a face within `enough`).
+  auto consider = [&](std::uint32_t f) {
+    kx_v3 T[3];
+    for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
+    const kx_v3 c = kx_closest_on_tri(P, T[0], T[1], T[2]);
+    const kx_v3 d = kx_sub(P, c);
+    const double d2 = kx_dot(d, d);
+    const kx_v3 nrm = kx_tri_normal(T);
+    const double len = std::sqrt(d2);
+    const double side = len > 0 ? kx_dot(d, nrm) / len : 0.0;
+    // Same distance within rounding: keep the face that sees p most squarely (at a convex edge or
+    // vertex every nearest face sees an outside point from its front).
+    const bool tie = out.found && std::abs(len - best) <= tie_eps;
+    if ((len < best && !tie) || (tie && std::abs(side) > best_facing)) {
+      if (!tie || len < best) best = len;
+      best_facing = std::abs(side);
+      out.found = true;
+      out.dist = best;
+      out.face = static_cast<std::int64_t>(f);
+      // A point in the nearest face's plane (|side| ~ 0) is on the boundary, not inside.
+      out.inside = side < -1e-6;
+      out.normal = Eigen::Vector3d(nrm.x, nrm.y, nrm.z);
+      if (best <= enough) {
+        out.early = true;
+        return true;
+      }
+    }
+    return false;
+  };
+  // A face near p already known (a neighbouring sample's): it bounds the search from the start.
+  if (hint >= 0 && hint < F.rows() && consider(static_cast<std::uint32_t>(hint))) return out;
   while (!stack.empty()) {
     const auto [id, d2n] = stack.back();
     stack.pop_back();
     const double reach2 = (best + tie_eps) * (best + tie_eps);
-    if (d2n > reach2) continue;
+    if (d2n > reach2) {
+      beyond2 = std::min(beyond2, d2n);
+      continue;
+    }
     const ObbNode& n = nodes[static_cast<std::size_t>(id)];
     if (!n.leaf()) {
       // Nearer child last, so it is searched first; children beyond the best so far are not pushed.
@@ -56,33 +92,15 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
       const std::pair<std::int32_t, double> a{left_first ? n.right() : n.left(), left_first ? dr : dl};
       const std::pair<std::int32_t, double> b{left_first ? n.left() : n.right(), left_first ? dl : dr};
       if (a.second <= reach2) stack.push_back(a);
+      else beyond2 = std::min(beyond2, a.second);
       if (b.second <= reach2) stack.push_back(b);
+      else beyond2 = std::min(beyond2, b.second);
       continue;
     }
-    for (std::uint32_t k = n.first; k < n.first + n.count; ++k) {
-      const std::uint32_t f = order[k];
-      kx_v3 T[3];
-      for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
-      const kx_v3 c = kx_closest_on_tri(P, T[0], T[1], T[2]);
-      const kx_v3 d = kx_sub(P, c);
-      const double d2 = kx_dot(d, d);
-      const kx_v3 nrm = kx_tri_normal(T);
-      const double len = std::sqrt(d2);
-      const double side = len > 0 ? kx_dot(d, nrm) / len : 0.0;
-      // Same distance within rounding: keep the face that sees p most squarely (at a convex edge or
-      // vertex every nearest face sees an outside point from its front).
-      const bool tie = out.found && std::abs(len - best) <= tie_eps;
-      if ((len < best && !tie) || (tie && std::abs(side) > best_facing)) {
-        if (!tie || len < best) best = len;
-        best_facing = std::abs(side);
-        out.found = true;
-        out.dist = best;
-        // A point in the nearest face's plane (|side| ~ 0) is on the boundary, not inside.
-        out.inside = side < -1e-6;
-        out.normal = Eigen::Vector3d(nrm.x, nrm.y, nrm.z);
-      }
-    }
+    for (std::uint32_t k = n.first; k < n.first + n.count; ++k)
+      if (consider(order[k])) return out;
   }
+  if (!out.found) out.beyond = std::max(radius, std::sqrt(beyond2));
   return out;
 }
 

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 namespace {
@@ -273,6 +274,52 @@ TEST(Collision, DepthOfAPushMatchesTheStep) {
   EXPECT_NEAR(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {-0.3, 0, 0}, {0}), 0.3, 1e-12);
   EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0.3, 0, 0}, {0}), 0.0);   // lift-off
   EXPECT_EQ(e.penetration_increase(1, Eigen::Matrix3d::Identity(), {0, 0.2, 0}, {0}), 0.0);   // sliding
+}
+
+// The sweep's question (does the pose go deeper than d?) answered with its shortcuts (samples skipped while
+// they cannot have gone that deep, cleared by any face within d, searched from a neighbour's face) agrees
+// with the largest increase found without them, pose after pose (the skips depend on the poses before),
+// on the lever between its stop blocks turned both ways past its stops, and slid along its pin.
+TEST(Collision, WhetherItPenetratesAgreesWithTheLargestIncrease) {
+  for (std::uint64_t seed : {2}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    kx::synth::Options o;
+    o.seed = seed;
+    const auto s = kx::synth::make("lever", o);
+    const auto& j = s.truth.joints.at(0);
+    const int parent = part_index(s.assembly, j.parent), child = part_index(s.assembly, j.child);
+    ASSERT_GE(parent, 0);
+    ASSERT_GE(child, 0);
+    std::vector<int> others;
+    for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p)
+      if (p != child) others.push_back(p);
+    const double tol = kx::gpu::default_tolerance(s.assembly);
+    const double diag = kx::bounds(s.assembly).diagonal();
+    kx::gpu::ContactEngine exact(s.assembly, kx::gpu::Backend::Cpu), whether(s.assembly, kx::gpu::Backend::Cpu);
+    exact.set_reach(diag);
+    whether.set_reach(diag);
+    const Eigen::Vector3d d = j.direction.normalized();
+    int blocked = 0, free = 0;
+    for (int sign : {+1, -1}) {
+      for (int k = 1; k <= 45; ++k) {  // 2-degree steps to 90 degrees
+        const Eigen::Matrix3d R = Eigen::AngleAxisd(sign * 2 * k * std::numbers::pi / 180, d).toRotationMatrix();
+        const Eigen::Vector3d t = j.point - R * j.point;
+        const bool a = exact.penetration_increase(child, R, t, others) > tol;
+        EXPECT_EQ(whether.penetrates(child, R, t, others, tol), a) << "turn " << sign * 2 * k << " degrees";
+        (a ? blocked : free) += 1;
+      }
+      for (int k = 1; k <= 20; ++k) {  // slides in half-millimetre steps
+        const Eigen::Vector3d t = sign * 0.5 * k * d;
+        const bool a = exact.penetration_increase(child, Eigen::Matrix3d::Identity(), t, others) > tol;
+        EXPECT_EQ(whether.penetrates(child, Eigen::Matrix3d::Identity(), t, others, tol), a) << "slide " << sign * 0.5 * k;
+        (a ? blocked : free) += 1;
+      }
+    }
+    // Both answers occur (the lever hits its stops within 90 degrees; its hub slides off its pin's shoulder).
+    EXPECT_GT(blocked, 10) << free;
+    EXPECT_GT(free, 10) << blocked;
+    std::printf("lever seed %llu: %d poses blocked, %d free\n", static_cast<unsigned long long>(seed), blocked, free);
+  }
 }
 
 TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {

@@ -75,9 +75,13 @@ struct ExtractResult {
     int sign = 1;                       ///< +1: towards the upper limit
     int queries = 0;                    ///< collision queries (poses) made
     bool limited = false;               ///< ended at a limit (blocked, or the contact's end)
+    double seconds = 0;                 ///< wall time of this side's sweep
   };
   std::vector<Sweep> sweeps;            ///< every side of every joint motion swept for limits
-  double limit_seconds = 0;             ///< wall time of the sweeps
+  /// Wall time of each stage, seconds, in order: trees (mesh input; the OBB trees and the backend's
+  /// start), contacts, patches and fits (everything the readings do but move parts), trial motions,
+  /// limits (where swept).
+  std::vector<std::pair<std::string, double>> phases;
   std::vector<std::string> warnings;    ///< one line each, for stderr
 };
 

@@ -85,6 +85,12 @@ class Geometry {
   /// parts `obstacles` (and they it), model units; may stop early once above stop_above.
   virtual double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                                       const std::vector<int>& obstacles, double stop_above = INFINITY) = 0;
+  /// penetration_increase(...) > depth: whether the motion goes deeper than that. A geometry may answer it
+  /// with less work than the largest increase takes (the mesh's does).
+  virtual bool penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                          double depth) {
+    return penetration_increase(moving, R, t, obstacles, depth) > depth;
+  }
   /// The share (0..1, by area) of part i's surface that lies inside part j deeper than min_depth: a part
   /// sunk into another rather than touching it.
   virtual double inside_share(int i, int j, double min_depth) const = 0;

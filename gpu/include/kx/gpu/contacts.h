@@ -94,11 +94,17 @@ class ContactEngine {
   /// already present in the given pose is the baseline. Samples are considered within `reach` of the
   /// other part (set_reach; default 2 % of the assembly's diagonal), so motions should move no point
   /// farther.
-  /// Not thread-safe: caches samples and baselines per part pair.
+  /// Not thread-safe: caches samples, baselines and where each sample was last looked at, per part pair
+  /// (it uses every core within one call).
   /// With stop_above set, returns as soon as the increase exceeds it (a value above stop_above, not
-  /// necessarily the largest): enough to say "collides", and much cheaper when it does.
+  /// necessarily the largest).
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                              const std::vector<int>& obstacles, double stop_above = INFINITY) const;
+                              const std::vector<int>& obstacles, double stop_above = INFINITY);
+  /// penetration_increase(...) > depth, answered with less work: a sample that cannot have gone that
+  /// deep since it was last looked at is skipped, and one with any face of the other part within that
+  /// depth of it is cleared without finding the nearest. The question of a collision test or a sweep.
+  bool penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                  double depth);
   /// Interference: the triangles of part i whose centroid lies inside part j deeper than min_depth and
   /// at most max_depth below j's surface, facing j's nearest face (normals within facing_angle_deg of
   /// opposed): one side of a press fit, which the contact test (within the tolerance) does not see.
@@ -107,13 +113,14 @@ class ContactEngine {
   /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
   double distance(int part, const Eigen::Vector3d& p, double radius) const;
 
-  /// How far from another part samples are tracked (model units); clears the cached baselines.
+  /// How far from another part samples are tracked (model units). Baselines built for at least this
+  /// reach are kept (they track more samples than needed, never fewer); smaller ones are built again.
   void set_reach(double reach);
 
-  /// penetration_increase(...) > tolerance.
+  /// penetrates(..., tolerance).
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
-                double tolerance) const {
-    return penetration_increase(moving, R, t, obstacles, tolerance) > tolerance;
+                double tolerance) {
+    return penetrates(moving, R, t, obstacles, tolerance);
   }
 
   /// Bytes held by the trees and device buffers.
