@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <map>
@@ -86,31 +87,72 @@ struct ContactEngine::Impl {
   std::unique_ptr<PairBackend> backend;
   double reach = 0;  // how far from another part samples are tracked for penetration
 
+  // A part's surface samples (its vertices, its faces' centroids and its edges' midpoints) by index,
+  // computed from the mesh when needed rather than stored: only the edge list is kept.
+  struct Samples {
+    const Part* part = nullptr;
+    std::vector<std::array<std::uint32_t, 2>> edges;
+    explicit Samples(const Part& p) : part(&p) {
+      edges.reserve(static_cast<std::size_t>(p.F.rows()) * 3);
+      for (Eigen::Index f = 0; f < p.F.rows(); ++f)
+        for (int k = 0; k < 3; ++k) {
+          std::uint32_t u = static_cast<std::uint32_t>(p.F(f, k)), v = static_cast<std::uint32_t>(p.F(f, (k + 1) % 3));
+          if (u > v) std::swap(u, v);
+          edges.push_back({u, v});
+        }
+      std::sort(edges.begin(), edges.end());
+      edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+      edges.shrink_to_fit();
+    }
+    std::size_t size() const { return static_cast<std::size_t>(part->V.rows() + part->F.rows()) + edges.size(); }
+    Eigen::Vector3d at(std::size_t i) const {
+      const auto nv = static_cast<std::size_t>(part->V.rows()), nf = static_cast<std::size_t>(part->F.rows());
+      if (i < nv) return part->V.row(static_cast<Eigen::Index>(i)).transpose();
+      if (i < nv + nf) {
+        const auto f = static_cast<Eigen::Index>(i - nv);
+        return (part->V.row(part->F(f, 0)) + part->V.row(part->F(f, 1)) + part->V.row(part->F(f, 2))).transpose() / 3.0;
+      }
+      const auto& e = edges[i - nv - nf];
+      return 0.5 * (part->V.row(e[0]) + part->V.row(e[1])).transpose();
+    }
+  };
+
   // Penetration baselines: the samples of part p within reach of part q, with their distance to q's
   // surface and their depth inside q in the pose as given.
   struct Baseline {
-    std::vector<Eigen::Vector3d> pts;
-    std::vector<double> dist0, depth0;
-    // Where each sample was when last looked at, and an upper bound of its signed depth in q there (its
-    // depth inside, minus its clearance outside). Signed depth changes by at most the distance moved, so a
-    // sample that has moved less since than separates that bound from the depth in question need not be
-    // looked at again: a sweep's consecutive poses skip most of their distance queries (conservative
-    // advancement).
-    std::vector<Eigen::Vector3d> last_x;
-    std::vector<double> last_u;
+    std::vector<std::uint32_t> idx;  // the samples (Samples indices)
+    std::vector<float> dist0;        // a lower bound of each one's distance to q, 0 inside
+    std::vector<double> depth0;      // its depth inside q
+    // The pose each sample was in when last looked at (an index into `poses`, p's placement relative to
+    // q), and an upper bound of its signed depth in q there (its depth inside, minus its clearance
+    // outside). Signed depth changes by at most the distance moved, so a sample that has moved less since
+    // than separates that bound from the depth in question need not be looked at again: a sweep's
+    // consecutive poses skip most of their distance queries (conservative advancement).
+    std::vector<std::uint32_t> last_pose;
+    std::vector<float> last_u;
+    std::vector<Eigen::Matrix<double, 3, 4>> poses;
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
   };
-  std::vector<std::optional<std::vector<Eigen::Vector3d>>> samples;
+  std::vector<std::optional<Samples>> samples;
   std::map<std::pair<int, int>, Baseline> baselines;
 
   explicit Impl(const Assembly& as) : a(as) {}
+
+  static float round_down(double x) {
+    float f = static_cast<float>(x);
+    return static_cast<double>(f) > x ? std::nextafter(f, -INFINITY) : f;
+  }
+  static float round_up(double x) {
+    float f = static_cast<float>(x);
+    return static_cast<double>(f) < x ? std::nextafter(f, INFINITY) : f;
+  }
 
   Baseline& baseline(int p, int q) {
     auto it = baselines.find({p, q});
     if (it != baselines.end() && it->second.reach >= reach) return it->second;
     if (it != baselines.end()) baselines.erase(it);
     auto& sp = samples[static_cast<std::size_t>(p)];
-    if (!sp) sp = surface_samples(a.parts[static_cast<std::size_t>(p)].V, a.parts[static_cast<std::size_t>(p)].F);
+    if (!sp) sp.emplace(a.parts[static_cast<std::size_t>(p)]);
     Eigen::AlignedBox3d box = boxes[static_cast<std::size_t>(q)];
     box.min().array() -= reach;
     box.max().array() += reach;
@@ -119,40 +161,45 @@ struct ContactEngine::Impl {
     // farther than that keeps the probe radius as a lower bound of its distance, which is all the
     // queries need (a sample cannot reach q before it has moved that far), and is looked up when it has.
     const double probe = std::min(reach, 0.01 * boxes[static_cast<std::size_t>(q)].diagonal().norm());
-    std::vector<Nearest> info(sp->size());
-    std::vector<std::uint8_t> in_box(sp->size(), 0);
+    const std::size_t ns = sp->size();
+    enum : std::uint8_t { kAway, kOutside, kInside, kBeyondProbe };
+    std::vector<std::uint8_t> state(ns, kAway);
+    std::vector<double> dist(ns, 0.0);
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
-    parallel_ranges(sp->size(), [&](std::size_t lo, std::size_t hi) {
+    parallel_ranges(ns, [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) {
-        if (!box.contains((*sp)[i])) continue;
-        in_box[i] = 1;
-        info[i] = closest(pq.V, pq.F, tq, (*sp)[i], probe);
+        const Eigen::Vector3d x = sp->at(i);
+        if (!box.contains(x)) continue;
+        const Nearest n = closest(pq.V, pq.F, tq, x, probe);
+        state[i] = n.found ? (n.inside ? kInside : kOutside) : (probe < reach ? kBeyondProbe : kAway);
+        dist[i] = n.found ? n.dist : probe;
       }
-    }, sp->size() < kParallelSamples ? 1 : 0);
-    std::vector<std::pair<double, std::size_t>> near;
-    for (std::size_t i = 0; i < sp->size(); ++i) {
-      if (!in_box[i]) continue;
-      if (info[i].found) near.emplace_back(info[i].inside ? 0.0 : info[i].dist, i);
-      else if (probe < reach) near.emplace_back(probe, i);
-    }
+    }, ns < kParallelSamples ? 1 : 0);
     // In space-filling-curve order, so that consecutive samples are neighbours and each one's nearest
     // face is a good first guess for the next.
     Eigen::AlignedBox3d span;
-    for (const auto& [d, i] : near) span.extend((*sp)[i]);
+    for (std::size_t i = 0; i < ns; ++i)
+      if (state[i] != kAway) span.extend(sp->at(i));
     const Eigen::Vector3d lo = span.min(), size = (span.max() - span.min()).cwiseMax(1e-300);
-    std::vector<std::pair<std::uint64_t, std::size_t>> keyed;
-    keyed.reserve(near.size());
-    for (const auto& [d, i] : near) keyed.emplace_back(morton((((*sp)[i] - lo).array() / size.array()).matrix()), keyed.size());
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed;
+    for (std::size_t i = 0; i < ns; ++i)
+      if (state[i] != kAway)
+        keyed.emplace_back(morton(((sp->at(i) - lo).array() / size.array()).matrix()), static_cast<std::uint32_t>(i));
     std::sort(keyed.begin(), keyed.end());
     Baseline b;
-    for (const auto& [key, k] : keyed) {
-      const auto& [d, i] = near[k];
-      b.pts.push_back((*sp)[i]);
-      b.dist0.push_back(d);
-      b.depth0.push_back(info[i].inside ? info[i].dist : 0.0);
-      b.last_u.push_back(info[i].inside ? info[i].dist : -d);
+    b.idx.reserve(keyed.size());
+    b.dist0.reserve(keyed.size());
+    b.depth0.reserve(keyed.size());
+    b.last_u.reserve(keyed.size());
+    for (const auto& [key, i] : keyed) {
+      const bool inside = state[i] == kInside;
+      b.idx.push_back(i);
+      b.dist0.push_back(inside ? 0.0f : round_down(dist[i]));
+      b.depth0.push_back(inside ? dist[i] : 0.0);
+      b.last_u.push_back(round_up(inside ? dist[i] : -dist[i]));
     }
-    b.last_x = b.pts;
+    b.last_pose.assign(b.idx.size(), 0);
+    b.poses.push_back(Eigen::Matrix<double, 3, 4>::Identity());
     b.reach = reach;
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
@@ -163,20 +210,24 @@ struct ContactEngine::Impl {
   // increase), which lets a sample be cleared by any face within the depth in question.
   double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, bool only_whether) {
     Baseline& b = baseline(p, q);
-    if (b.pts.empty()) return 0.0;
+    const std::size_t n = b.idx.size();
+    if (n == 0) return 0.0;
+    const Samples& sp = *samples[static_cast<std::size_t>(p)];
     // A rigid motion's displacement is convex in x: its largest over p's box is at a corner. Samples
-    // farther than that from q cannot end up inside (the list is sorted by distance).
+    // farther than that from q cannot end up inside.
     const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];
     double disp = 0;
     for (int c = 0; c < 8; ++c) {
       const Eigen::Vector3d x = box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c));
       disp = std::max(disp, (R * x + t - x).norm());
     }
-    const std::size_t n = b.pts.size();
     const Part& pq = a.parts[static_cast<std::size_t>(q)];
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
     const double extra = only_whether ? stop_above : 0.0;
-    if (n == 0) return 0.0;
+    Eigen::Matrix<double, 3, 4> pose;
+    pose << R, t;
+    const auto cur = static_cast<std::uint32_t>(b.poses.size());
+    b.poses.push_back(pose);
     std::atomic<bool> done{false};
     const std::size_t chunks = n < kParallelSamples ? 1 : hardware_threads();
     std::vector<double> worst_of(chunks, 0.0);
@@ -186,26 +237,29 @@ struct ContactEngine::Impl {
       std::int64_t hint = -1;  // the face the last sample looked at found
       for (std::size_t i = lo; i < hi && !done.load(std::memory_order_relaxed); ++i) {
         if (b.dist0[i] > disp) continue;  // farther from q than any point of p moves
-        const Eigen::Vector3d x = R * b.pts[i] + t;
-        const double moved = (x - b.pts[i]).norm();
+        const Eigen::Vector3d x0 = sp.at(b.idx[i]);
+        const Eigen::Vector3d x = R * x0 + t;
+        const double moved = (x - x0).norm();
         if (b.dist0[i] > moved) continue;  // farther from q than it moves
         // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
         // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
         const double matters = b.depth0[i] + extra;
-        const double bound = std::min(b.last_u[i] + (x - b.last_x[i]).norm(), b.depth0[i] + moved);
+        const auto& last = b.poses[b.last_pose[i]];
+        const Eigen::Vector3d x_last = last.leftCols<3>() * x0 + last.col(3);
+        const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), b.depth0[i] + moved);
         if (bound <= matters) continue;
         // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
         // within it shows the sample outside by at least that much.
         const double radius = bound + 1e-12;
         const Nearest nq = closest(pq.V, pq.F, tq, x, radius, only_whether ? matters : -1.0, hint);
         if (nq.found) hint = nq.face;
-        b.last_x[i] = x;
+        b.last_pose[i] = cur;
         if (nq.early) {
-          b.last_u[i] = nq.dist;  // some face is that near: no deeper than that inside
+          b.last_u[i] = round_up(nq.dist);  // some face is that near: no deeper than that inside
           continue;
         }
         const double depth = nq.found && nq.inside ? nq.dist : 0.0;
-        b.last_u[i] = !nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist;
+        b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
         worst = std::max(worst, depth - b.depth0[i]);
         if (worst > stop_above) done.store(true, std::memory_order_relaxed);
       }
