@@ -24,6 +24,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <numbers>
 #include <numeric>
 #include <optional>
@@ -320,8 +321,10 @@ class Extractor {
     const std::vector<Eigen::Vector3d>* parent_contact;
   };
 
-  // Positions of every element of a part (cached), for lever arms and thicknesses.
-  const OrientedPoints& all_samples(int part);
+  // Samples of every element of a part, for lever arms, extents and thicknesses. The last few parts' are
+  // kept (not every part's at once: on a large assembly that would be the largest allocation of the
+  // run); hold the pointer while using them.
+  std::shared_ptr<const OrientedPoints> all_samples(int part);
 
   // How far along d the surface that slides on the contact reaches on one side: the samples of the side's
   // parts that lie on the contact's cross-section (within the tolerance of a contact sample's position
@@ -344,7 +347,7 @@ class Extractor {
   Geometry& g_;
   ExtractOptions opt_;
   std::vector<SweepInput> sweeps_;
-  std::map<int, OrientedPoints> all_samples_;
+  std::vector<std::pair<int, std::shared_ptr<const OrientedPoints>>> all_samples_;  // most recent last
   std::map<int, double> thickness_;
   std::map<int, Eigen::AlignedBox3d> part_box_;
   std::vector<ExtractResult::Sweep> sweep_log_;

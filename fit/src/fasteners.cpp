@@ -8,7 +8,8 @@ const Extractor::Revolved& Extractor::revolved(int part) {
   auto it = revolved_.find(part);
   if (it != revolved_.end()) return it->second;
   Revolved rv;
-  const OrientedPoints& s = all_samples(part);
+  const auto held = all_samples(part);
+  const OrientedPoints& s = *held;
   double W = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
@@ -34,7 +35,8 @@ const Extractor::Revolved& Extractor::revolved(int part) {
 
 Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir) {
   Revolved rv;
-  const OrientedPoints& s = all_samples(part);
+  const auto held = all_samples(part);
+  const OrientedPoints& s = *held;
   const Eigen::Vector3d d = dir.normalized();
   const double cos31 = std::cos(31 * kRadPerDeg);
   double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
@@ -128,7 +130,8 @@ void Extractor::fasten_stacks() {
     if (!rs.ok) continue;
     // The shaft: a body of revolution with a convex cylinder contact about its axis.
     double lo = INFINITY, hi = -INFINITY;
-    for (const auto& x : all_samples(s).p) lo = std::min(lo, (x - rs.point).dot(rs.direction)), hi = std::max(hi, (x - rs.point).dot(rs.direction));
+    const auto surface = all_samples(s);
+    for (const auto& x : surface->p) lo = std::min(lo, (x - rs.point).dot(rs.direction)), hi = std::max(hi, (x - rs.point).dot(rs.direction));
     bool shaft = false;
     for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction, lo, hi).shaft > 0;
     if (!shaft) continue;

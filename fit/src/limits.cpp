@@ -3,14 +3,23 @@
 
 namespace kx::fit::detail {
 
-const OrientedPoints& Extractor::all_samples(int part) {
-  auto it = all_samples_.find(part);
-  if (it != all_samples_.end()) return it->second;
+std::shared_ptr<const OrientedPoints> Extractor::all_samples(int part) {
+  constexpr std::size_t kKept = 3;
+  for (std::size_t i = 0; i < all_samples_.size(); ++i)
+    if (all_samples_[i].first == part) {
+      auto hit = all_samples_[i];
+      all_samples_.erase(all_samples_.begin() + static_cast<std::ptrdiff_t>(i));
+      all_samples_.push_back(hit);
+      return hit.second;
+    }
   const PartInfo& pi = info_[static_cast<std::size_t>(part)];
   const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
   std::vector<std::int32_t> elems(static_cast<std::size_t>(std::max(0L, n)));
   std::iota(elems.begin(), elems.end(), 0);
-  return all_samples_.emplace(part, g_.samples(part, elems)).first->second;
+  auto made = std::make_shared<const OrientedPoints>(g_.samples(part, elems));
+  if (all_samples_.size() >= kKept) all_samples_.erase(all_samples_.begin());
+  all_samples_.emplace_back(part, made);
+  return made;
 }
 
 std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& parts, const std::vector<Eigen::Vector3d>& contact,
@@ -26,7 +35,8 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
   double lo = INFINITY, hi = -INFINITY;
   for (const auto& x : contact) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
   for (int p : parts) {
-    const OrientedPoints& s = all_samples(p);
+    const auto held = all_samples(p);
+    const OrientedPoints& s = *held;
     for (std::size_t i = 0; i < s.size(); ++i) {
       if (std::abs(s.n[i].dot(d)) > 0.1) continue;
       if (facing && s.n[i].dot(*facing) < cos_facing) continue;
@@ -47,14 +57,16 @@ const Eigen::AlignedBox3d& Extractor::part_box(int part) {
   auto it = part_box_.find(part);
   if (it != part_box_.end()) return it->second;
   Eigen::AlignedBox3d b;
-  for (const auto& x : all_samples(part).p) b.extend(x);
+  const auto held = all_samples(part);
+  for (const auto& x : held->p) b.extend(x);
   return part_box_.emplace(part, b).first->second;
 }
 
 double Extractor::thickness(int part) {
   auto it = thickness_.find(part);
   if (it != thickness_.end()) return it->second;
-  const auto& xs = all_samples(part).p;
+  const auto held = all_samples(part);
+  const auto& xs = held->p;
   double t = 0;
   if (xs.size() >= 4) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -101,8 +113,10 @@ void Extractor::sweep_limits(Model& m) {
     }
     for (int i = 0; i < static_cast<int>(info_.size()); ++i) (moving_links.count(uf_.find(i)) ? pl.moving : pl.obstacles).push_back(i);
     const ModelJoint& j = m.joints[in.joint];
-    for (int p : pl.moving)
-      for (const auto& x : all_samples(p).p) pl.rmax = std::max(pl.rmax, line_distance(j.point, j.direction, x));
+    for (int p : pl.moving) {
+      const auto held = all_samples(p);
+      for (const auto& x : held->p) pl.rmax = std::max(pl.rmax, line_distance(j.point, j.direction, x));
+    }
     // The farthest any moving point goes: round a full turn, or along the slide to its contact's end.
     double travel = 0;
     if (j.type != JointType::Prismatic) travel = 2 * pl.rmax;
@@ -121,8 +135,10 @@ void Extractor::sweep_limits(Model& m) {
     const Eigen::Vector3d d = j.direction.normalized();
     if (j.type != JointType::Prismatic) {
       double u_lo = INFINITY, u_hi = -INFINITY;
-      for (int p : pl.moving)
-        for (const auto& x : all_samples(p).p) u_lo = std::min(u_lo, (x - j.point).dot(d)), u_hi = std::max(u_hi, (x - j.point).dot(d));
+      for (int p : pl.moving) {
+        const auto held = all_samples(p);
+        for (const auto& x : held->p) u_lo = std::min(u_lo, (x - j.point).dot(d)), u_hi = std::max(u_hi, (x - j.point).dot(d));
+      }
       for (double u : {u_lo, u_hi}) {
         const Eigen::Vector3d c = j.point + u * d;
         swept.extend(c + Eigen::Vector3d::Constant(pl.rmax));

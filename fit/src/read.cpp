@@ -297,7 +297,8 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
 
 double Extractor::part_extent(int part, const Eigen::Vector3d& d) {
   double lo = INFINITY, hi = -INFINITY;
-  for (const auto& x : all_samples(part).p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+  const auto held = all_samples(part);
+  for (const auto& x : held->p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
   return hi > lo ? hi - lo : 0.0;
 }
 
@@ -367,7 +368,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       }
       for (const auto& [i, j] : {std::pair{c->a, c->b}, std::pair{c->b, c->a}}) {
         double area = 0;
-        const OrientedPoints& s = all_samples(i);
+        const auto held = all_samples(i);
+        const OrientedPoints& s = *held;
         for (std::size_t k = 0; k < s.size(); ++k)
           if (s.on_surface.empty() || !s.on_surface[k]) area += s.w[k];
         deep = std::max(deep, g_.inside_share(i, j, tol_ + allow) * area);

@@ -56,6 +56,8 @@ std::uint64_t morton(const Eigen::Vector3d& u) {
 constexpr std::size_t kBatchPairs = 1 << 16;
 // Penetration samples are looked at on every core from this many on (fewer: the threads cost more).
 constexpr std::size_t kParallelSamples = 4096;
+// and in this many chunks, handed out to the cores as they come free.
+constexpr std::size_t kSampleChunks = 8;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;
@@ -228,8 +230,12 @@ struct ContactEngine::Impl {
     pose << R, t;
     const auto cur = static_cast<std::uint32_t>(b.poses.size());
     b.poses.push_back(pose);
+    // A fixed split into chunks, whatever the cores: the value returned does not depend on the machine.
+    // A whether-question ends everywhere at the first sample past the depth; the largest increase ends
+    // each chunk at its own first such sample, and the lowest chunk that has one answers (the same value
+    // from run to run, which the reasons quote).
     std::atomic<bool> done{false};
-    const std::size_t chunks = n < kParallelSamples ? 1 : hardware_threads();
+    const std::size_t chunks = n < kParallelSamples ? 1 : kSampleChunks;
     std::vector<double> worst_of(chunks, 0.0);
     parallel_for(chunks, [&](std::size_t k) {
       const std::size_t lo = n * k / chunks, hi = n * (k + 1) / chunks;
@@ -261,10 +267,15 @@ struct ContactEngine::Impl {
         const double depth = nq.found && nq.inside ? nq.dist : 0.0;
         b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
         worst = std::max(worst, depth - b.depth0[i]);
-        if (worst > stop_above) done.store(true, std::memory_order_relaxed);
+        if (worst > stop_above) {
+          if (only_whether) done.store(true, std::memory_order_relaxed);
+          break;
+        }
       }
       worst_of[k] = worst;
-    }, chunks);
+    });
+    for (double w : worst_of)
+      if (w > stop_above) return w;
     return *std::max_element(worst_of.begin(), worst_of.end());
   }
 
