@@ -4,10 +4,11 @@ find_package(OpenMesh REQUIRED)
 # OpenCASCADE (nor the X11 and OpenGL libraries it pulls in) for any other input.
 find_package(OpenCASCADE REQUIRED)
 
-add_library(kx_step MODULE src/step.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp)
+find_package(Threads REQUIRED)
+add_library(kx_step MODULE src/step.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/parallel.cpp)
 target_include_directories(kx_step PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/core/include)
 target_include_directories(kx_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
-target_link_libraries(kx_step PRIVATE Eigen3::Eigen
+target_link_libraries(kx_step PRIVATE Eigen3::Eigen Threads::Threads
   TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKMesh TKTopAlgo TKGeomAlgo TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)
 set_target_properties(kx_step PROPERTIES PREFIX "lib" OUTPUT_NAME kx_step)
 kx_warnings(kx_step)

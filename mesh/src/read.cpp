@@ -187,7 +187,10 @@ Part read_mesh_file(const std::string& path) {
   return p;
 }
 
-Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
+Assembly read_assembly(const std::string& path, const ReadOptions& opt) { return read_assembly(path, opt, nullptr); }
+
+Assembly read_assembly(const std::string& path, const ReadOptions& opt, StepTree* tree) {
+  if (tree) *tree = StepTree{};
   if (!opt.units.empty() && opt.units != "mm" && opt.units != "m" && opt.units != "in")
     throw UsageError("--units must be mm, m or in, not '" + opt.units + "'");
   Assembly a;
@@ -196,7 +199,7 @@ Assembly read_assembly(const std::string& path, const ReadOptions& opt) {
   std::error_code ec;
   if (!fs::exists(path, ec)) missing(path, "no such file or folder");
   if (!fs::is_directory(path, ec) && is_step_file(path)) {
-    a = detail::read_step(path, opt);  // the file's own unit
+    a = detail::read_step(path, opt, tree);  // the file's own unit
     check_unique_names(a.parts);
     std::vector<std::vector<std::string>> warn(a.parts.size());
     a.reports.resize(a.parts.size());

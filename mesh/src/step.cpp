@@ -4,6 +4,7 @@
 #include "step.h"
 
 #include "kx/core/files.h"
+#include "kx/core/parallel.h"
 #include "kx/mesh/check.h"
 
 #include <BRepAdaptor_Curve.hxx>
@@ -30,6 +31,9 @@
 #include <TCollection_HAsciiString.hxx>
 #include <TDF_Label.hxx>
 #include <TDF_LabelSequence.hxx>
+#include <TDF_Tool.hxx>
+#include <TopExp.hxx>
+#include <TopTools_IndexedMapOfShape.hxx>
 #include <TDataStd_Name.hxx>
 #include <TDocStd_Document.hxx>
 #include <TopExp_Explorer.hxx>
@@ -85,6 +89,8 @@ class Deadline final : public Message_ProgressIndicator {
  public:
   explicit Deadline(double seconds)
       : end_(std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(seconds))) {}
+  explicit Deadline(std::chrono::steady_clock::time_point end) : end_(end) {}
+  std::chrono::steady_clock::time_point end() const { return end_; }
   Standard_Boolean UserBreak() override { return std::chrono::steady_clock::now() > end_; }
   void Show(const Message_ProgressScope&, const Standard_Boolean) override {}
 
@@ -127,15 +133,21 @@ struct Instance {
   std::vector<std::string> path;
 };
 
+// The XCAF tree from its free shapes down: the solid instances (the parts) and, beside them, the tree of
+// products and instances that `kinex info` prints (each node holding the indices of its solids).
 class TreeWalk {
  public:
   explicit TreeWalk(const std::string& file) : file_(file) {}
   std::vector<Instance> instances;
   std::size_t shells_without_volume = 0, faces_outside_solids = 0;
+  std::set<std::string> products;  // the labels of the products reached (their entries, "0:1:1:2")
+  std::size_t uses = 0;            // instances of products in the expanded tree
 
-  void visit(const TDF_Label& label, const TopLoc_Location& loc, std::vector<std::string>& path, int depth) {
+  void visit(const TDF_Label& label, const TopLoc_Location& loc, std::vector<std::string>& path, int depth, StepNode& node) {
     if (depth > 64) throw InputError(file_ + ": the assembly tree is nested more than 64 levels deep");
     if (XCAFDoc_ShapeTool::IsAssembly(label)) {
+      note_product(label, node);
+      node.assembly = true;
       TDF_LabelSequence comps;
       XCAFDoc_ShapeTool::GetComponents(label, comps, false);
       for (Standard_Integer i = 1; i <= comps.Length(); ++i) {
@@ -144,17 +156,21 @@ class TreeWalk {
         if (!XCAFDoc_ShapeTool::GetReferredShape(c, ref)) continue;
         std::string n = label_name(c);
         if (n.empty()) n = label_name(ref);
+        ++uses;
+        node.children.emplace_back();
+        node.children.back().name = n.empty() ? std::string() : safe_file_name(n);
         path.push_back(n);
-        visit(ref, loc * XCAFDoc_ShapeTool::GetLocation(c), path, depth + 1);
+        visit(ref, loc * XCAFDoc_ShapeTool::GetLocation(c), path, depth + 1, node.children.back());
         path.pop_back();
       }
       return;
     }
     if (XCAFDoc_ShapeTool::IsReference(label)) {
       TDF_Label ref;
-      if (XCAFDoc_ShapeTool::GetReferredShape(label, ref)) visit(ref, loc * XCAFDoc_ShapeTool::GetLocation(label), path, depth + 1);
+      if (XCAFDoc_ShapeTool::GetReferredShape(label, ref)) visit(ref, loc * XCAFDoc_ShapeTool::GetLocation(label), path, depth + 1, node);
       return;
     }
+    note_product(label, node);
     const TopoDS_Shape shape = XCAFDoc_ShapeTool::GetShape(label);
     if (shape.IsNull()) return;
     std::vector<TopoDS_Solid> solids;
@@ -170,11 +186,19 @@ class TreeWalk {
       in.loc = loc;  // the solid carries the shape's own placement
       in.path = path;
       if (solids.size() > 1) in.path.push_back(std::to_string(k + 1));
+      node.solids.push_back(instances.size());
       instances.push_back(std::move(in));
     }
   }
 
  private:
+  void note_product(const TDF_Label& label, StepNode& node) {
+    TCollection_AsciiString entry;
+    TDF_Tool::Entry(label, entry);
+    products.insert(entry.ToCString());
+    const std::string n = label_name(label);
+    node.product = n.empty() ? std::string() : safe_file_name(n);
+  }
   std::string file_;
 };
 
@@ -286,7 +310,40 @@ Part tessellated(const Instance& in, std::size_t& missing_faces) {
   return p;
 }
 
-Assembly read_locked(const std::string& path, const ReadOptions& opt) {
+// Groups of solids (indices) such that no two groups share a face, an edge or a vertex: BRepMesh writes
+// each face's triangulation into the face and each edge's polygons into the edge, so only solids of
+// different groups may be meshed at the same time. Groups in the order of their first solid, each in solid order.
+std::vector<std::vector<std::size_t>> sharing_groups(const std::vector<TopoDS_Shape>& solids) {
+  std::vector<std::size_t> up(solids.size());
+  for (std::size_t i = 0; i < up.size(); ++i) up[i] = i;
+  auto root = [&](std::size_t i) {
+    while (up[i] != i) i = up[i] = up[up[i]];
+    return i;
+  };
+  std::map<const void*, std::size_t> owner;
+  for (std::size_t k = 0; k < solids.size(); ++k)
+    for (const TopAbs_ShapeEnum type : {TopAbs_FACE, TopAbs_EDGE, TopAbs_VERTEX}) {
+      TopTools_IndexedMapOfShape subs;
+      TopExp::MapShapes(solids[k], type, subs);
+      for (Standard_Integer i = 1; i <= subs.Extent(); ++i) {
+        const auto [it, fresh] = owner.emplace(subs(i).TShape().get(), k);
+        if (!fresh) {
+          const std::size_t a = root(it->second), b = root(k);
+          if (a != b) up[std::max(a, b)] = std::min(a, b);
+        }
+      }
+    }
+  std::vector<std::vector<std::size_t>> groups;
+  std::map<std::size_t, std::size_t> group_of_root;
+  for (std::size_t k = 0; k < solids.size(); ++k) {
+    const auto [it, fresh] = group_of_root.emplace(root(k), groups.size());
+    if (fresh) groups.emplace_back();
+    groups[it->second].push_back(k);
+  }
+  return groups;
+}
+
+Assembly read_locked(const std::string& path, const ReadOptions& opt, StepTree& tree) {
   silence_occt();
   Assembly a;
   a.source = path;
@@ -398,10 +455,15 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
   TreeWalk walk(path);
   for (Standard_Integer i = 1; i <= roots.Length(); ++i) {
     std::vector<std::string> p;
+    const std::string name = label_name(roots.Value(i));
     // One top assembly names nothing of its own: its parts are named from its instances down.
-    if (roots.Length() > 1 || !XCAFDoc_ShapeTool::IsAssembly(roots.Value(i))) p.push_back(label_name(roots.Value(i)));
-    walk.visit(roots.Value(i), TopLoc_Location(), p, 0);
+    if (roots.Length() > 1 || !XCAFDoc_ShapeTool::IsAssembly(roots.Value(i))) p.push_back(name);
+    tree.roots.emplace_back();
+    tree.roots.back().name = name.empty() ? std::string() : safe_file_name(name);
+    walk.visit(roots.Value(i), TopLoc_Location(), p, 0, tree.roots.back());
   }
+  tree.products = walk.products.size();
+  tree.instances = walk.uses;
   if (walk.instances.empty()) {
     std::ostringstream s;
     s << path << ": no solids";
@@ -426,29 +488,63 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
   const double tolerance = opt.tolerance > 0 ? opt.tolerance : 2e-4 * diagonal;
   if (!(tolerance > 0)) throw InputError(path + ": the solids have no extent (bounding-box diagonal 0)");
 
-  // Each solid is tessellated once, however often it is placed.
+  // Each solid is tessellated once, however often it is placed, and solids of different sharing groups
+  // on different threads (each BRepMesh serial within its solid): the same triangles whatever the threads.
+  const std::size_t threads = opt.threads > 0 ? opt.threads : hardware_threads();
   {
-    TopoDS_Compound all;
-    BRep_Builder bb;
-    bb.MakeCompound(all);
+    std::vector<TopoDS_Shape> solids;
     std::set<const void*> seen;
     for (const Instance& in : walk.instances)
-      if (seen.insert(in.solid.TShape().get()).second) bb.Add(all, in.solid);
+      if (seen.insert(in.solid.TShape().get()).second) solids.push_back(in.solid);
+    const std::vector<std::vector<std::size_t>> groups = sharing_groups(solids);
     IMeshTools_Parameters prm;
     prm.Deflection = tolerance / 4;
     prm.Angle = 0.5;
     prm.Relative = Standard_False;
-    prm.InParallel = Standard_False;  // the reader runs in a forked child, where no thread is started
-    BRepMesh_IncrementalMesh mesher(all, prm, deadline->Start());
+    prm.InParallel = Standard_False;
+    const auto end = deadline->end();
+    parallel_for(
+        groups.size(),
+        [&](std::size_t g) {
+          Handle(Deadline) d = new Deadline(end);  // one progress indicator per thread
+          for (const std::size_t k : groups[g]) {
+            if (d->UserBreak()) return;
+            BRepMesh_IncrementalMesh mesher(solids[k], prm, d->Start());
+          }
+        },
+        threads);
     if (deadline->UserBreak())
       throw InputError(path + ": tessellating the STEP file took more than " + std::to_string(static_cast<int>(kMaxStepSeconds)) + " s (stopped)");
   }
 
+  // The triangle guard, counted on the triangulations before any part is built.
+  {
+    std::map<const void*, std::size_t> of_solid;
+    std::size_t triangles = 0;
+    for (const Instance& in : walk.instances) {
+      auto [it, fresh] = of_solid.emplace(in.solid.TShape().get(), 0);
+      if (fresh)
+        for (TopExp_Explorer e(in.solid, TopAbs_FACE); e.More(); e.Next()) {
+          TopLoc_Location fl;
+          const Handle(Poly_Triangulation) tri = BRep_Tool::Triangulation(TopoDS::Face(e.Current()), fl);
+          if (!tri.IsNull()) it->second += static_cast<std::size_t>(tri->NbTriangles());
+        }
+      triangles += it->second;
+      if (triangles > kMaxStepTriangles)
+        throw InputError(path + ": tessellated at deviation " + std::to_string(tolerance / 4) + ", more than " + std::to_string(kMaxStepTriangles) +
+                         " triangles");
+    }
+  }
+
+  // The parts, one per instance, placed (on the same threads; each only reads its solid's triangulation).
+  std::vector<Part> parts(walk.instances.size());
+  std::vector<std::size_t> missing(walk.instances.size(), 0);
+  parallel_for(walk.instances.size(), [&](std::size_t i) { parts[i] = tessellated(walk.instances[i], missing[i]); }, threads);
+
   std::set<std::string> taken;
-  std::size_t triangles = 0;
-  for (const Instance& in : walk.instances) {
-    std::size_t missing = 0;
-    Part p = tessellated(in, missing);
+  for (std::size_t i = 0; i < walk.instances.size(); ++i) {
+    const Instance& in = walk.instances[i];
+    Part& p = parts[i];
     std::string shown;
     for (const auto& n : in.path) shown.append(shown.empty() ? "" : "/").append(text(n.empty() ? "(unnamed)" : n));
     p.name = step_part_name(in.path);
@@ -464,11 +560,8 @@ Assembly read_locked(const std::string& path, const ReadOptions& opt) {
     taken.insert(p.name);
     p.source = path;
     p.source.append("#").append(shown);
-    if (missing) a.warnings.push_back(p.source + " (part '" + p.name + "'): " + std::to_string(missing) + " B-rep faces could not be tessellated");
-    triangles += static_cast<std::size_t>(p.F.rows());
-    if (triangles > kMaxStepTriangles)
-      throw InputError(path + ": tessellated at deviation " + std::to_string(tolerance / 4) + ", more than " + std::to_string(kMaxStepTriangles) +
-                       " triangles");
+    if (missing[i])
+      a.warnings.push_back(p.source + " (part '" + p.name + "'): " + std::to_string(missing[i]) + " B-rep faces could not be tessellated");
     a.parts.push_back(std::move(p));
   }
   return a;
@@ -501,7 +594,17 @@ struct Writer {
   }
 };
 
-std::string serialise(const Assembly& a) {
+void serialise_node(Writer& w, const StepNode& n) {
+  w.str(n.name);
+  w.str(n.product);
+  w.u64(n.assembly ? 1 : 0);
+  w.u64(n.solids.size());
+  for (const std::size_t s : n.solids) w.u64(s);
+  w.u64(n.children.size());
+  for (const StepNode& c : n.children) serialise_node(w, c);
+}
+
+std::string serialise(const Assembly& a, const StepTree& tree) {
   Writer w;
   w.str(a.units);
   w.u64(a.warnings.size());
@@ -529,6 +632,10 @@ std::string serialise(const Assembly& a) {
       }
     }
   }
+  w.u64(tree.products);
+  w.u64(tree.instances);
+  w.u64(tree.roots.size());
+  for (const StepNode& n : tree.roots) serialise_node(w, n);
   return std::move(w.b);
 }
 
@@ -547,17 +654,20 @@ void write_all(int fd, const std::string& s) {
 
 // The child's entry, found by name in the module (dlsym): reads the file, writes the answer to fd (a tag,
 // 'A' assembly, 'E' bad input, 'M' out of memory, 'X' internal; its length; its bytes). Never throws.
-extern "C" int kx_step_child_read(int fd, const char* path_c, const char* units, double tolerance) {
+extern "C" int kx_step_child_read(int fd, const char* path_c, const char* units, double tolerance, unsigned threads) {
   using namespace kx;
   using namespace kx::detail;
   const std::string path = path_c;
   ReadOptions opt;
   opt.units = units;
   opt.tolerance = tolerance;
+  opt.threads = threads;
   char tag = 'A';
   std::string body;
   try {
-    body = serialise(read_locked(path, opt));
+    StepTree tree;
+    const Assembly a = read_locked(path, opt, tree);
+    body = serialise(a, tree);
   } catch (const InputError& e) {
     tag = 'E', body = e.what();
   } catch (const Standard_Failure& e) {

@@ -21,18 +21,20 @@ inline constexpr double kMaxStepSeconds = 300;                        ///< trans
 /// quarter of the tolerance (opt.tolerance, else 2e-4 times the B-rep's bounding-box diagonal), with the
 /// B-rep face of every triangle and each face's exact surface (Part::face_of_triangle, brep_faces).
 /// OpenCASCADE runs in a forked child from the module libkx_step.so (step.cpp), loaded on first use.
-/// Parts are unchecked (read_assembly checks them). Throws InputError naming the file and the problem.
-Assembly read_step(const std::string& path, const ReadOptions& opt);
+/// Parts are unchecked (read_assembly checks them). `tree` (may be null) receives the assembly tree, its
+/// solids indexing the parts. Throws InputError naming the file and the problem.
+Assembly read_step(const std::string& path, const ReadOptions& opt, StepTree* tree = nullptr);
 
-/// The child's entry in the module: reads `path` and writes the answer to `fd` (see step.cpp). 0 when written.
-using StepChildFn = int (*)(int fd, const char* path, const char* units, double tolerance);
+/// The child's entry in the module: reads `path`, tessellating on `threads` threads (0: every core the
+/// process may use), and writes the answer to `fd` (see step.cpp). 0 when written.
+using StepChildFn = int (*)(int fd, const char* path, const char* units, double tolerance, unsigned threads);
 /// read_step with the child running `fn` instead of the module's entry (null: the module's; the fuzz target
 /// links step.cpp and passes kx_step_child_read).
-Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn);
+Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn, StepTree* tree = nullptr);
 
 /// The file-safe part name for a path of product and instance names (untrusted text).
 std::string step_part_name(const std::vector<std::string>& path);
 
 }  // namespace kx::detail
 
-extern "C" int kx_step_child_read(int fd, const char* path, const char* units, double tolerance);
+extern "C" int kx_step_child_read(int fd, const char* path, const char* units, double tolerance, unsigned threads);

@@ -9,6 +9,7 @@
 
 #include "files.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cerrno>
 #include <csignal>
@@ -95,7 +96,22 @@ struct Reader {
   }
 };
 
-Assembly deserialise(const std::string& b, const std::string& path) {
+StepNode node(Reader& r, std::size_t parts, int depth) {
+  if (depth > 70) throw RuntimeFailure("the STEP reader's child sent a tree too deep");
+  StepNode n;
+  n.name = r.str();
+  n.product = r.str();
+  n.assembly = r.u64() != 0;
+  for (std::uint64_t k = 0, m = r.u64(); k < m; ++k) {
+    const std::uint64_t s = r.u64();
+    if (s >= parts) throw RuntimeFailure("the STEP reader's child sent a solid out of range");
+    n.solids.push_back(static_cast<std::size_t>(s));
+  }
+  for (std::uint64_t k = 0, m = r.u64(); k < m; ++k) n.children.push_back(node(r, parts, depth + 1));
+  return n;
+}
+
+Assembly deserialise(const std::string& b, const std::string& path, StepTree* tree) {
   Reader r{b};
   Assembly a;
   a.source = path;
@@ -138,6 +154,11 @@ Assembly deserialise(const std::string& b, const std::string& path) {
     }
     a.parts.push_back(std::move(p));
   }
+  StepTree t;
+  t.products = static_cast<std::size_t>(r.u64());
+  t.instances = static_cast<std::size_t>(r.u64());
+  for (std::uint64_t k = 0, m = r.u64(); k < m; ++k) t.roots.push_back(node(r, a.parts.size(), 0));
+  if (tree) *tree = std::move(t);
   return a;
 }
 
@@ -166,9 +187,9 @@ StepChildFn module_entry() {
 
 }  // namespace
 
-Assembly read_step(const std::string& path, const ReadOptions& opt) { return read_step_with(path, opt, nullptr); }
+Assembly read_step(const std::string& path, const ReadOptions& opt, StepTree* tree) { return read_step_with(path, opt, nullptr, tree); }
 
-Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn) {
+Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn, StepTree* tree) {
   require_regular_file(path, "a STEP file");
   check_envelope(path);
   if (!fn) fn = module_entry();  // only now, for a file that looks like STEP
@@ -186,7 +207,7 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
     ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     const int null = ::open("/dev/null", O_WRONLY);
     if (null >= 0) ::dup2(null, STDOUT_FILENO);  // whatever OpenCASCADE prints, it is not kinex's output
-    ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance));
+    ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance, static_cast<unsigned>(std::min<std::size_t>(opt.threads, 1024))));
   }
   ::close(fds[1]);
   // Read everything the child sends, within the time limit (a margin beyond the child's own).
@@ -223,7 +244,7 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
   }
   const std::string body = got.substr(9);
   switch (got[0]) {
-    case 'A': return deserialise(body, path);
+    case 'A': return deserialise(body, path, tree);
     case 'E': throw InputError(body);
     case 'M': throw std::bad_alloc();
     default: throw RuntimeFailure("the STEP reader failed: " + body);

@@ -32,10 +32,11 @@ endforeach()
 # The STEP reader (mesh/src/step.cpp) on OpenCASCADE, which is not instrumented: kinex's side is.
 find_package(OpenCASCADE REQUIRED)
 add_library(kx_fuzz_step STATIC ${PROJECT_SOURCE_DIR}/mesh/src/step.cpp ${PROJECT_SOURCE_DIR}/mesh/src/step_reader.cpp
-  ${PROJECT_SOURCE_DIR}/mesh/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp)
+  ${PROJECT_SOURCE_DIR}/mesh/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/parallel.cpp)
 target_include_directories(kx_fuzz_step PUBLIC ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
 target_include_directories(kx_fuzz_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
-target_link_libraries(kx_fuzz_step PUBLIC Eigen3::Eigen ${CMAKE_DL_LIBS}
+find_package(Threads REQUIRED)
+target_link_libraries(kx_fuzz_step PUBLIC Eigen3::Eigen Threads::Threads ${CMAKE_DL_LIBS}
   TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKMesh TKTopAlgo TKGeomAlgo TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)
 target_compile_options(kx_fuzz_step PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
 kx_warnings(kx_fuzz_step)

@@ -3,7 +3,9 @@
 
 #include "kx/mesh/mesh.h"
 
+#include <cstddef>
 #include <string>
+#include <vector>
 
 namespace kx {
 
@@ -14,6 +16,26 @@ struct ReadOptions {
   /// The contact tolerance the assembly will be read at (<= 0: CLI.md's default, from the bounding box).
   /// Only a B-rep input uses it: its tessellation's chordal deviation is at most a quarter of it.
   double tolerance = 0;
+  /// Threads a B-rep input is tessellated on (one solid, or one group of solids sharing faces or edges, at
+  /// a time each): 0 (the default) as many as the process may run on, 1 serial. The triangles are the same.
+  std::size_t threads = 0;
+};
+
+/// One node of a STEP file's assembly tree: a product, as its instance places it. Names are untrusted
+/// text made file-safe as part names are (safe_file_name); "" where the file gives none.
+struct StepNode {
+  std::string name;     ///< the instance's name, else its product's (a root: the product's)
+  std::string product;  ///< the product's name
+  bool assembly = false;
+  std::vector<StepNode> children;   ///< an assembly's instances, in the file's order
+  std::vector<std::size_t> solids;  ///< a part's solids: indices into Assembly::parts
+};
+
+/// A STEP file's assembly tree, as read_assembly walks it for its parts.
+struct StepTree {
+  std::size_t products = 0;   ///< distinct products (assemblies and parts) reached from the roots
+  std::size_t instances = 0;  ///< product instances of the expanded tree (every placement of a product)
+  std::vector<StepNode> roots;
 };
 
 /// Reads an assembly: a folder of part files (STL ASCII/binary, OBJ, PLY, OFF; one part per file,
@@ -23,6 +45,8 @@ struct ReadOptions {
 /// (see check.h) and repaired where that is safe; warnings land in Assembly::warnings.
 /// Throws InputError naming the file and the problem; UsageError for an invalid unit.
 Assembly read_assembly(const std::string& path, const ReadOptions& opt = {});
+/// read_assembly, and for a STEP file its assembly tree into `tree` (left empty for other inputs).
+Assembly read_assembly(const std::string& path, const ReadOptions& opt, StepTree* tree);
 
 /// Reads one mesh file as a single part (all groups of an OBJ together). Unchecked.
 Part read_mesh_file(const std::string& path);
