@@ -59,22 +59,50 @@ int cmd_info_cloud(const std::string& input, const std::string& units) {
   return kOk;
 }
 
-// `units` empty: not stated (mm, or what a STEP file says).
-// A STEP part's B-rep faces by surface type (" brep: 6 plane, 3 cylinder"), empty for meshes.
-std::string brep_summary(const kx::Part& p) {
-  if (p.brep_faces.empty()) return {};
+// B-rep faces by surface type (" 6 plane 3 cylinder"), over a set of parts; empty for meshes.
+std::string face_kinds(const std::vector<const kx::Part*>& parts) {
   static const char* const kinds[] = {"plane", "cylinder", "cone", "sphere", "torus", "other"};
   std::size_t n[6] = {0, 0, 0, 0, 0, 0};
-  for (const auto& f : p.brep_faces) ++n[static_cast<int>(f.kind)];
-  std::string s = "  faces:";
+  for (const kx::Part* p : parts)
+    for (const auto& f : p->brep_faces) ++n[static_cast<int>(f.kind)];
+  std::string s;
   for (int k = 0; k < 6; ++k)
     if (n[k]) s.append(" ").append(std::to_string(n[k])).append(" ").append(kinds[k]);
   return s;
 }
 
+// A STEP part's B-rep faces by surface type ("  faces: 6 plane 3 cylinder"), empty for meshes.
+std::string brep_summary(const kx::Part& p) {
+  if (p.brep_faces.empty()) return {};
+  return "  faces:" + face_kinds({&p});
+}
+
+std::string solid_line(const kx::Part& p) {
+  return "solid " + p.name + ", " + std::to_string(p.brep_faces.size()) + " faces" + (p.brep_faces.empty() ? "" : ":" + face_kinds({&p}));
+}
+
+// One node of a STEP file's tree and what it holds, indented two spaces a level.
+void print_step_node(const kx::StepNode& n, const kx::Assembly& a, int depth) {
+  const std::string indent(2 * static_cast<std::size_t>(depth), ' ');
+  const std::string name = n.name.empty() ? "(unnamed)" : n.name, product = n.product.empty() ? "(unnamed)" : n.product;
+  std::string line = indent + name;
+  if (depth > 0 || n.name != n.product) line += " (" + product + ")";
+  if (n.assembly) {
+    std::printf("%s: assembly, %zu instances\n", line.c_str(), n.children.size());
+    for (const auto& c : n.children) print_step_node(c, a, depth + 1);
+  } else if (n.solids.size() == 1) {
+    std::printf("%s: %s\n", line.c_str(), solid_line(a.parts[n.solids[0]]).c_str());
+  } else {
+    std::printf("%s: %zu solids\n", line.c_str(), n.solids.size());
+    for (const std::size_t s : n.solids) std::printf("%s  %s\n", indent.c_str(), solid_line(a.parts[s]).c_str());
+  }
+}
+
+// `units` empty: not stated (mm, or what a STEP file says).
 int cmd_info(const std::string& input, const std::string& units) {
   if (kx::cloud::is_cloud_input(input)) return cmd_info_cloud(input, units.empty() ? "mm" : units);
-  const kx::Assembly a = kx::read_assembly(input, {units});
+  kx::StepTree tree;
+  const kx::Assembly a = kx::read_assembly(input, {units}, &tree);
   print_warnings(a);
   std::printf("%s: %zu parts, units %s, bounding-box diagonal %.6g\n", a.source.c_str(), a.parts.size(), a.units.c_str(),
               kx::bounds(a).diagonal());
@@ -84,6 +112,14 @@ int cmd_info(const std::string& input, const std::string& units) {
     const auto& r = a.reports[i];
     std::printf("%-32s %10ld %10ld %14.6g %s%s\n", p.name.c_str(), static_cast<long>(p.F.rows()), static_cast<long>(p.V.rows()),
                 kx::signed_volume(p.V, p.F), r.closed() ? "closed" : "open", brep_summary(p).c_str());
+  }
+  if (!tree.roots.empty()) {  // a STEP file: its assembly tree, every solid by the part it became
+    std::vector<const kx::Part*> all;
+    std::size_t faces = 0;
+    for (const auto& p : a.parts) all.push_back(&p), faces += p.brep_faces.size();
+    std::printf("assembly tree: %zu products, %zu instances, %zu solids, %zu faces:%s\n", tree.products, tree.instances, a.parts.size(), faces,
+                face_kinds(all).c_str());
+    for (const auto& r : tree.roots) print_step_node(r, a, 0);
   }
   return kOk;
 }
@@ -249,7 +285,7 @@ int main(int argc, char** argv) {
   std::string units = "mm";
   std::string input;
 
-  auto* info = app.add_subcommand("info", "Read and check an assembly; print its parts");
+  auto* info = app.add_subcommand("info", "Read and check an assembly; print its parts (and a STEP file's assembly tree)");
   info->add_option("INPUT", input, "a folder of part files or a multi-object OBJ")->required();
   info->add_option("--units", units, "unit of the input's coordinates")->check(CLI::IsMember({"mm", "m", "in"}));
 
