@@ -2,34 +2,25 @@
 // placed by XCAF instances, named, in mm, m and inch) and read back through kinex's reader: the tree, the
 // names, the units, the tessellation's chordal deviation, the face of every triangle, and extraction with
 // the exact B-rep axes.
+#include "kx/core/files.h"
 #include "kx/fit/extract.h"
 #include "kx/mesh/io.h"
 #include "kx/model/model.h"
+#include "step_write.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>
 
-#include <BRepAlgoAPI_Cut.hxx>
-#include <BRepAlgoAPI_Fuse.hxx>
-#include <BRepPrimAPI_MakeBox.hxx>
-#include <BRepPrimAPI_MakeCylinder.hxx>
-#include <Interface_Static.hxx>
-#include <STEPCAFControl_Writer.hxx>
-#include <TDataStd_Name.hxx>
-#include <TDocStd_Document.hxx>
-#include <UnitsMethods.hxx>
-#include <XCAFApp_Application.hxx>
-#include <XCAFDoc_DocumentTool.hxx>
-#include <XCAFDoc_ShapeTool.hxx>
-#include <gp_Ax2.hxx>
-#include <gp_Quaternion.hxx>
-#include <gp_Trsf.hxx>
-#include <Message.hxx>
-#include <Message_Messenger.hxx>
+#include <BRepPrimAPI_MakeCone.hxx>
+#include <BRepPrimAPI_MakeSphere.hxx>
+#include <BRepPrimAPI_MakeTorus.hxx>
+#include <BRep_Builder.hxx>
+#include <TopoDS_Compound.hxx>
 
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <numbers>
@@ -41,72 +32,17 @@ namespace fs = std::filesystem;
 
 namespace {
 
+using kxt::step::Inst;
+using kxt::step::Product;
+using kxt::step::random_pose;
+using kxt::step::translation;
+using kxt::step::write_step;
+using kxt::step::zcyl;
+using kxt::step::cylindrical_mechanism;
+using kxt::step::revolute_mechanism;
+using kxt::step::ring_mechanism;
+
 constexpr double kDeg = 180 / std::numbers::pi;
-
-// An assembly to write: products (a name and a solid each) and their instances (product, instance
-// name, placement), optionally inside one sub-assembly placed by `sub_pose`.
-struct Product {
-  std::string name;
-  TopoDS_Shape shape;
-};
-struct Inst {
-  int product;
-  std::string name;
-  gp_Trsf pose;
-};
-
-void write_step(const std::string& path, const std::vector<Product>& products, const std::vector<Inst>& insts, const std::string& unit,
-                const std::string& top = "top", const gp_Trsf* sub_pose = nullptr) {
-  Message::DefaultMessenger()->ChangePrinters().Clear();
-  UnitsMethods::SetCasCadeLengthUnit(1.0);  // millimetres, as in a fresh process
-  Handle(XCAFApp_Application) app = XCAFApp_Application::GetApplication();
-  Handle(TDocStd_Document) doc;
-  app->NewDocument("MDTV-XCAF", doc);
-  Handle(XCAFDoc_ShapeTool) st = XCAFDoc_DocumentTool::ShapeTool(doc->Main());
-  TDF_Label root = st->NewShape();
-  TDataStd_Name::Set(root, top.c_str());
-  TDF_Label holder = root;
-  if (sub_pose) {
-    holder = st->NewShape();
-    TDataStd_Name::Set(holder, "sub assembly");
-    const TDF_Label c = st->AddComponent(root, holder, TopLoc_Location(*sub_pose));
-    TDataStd_Name::Set(c, "sub:1");
-  }
-  std::vector<TDF_Label> labels;
-  for (const auto& p : products) {
-    labels.push_back(st->AddShape(p.shape, false));
-    TDataStd_Name::Set(labels.back(), TCollection_ExtendedString(p.name.c_str(), true));
-  }
-  for (const auto& in : insts) {
-    const TDF_Label c = st->AddComponent(holder, labels[static_cast<std::size_t>(in.product)], TopLoc_Location(in.pose));
-    if (!in.name.empty()) TDataStd_Name::Set(c, TCollection_ExtendedString(in.name.c_str(), true));
-  }
-  st->UpdateAssemblies();
-  STEPCAFControl_Writer w;  // its constructor defines the statics set here
-  // The numbers are written as given and the file says they are in `unit` (OpenCASCADE 7.6.3 as measured).
-  ASSERT_TRUE(Interface_Static::SetCVal("write.step.unit", unit.c_str()));
-  w.SetNameMode(true);
-  ASSERT_TRUE(w.Transfer(doc, STEPControl_AsIs));
-  ASSERT_EQ(w.Write(path.c_str()), IFSelect_RetDone);
-  app->Close(doc);
-}
-
-gp_Trsf translation(double x, double y, double z) {
-  gp_Trsf t;
-  t.SetTranslation(gp_Vec(x, y, z));
-  return t;
-}
-
-// A random rigid pose (rotation about a random axis, translation up to `reach`).
-gp_Trsf random_pose(std::mt19937& rng, double reach) {
-  std::uniform_real_distribution<double> u(-1, 1);
-  Eigen::Vector3d ax(u(rng), u(rng), u(rng));
-  ax.normalize();
-  gp_Trsf t;
-  t.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(ax.x(), ax.y(), ax.z())), std::numbers::pi * u(rng));
-  t.SetTranslationPart(gp_Vec(reach * u(rng), reach * u(rng), reach * u(rng)));
-  return t;
-}
 
 Eigen::Vector3d apply(const gp_Trsf& t, const Eigen::Vector3d& p) {
   gp_Pnt q(p.x(), p.y(), p.z());
@@ -126,35 +62,6 @@ double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 double line_offset(const kx::ModelJoint& j, const Eigen::Vector3d& p) {
   const Eigen::Vector3d d = j.direction.normalized(), v = p - j.point;
   return (v - v.dot(d) * d).norm();
-}
-
-// z-axis cylinder of radius r from z0 to z1.
-TopoDS_Shape zcyl(double r, double z0, double z1) {
-  return BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(0, 0, z0), gp_Dir(0, 0, 1)), r, z1 - z0).Shape();
-}
-
-// The generator's revolute kind (synth/src/basic.cpp), analytic: a block with a round bore and a shaft
-// with two shoulders against its faces, axis z through the origin.
-std::vector<Product> revolute_mechanism(double r, double w, double h, double t) {
-  const double R = r + 2, ls = 4, e = 6;
-  const TopoDS_Shape block = BRepPrimAPI_MakeBox(gp_Pnt(-w / 2, -h / 2, -t / 2), w, h, t).Shape();
-  const TopoDS_Shape bracket = BRepAlgoAPI_Cut(block, zcyl(r, -t, t)).Shape();
-  TopoDS_Shape shaft = zcyl(r, -t / 2 - ls - e, t / 2 + ls + e);
-  shaft = BRepAlgoAPI_Fuse(shaft, zcyl(R, -t / 2 - ls, -t / 2)).Shape();
-  shaft = BRepAlgoAPI_Fuse(shaft, zcyl(R, t / 2, t / 2 + ls)).Shape();
-  return {{"bracket", bracket}, {"shaft", shaft}};
-}
-
-// The generator's cylindrical kind, analytic: a rod through a shorter tube.
-std::vector<Product> cylindrical_mechanism(double r, double len) {
-  const TopoDS_Shape tube = BRepAlgoAPI_Cut(zcyl(2 * r + 3, -len / 2, len / 2), zcyl(r, -len, len)).Shape();
-  return {{"tube", tube}, {"rod", zcyl(r, -len / 2 - 12, len / 2 + 18)}};
-}
-
-// A flat ring: a disc (a servo horn) lying on a plate, turning about the disc's axis z.
-std::vector<Product> ring_mechanism(double rh) {
-  const TopoDS_Shape plate = BRepPrimAPI_MakeBox(gp_Pnt(-40, -30, -6), 80, 60, 6).Shape();
-  return {{"plate", plate}, {"horn", zcyl(rh, 0, 3)}};
 }
 
 kx::Assembly read(const std::string& path, double tolerance = 0, const std::string& units = "") {
@@ -442,6 +349,163 @@ TEST(Step, ReaderThatDiesIsBadInputNotACrash) {
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_TRUE(r.out.empty()) << r.out;
   EXPECT_FALSE(fs::exists(d.file("m.json")));
+}
+
+// The assembly tree `kinex info` prints: a sub-assembly placed twice, holding a box, a cylinder, a cone, a
+// sphere, a torus and one product of two solids (a compound). Products, instances, solids and faces by
+// surface type are those OpenCASCADE's primitives have; every solid is the part it became.
+TEST(Step, InfoShowsTheAssemblyTreeWithProductsInstancesSolidsAndFaces) {
+  kxt::TempDir d;
+  const std::string f = d.file("tree.step");
+  TopoDS_Compound two;
+  BRep_Builder bb;
+  bb.MakeCompound(two);
+  bb.Add(two, BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 4, 4, 4).Shape());
+  bb.Add(two, BRepPrimAPI_MakeBox(gp_Pnt(10, 0, 0), 4, 4, 4).Shape());
+  const std::vector<Product> products = {{"box", BRepPrimAPI_MakeBox(5, 5, 5).Shape()},
+                                         {"pin", zcyl(3, 0, 10)},
+                                         {"cone", BRepPrimAPI_MakeCone(4, 2, 6).Shape()},
+                                         {"ball", BRepPrimAPI_MakeSphere(3).Shape()},
+                                         {"ring", BRepPrimAPI_MakeTorus(6, 1.5).Shape()},
+                                         {"pair", two}};
+  std::vector<Inst> insts;
+  for (int k = 0; k < 6; ++k) insts.push_back({k, products[static_cast<std::size_t>(k)].name + ":1", translation(30.0 * k, 0, 0)});
+  insts.push_back({0, "box:2", translation(0, 30, 0)});
+  const gp_Trsf sub = translation(0, 0, 100);
+  write_step(f, products, insts, "MM", "top", &sub, 2);
+
+  kx::StepTree tree;
+  const kx::Assembly a = kx::read_assembly(f, {}, &tree);
+  // 8 products (top, the sub-assembly, six parts); 2 + 2 * 7 instances; 2 * 8 solids.
+  EXPECT_EQ(tree.products, 8u);
+  EXPECT_EQ(tree.instances, 16u);
+  ASSERT_EQ(a.parts.size(), 16u);
+  ASSERT_EQ(tree.roots.size(), 1u);
+  const kx::StepNode& top = tree.roots[0];
+  EXPECT_EQ(top.name, "top");
+  EXPECT_TRUE(top.assembly);
+  ASSERT_EQ(top.children.size(), 2u);
+  std::vector<std::size_t> solids;
+  for (int u = 0; u < 2; ++u) {
+    const kx::StepNode& s = top.children[static_cast<std::size_t>(u)];
+    EXPECT_EQ(s.name, "sub_" + std::to_string(u + 1));
+    EXPECT_EQ(s.product, "sub_assembly");
+    EXPECT_TRUE(s.assembly);
+    ASSERT_EQ(s.children.size(), insts.size());
+    for (std::size_t k = 0; k < insts.size(); ++k) {
+      const kx::StepNode& n = s.children[k];
+      EXPECT_EQ(n.name, kx::safe_file_name(insts[k].name));
+      EXPECT_EQ(n.product, products[static_cast<std::size_t>(insts[k].product)].name);
+      EXPECT_FALSE(n.assembly);
+      EXPECT_EQ(n.solids.size(), insts[k].product == 5 ? 2u : 1u);
+      solids.insert(solids.end(), n.solids.begin(), n.solids.end());
+    }
+  }
+  std::vector<std::size_t> all(a.parts.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+  EXPECT_EQ(solids, all);  // every part once, in the tree's order
+  EXPECT_EQ(a.parts[top.children[1].children[5].solids[1]].name, "sub_2.pair_1.2");
+
+  // The command line prints it: the counts, and each instance indented under its assembly.
+  const kxt::Run r = kxt::run_kinex({"info", f});
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Per use of the sub-assembly: box 2 x 6 plane, pin 2 plane 1 cylinder, cone 2 plane 1 cone, ball 1
+  // sphere, torus 1 torus, pair 2 x 6 plane: 28 plane, 1 cylinder, 1 cone, 1 sphere, 1 torus; twice.
+  EXPECT_NE(r.out.find("\nassembly tree: 8 products, 16 instances, 16 solids, 64 faces: 56 plane 2 cylinder 2 cone 2 sphere 2 torus\n"
+                       "top: assembly, 2 instances\n"
+                       "  sub_1 (sub_assembly): assembly, 7 instances\n"
+                       "    box_1 (box): solid sub_1.box_1, 6 faces: 6 plane\n"
+                       "    pin_1 (pin): solid sub_1.pin_1, 3 faces: 2 plane 1 cylinder\n"
+                       "    cone_1 (cone): solid sub_1.cone_1, 3 faces: 2 plane 1 cone\n"
+                       "    ball_1 (ball): solid sub_1.ball_1, 1 faces: 1 sphere\n"
+                       "    ring_1 (ring): solid sub_1.ring_1, 1 faces: 1 torus\n"
+                       "    pair_1 (pair): 2 solids\n"
+                       "      solid sub_1.pair_1.1, 6 faces: 6 plane\n"
+                       "      solid sub_1.pair_1.2, 6 faces: 6 plane\n"
+                       "    box_2 (box): solid sub_1.box_2, 6 faces: 6 plane\n"
+                       "  sub_2 (sub_assembly): assembly, 7 instances\n"),
+            std::string::npos)
+      << r.out;
+}
+
+// Tessellation on several threads gives the serial run's parts: the same names in the same order, the same
+// vertices (bit for bit), triangles and faces.
+TEST(Step, ParallelTessellationGivesTheSerialParts) {
+  kxt::TempDir d;
+  const std::string f = d.file("many.step");
+  std::vector<Product> products;
+  std::vector<Inst> insts;
+  std::mt19937 rng(11);
+  for (int m = 0; m < 6; ++m) {
+    const std::vector<Product> ps = m % 3 == 0   ? revolute_mechanism(4 + m, 30 + 2 * m, 32, 12)
+                                    : m % 3 == 1 ? cylindrical_mechanism(4 + m, 30 + 2 * m)
+                                                 : ring_mechanism(8 + m);
+    gp_Trsf pose = random_pose(rng, 20);
+    pose.SetTranslationPart(pose.TranslationPart() + gp_XYZ(150.0 * m, 0, 0));
+    for (const auto& p : ps) {
+      insts.push_back({static_cast<int>(products.size()), p.name + ":" + std::to_string(m), pose});
+      products.push_back(p);
+    }
+  }
+  kx::ReadOptions serial, parallel;
+  serial.threads = 1;
+  parallel.threads = 4;  // more threads than solids of some sizes: the order of finishing differs from run to run
+  write_step(f, products, insts, "MM");
+  const kx::Assembly a = kx::read_assembly(f, serial), b = kx::read_assembly(f, parallel);
+  ASSERT_EQ(a.parts.size(), insts.size());
+  ASSERT_EQ(b.parts.size(), a.parts.size());
+  std::size_t triangles = 0;
+  for (std::size_t i = 0; i < a.parts.size(); ++i) {
+    const kx::Part &p = a.parts[i], &q = b.parts[i];
+    SCOPED_TRACE(p.name);
+    EXPECT_EQ(q.name, p.name);
+    ASSERT_EQ(q.F.rows(), p.F.rows());
+    ASSERT_EQ(q.V.rows(), p.V.rows());
+    EXPECT_TRUE(q.F == p.F);
+    EXPECT_EQ(std::memcmp(q.V.data(), p.V.data(), static_cast<std::size_t>(p.V.size()) * sizeof(double)), 0);
+    EXPECT_EQ(q.face_of_triangle, p.face_of_triangle);
+    EXPECT_EQ(q.brep_faces.size(), p.brep_faces.size());
+    EXPECT_GT(p.F.rows(), 0);
+    triangles += static_cast<std::size_t>(p.F.rows());
+  }
+  EXPECT_GT(triangles, 3000u);  // 3492 as measured: enough for the threads to overlap
+  std::printf("%zu parts, %zu triangles: the same on 1 and 4 threads\n", a.parts.size(), triangles);
+}
+
+// STEP and mesh extraction of the same assembly agree through `kinex compare` (exit 0 at its defaults,
+// 0.1 degrees and twice the tolerance): the STEP file, and its parts as a CAD system's mesh export gives
+// them (each part's tessellation as a binary STL file, named as the part).
+TEST(Step, StepAndMeshExtractionAgreeThroughCompare) {
+  kxt::TempDir d;
+  const std::string f = d.file("three.step");
+  std::mt19937 rng(5);
+  std::vector<Product> products;
+  std::vector<Inst> insts;
+  const std::vector<std::vector<Product>> mechanisms = {revolute_mechanism(5.5, 34, 36, 15), cylindrical_mechanism(6, 42), ring_mechanism(12)};
+  for (std::size_t m = 0; m < mechanisms.size(); ++m) {
+    gp_Trsf pose = random_pose(rng, 20);
+    pose.SetTranslationPart(pose.TranslationPart() + gp_XYZ(150.0 * static_cast<double>(m), 0, 0));
+    for (const auto& p : mechanisms[m]) {
+      insts.push_back({static_cast<int>(products.size()), p.name + ":1", pose});
+      products.push_back(p);
+    }
+  }
+  write_step(f, products, insts, "MM");
+  const kxt::Run s = kxt::run_kinex({"extract", f, "-o", d.file("step.json"), "--backend", "cpu"});
+  ASSERT_EQ(s.code, 0) << s.err;
+  fs::create_directory(d.file("mesh"));
+  for (const kx::Part& p : read(f).parts) kx::write_stl(d.file("mesh/" + p.name + ".stl"), p.V, p.F);
+  const kxt::Run m = kxt::run_kinex({"extract", d.file("mesh"), "-o", d.file("mesh.json"), "--backend", "cpu"});
+  ASSERT_EQ(m.code, 0) << m.err;
+  const kx::Model sm = kx::model_from_json(kxt::read_text(d.file("step.json")), "step.json");
+  const kx::Model mm = kx::model_from_json(kxt::read_text(d.file("mesh.json")), "mesh.json");
+  ASSERT_EQ(sm.joints.size(), 3u) << kx::joint_table(sm);
+  ASSERT_EQ(mm.joints.size(), 3u) << kx::joint_table(mm);
+  for (const auto& j : sm.joints) EXPECT_EQ(j.axis_cue.rfind("brep_", 0), 0u) << j.name << ": " << j.axis_cue;
+  for (const auto& j : mm.joints) EXPECT_EQ(j.axis_cue.rfind("brep_", 0), std::string::npos) << j.name << ": " << j.axis_cue;
+  const kxt::Run c = kxt::run_kinex({"compare", d.file("step.json"), d.file("mesh.json")});
+  EXPECT_EQ(c.code, 0) << c.out << c.err;
+  std::printf("%s", c.out.c_str());
 }
 
 }  // namespace
