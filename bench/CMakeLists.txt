@@ -32,3 +32,12 @@ target_include_directories(kx_bench_real PRIVATE ${PROJECT_SOURCE_DIR}/tests/uti
 target_link_libraries(kx_bench_real PRIVATE kx::fit kx::mesh kx::gpu nlohmann_json::nlohmann_json)
 target_compile_definitions(kx_bench_real PRIVATE KX_BENCH_SHARED="${PROJECT_SOURCE_DIR}/../shared")
 kx_warnings(kx_bench_real)
+
+# STEP: reading and tessellating (serial, parallel) against the extraction that follows.
+find_package(OpenCASCADE REQUIRED)
+add_executable(kx_bench_step step_bench.cpp)
+target_include_directories(kx_bench_step PRIVATE ${PROJECT_SOURCE_DIR}/tests/util)
+target_include_directories(kx_bench_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(kx_bench_step PRIVATE kx::fit kx::mesh kx::gpu TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo
+  TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)
+kx_warnings(kx_bench_step)
