@@ -1,7 +1,8 @@
 // kx_bench_step: reading and tessellating a STEP assembly against the extraction that follows, with the
 // tessellation serial and on every core.
 //
-//   kx_bench_step [--mechanisms N] [--seed S] [--repeat R] [--backend auto|opencl|cpu] [--keep FILE] [--read-only] [FILE.step]
+//   kx_bench_step [--mechanisms N] [--seed S] [--repeat R] [--backend auto|opencl|cpu] [--keep FILE] [--read-only]
+//                 [--tolerance T] [FILE.step]
 //
 // Without FILE it writes an assembly of N mechanisms (default 50: 100 parts), the STEP tests' analytic
 // builds of the generator's revolute, cylindrical and flat-ring kinds (tests/util/step_write.h) at sizes
@@ -9,8 +10,10 @@
 // sub-assembly, through OpenCASCADE's writer (--keep FILE keeps it). Then: read_assembly (transfer,
 // BRepMesh at a quarter of the default tolerance, the parts' checks) on 1 thread and on every core, the
 // best of R runs each; and one extraction of what was read (fit::extract, as `kinex extract` runs it). One
-// markdown row: parts, triangles, read serial, read parallel, speed-up, extraction, read/extraction
-// (--read-only: no extraction).
+// markdown row: parts, triangles, read serial, read parallel (wall, best of R), speed-up, the CPU time of
+// those reads (the reader's child included, least of R), extraction, read/extraction (--read-only: no
+// extraction), and the machine's load average when done. --tolerance T reads (tessellating at T / 4) and extracts at T instead of
+// the default (2e-4 times the bounding-box diagonal).
 #include "step_write.h"
 
 #include "kx/core/parallel.h"
@@ -26,12 +29,24 @@
 #include <exception>
 #include <filesystem>
 #include <string>
+#include <sys/resource.h>
 #include <unistd.h>
 
 namespace {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// CPU seconds of this process and of its waited-for children (the STEP reader's), user and system.
+double cpu_seconds() {
+  double t = 0;
+  for (const int who : {RUSAGE_SELF, RUSAGE_CHILDREN}) {
+    rusage u{};
+    ::getrusage(who, &u);
+    t += static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  }
+  return t;
 }
 
 void write_scene(const std::string& path, int mechanisms, unsigned seed) {
@@ -60,6 +75,7 @@ void write_scene(const std::string& path, int mechanisms, unsigned seed) {
 
 int main(int argc, char** argv) {
   int mechanisms = 50, repeat = 3;
+  double tolerance = 0;
   unsigned seed = 1;
   std::string file, keep, backend = "auto";
   bool read_only = false;
@@ -75,12 +91,14 @@ int main(int argc, char** argv) {
       backend = argv[++i];
     } else if (a == "--keep" && i + 1 < argc) {
       keep = argv[++i];
+    } else if (a == "--tolerance" && i + 1 < argc) {
+      tolerance = std::atof(argv[++i]);
     } else if (a == "--read-only") {
       read_only = true;
     } else if (!a.empty() && a[0] != '-') {
       file = a;
     } else {
-      std::fprintf(stderr, "usage: kx_bench_step [--mechanisms N] [--seed S] [--repeat R] [--backend auto|opencl|cpu] [--keep FILE] [--read-only] [FILE.step]\n");
+      std::fprintf(stderr, "usage: kx_bench_step [--mechanisms N] [--seed S] [--repeat R] [--backend auto|opencl|cpu] [--keep FILE] [--read-only] [--tolerance T] [FILE.step]\n");
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -94,17 +112,22 @@ int main(int argc, char** argv) {
     }
     // Serial and parallel alternately, the best of R each: a busy machine's load falls on both alike.
     kx::Assembly serial, parallel;
-    double t1 = 1e300, tn = 1e300;
+    double t1 = 1e300, tn = 1e300, c1 = 1e300, cn = 1e300;
     for (int r = 0; r < repeat; ++r)
       for (const std::size_t threads : {std::size_t{1}, std::size_t{0}}) {
         kx::ReadOptions o;
         o.threads = threads;
+        o.tolerance = tolerance;
+        const double cpu0 = cpu_seconds();
         const auto t0 = std::chrono::steady_clock::now();
         kx::Assembly a = kx::read_assembly(path, o);
-        const double t = seconds_since(t0);
+        const double t = seconds_since(t0), c = cpu_seconds() - cpu0;
         (threads == 1 ? t1 : tn) = std::min(threads == 1 ? t1 : tn, t);
+        (threads == 1 ? c1 : cn) = std::min(threads == 1 ? c1 : cn, c);
         (threads == 1 ? serial : parallel) = std::move(a);
       }
+    double load[1] = {0};
+    ::getloadavg(load, 1);
     std::size_t triangles = 0;
     bool same = serial.parts.size() == parallel.parts.size();
     for (std::size_t i = 0; same && i < serial.parts.size(); ++i) {
@@ -112,21 +135,22 @@ int main(int argc, char** argv) {
       same = serial.parts[i].F == parallel.parts[i].F && serial.parts[i].V == parallel.parts[i].V;
     }
     if (file.empty() && keep.empty()) std::filesystem::remove(path);
-    if (read_only) {
-      std::printf("| parts | triangles | read, 1 thread (s) | read, %zu threads (s) | speed-up |\n|---|---|---|---|---|\n", kx::hardware_threads());
-      std::printf("| %zu | %zu | %.2f | %.2f | %.2f |\n", serial.parts.size(), triangles, t1, tn, t1 / tn);
-    } else {
+    const std::size_t cores = kx::hardware_threads();
+    std::printf("| parts | triangles | read, 1 thread (s) | read, %zu threads (s) | speed-up | read CPU, 1 / %zu threads (s) |", cores, cores);
+    if (!read_only) std::printf(" extraction (s) | joints | read / extraction |");
+    std::printf(" load |\n|---|---|---|---|---|---|%s---|\n", read_only ? "" : "---|---|---|");
+    std::printf("| %zu | %zu | %.2f | %.2f | %.2f | %.2f / %.2f |", serial.parts.size(), triangles, t1, tn, t1 / tn, c1, cn);
+    if (!read_only) {
       kx::fit::ExtractOptions opt;
       opt.backend = kx::gpu::parse_backend(backend);
+      opt.tolerance = tolerance;
       const auto t0 = std::chrono::steady_clock::now();
       const kx::fit::ExtractResult r = kx::fit::extract(parallel, opt);
       const double te = seconds_since(t0);
-      std::printf("| parts | triangles | read, 1 thread (s) | read, %zu threads (s) | speed-up | extraction (s, %s) | joints | read / extraction |\n",
-                  kx::hardware_threads(), r.backend.c_str());
-      std::printf("|---|---|---|---|---|---|---|---|\n");
-      std::printf("| %zu | %zu | %.2f | %.2f | %.2f | %.2f | %zu | %.2f |\n", serial.parts.size(), triangles, t1, tn, t1 / tn, te,
-                  r.model.joints.size(), tn / te);
+      std::printf(" %.2f | %zu | %.2f |", te, r.model.joints.size(), tn / te);
+      std::fprintf(stderr, "extraction backend: %s\n", r.backend.c_str());
     }
+    std::printf(" %.1f |\n", load[0]);
     if (!same) {
       std::fprintf(stderr, "the parallel tessellation differs from the serial one\n");
       return 1;
