@@ -67,7 +67,7 @@ void write_scene(const std::string& path, int mechanisms, unsigned seed) {
       products.push_back({p.name + "_" + std::to_string(m + 1), p.shape});
     }
   }
-  const gp_Trsf sub = translation(0, 0, 0);
+  const gp_Trsf sub = translation(0, 0, 100);  // not the identity: OpenCASCADE's writer drops the name of an instance placed by it
   write_step(path, products, insts, "MM", "scene", &sub);
 }
 
