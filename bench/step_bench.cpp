@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       const kx::fit::ExtractResult r = kx::fit::extract(parallel, opt);
       const double te = seconds_since(t0);
-      std::printf(" %.2f | %zu | %.2f |", te, r.model.joints.size(), tn / te);
+      std::printf(" %.2f | %zu | %.3f |", te, r.model.joints.size(), tn / te);
       std::fprintf(stderr, "extraction backend: %s\n", r.backend.c_str());
     }
     std::printf(" %.1f |\n", load[0]);
