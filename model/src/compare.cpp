@@ -52,6 +52,7 @@ Comparison compare(const Model& a, const Model& b, double max_deg, double max_di
   Comparison c;
   c.max_deg = max_deg;
   c.max_dist = max_dist;
+  c.units = a.units;
   const auto la = link_parts(a), lb = link_parts(b);
   std::vector<bool> used(b.joints.size(), false);
   for (const auto& ja : a.joints) {
@@ -101,8 +102,9 @@ Comparison compare(const Model& a, const Model& b, double max_deg, double max_di
 std::string comparison_table(const Comparison& c) {
   std::ostringstream s;
   char line[512];
-  std::snprintf(line, sizeof line, "%-32s %-32s %-12s %-12s %10s %12s %12s  %s\n", "joint (a)", "joint (b)", "type (a)", "type (b)",
-                "angle deg", "offset", "radius diff", "verdict");
+  const std::string offset_head = "offset " + c.units, radius_head = "radius diff " + c.units;
+  std::snprintf(line, sizeof line, "%-32s %-32s %-12s %-12s %10s %12s %14s  %s\n", "joint (a)", "joint (b)", "type (a)", "type (b)",
+                "angle deg", offset_head.c_str(), radius_head.c_str(), "verdict");
   s << line;
   for (const auto& r : c.joints) {
     char ang[32] = "-", off[32] = "-", rad[32] = "-";
@@ -113,12 +115,13 @@ std::string comparison_table(const Comparison& c) {
                           : !r.types_agree ? "types differ"
                           : r.within ? "ok"
                                      : "beyond limits";
-    std::snprintf(line, sizeof line, "%-32s %-32s %-12s %-12s %10s %12s %12s  %s\n", r.name_a.empty() ? "-" : r.name_a.c_str(),
+    std::snprintf(line, sizeof line, "%-32s %-32s %-12s %-12s %10s %12s %14s  %s\n", r.name_a.empty() ? "-" : r.name_a.c_str(),
                   r.name_b.empty() ? "-" : r.name_b.c_str(), r.type_a ? to_string(*r.type_a) : "-",
                   r.type_b ? to_string(*r.type_b) : "-", ang, off, rad, verdict);
     s << line;
   }
-  std::snprintf(line, sizeof line, "%s: limits %.4g deg, %.4g in offset\n", c.all_within ? "match" : "no match", c.max_deg, c.max_dist);
+  std::snprintf(line, sizeof line, "%s: limits %.4g deg angle, %.4g %s offset\n", c.all_within ? "match" : "no match", c.max_deg,
+                c.max_dist, c.units.c_str());
   s << line;
   return s.str();
 }
@@ -128,6 +131,7 @@ std::string comparison_json(const Comparison& c) {
   j["match"] = c.all_within;
   j["max_deg"] = c.max_deg;
   j["max_dist"] = c.max_dist;
+  j["units"] = c.units;
   j["joints"] = nlohmann::ordered_json::array();
   auto opt = [](const std::optional<double>& v) { return v ? nlohmann::ordered_json(*v) : nlohmann::ordered_json(nullptr); };
   auto str = [](const std::string& v) { return v.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(v); };

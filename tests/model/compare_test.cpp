@@ -91,6 +91,18 @@ TEST(Compare, TypeDifferenceAndMissingJointsFail) {
   EXPECT_NE(kx::comparison_table(c).find("only in a"), std::string::npos);
 }
 
+TEST(Compare, TableAndJsonSayTheModelsUnit) {
+  kx::Model a = two_joints();
+  const auto mm = kx::comparison_table(kx::compare(a, a, 0.1, 0.2632));
+  EXPECT_NE(mm.find("match: limits 0.1 deg angle, 0.2632 mm offset"), std::string::npos) << mm;
+  EXPECT_NE(mm.find("offset mm"), std::string::npos) << mm;
+  EXPECT_EQ(mm.find(" in offset"), std::string::npos) << mm;
+  a.units = std::string("in");
+  const auto c = kx::compare(a, a, 0.1, 0.01);
+  EXPECT_NE(kx::comparison_table(c).find("0.01 in offset"), std::string::npos);
+  EXPECT_NE(kx::comparison_json(c).find("\"units\": \"in\""), std::string::npos);
+}
+
 TEST(Compare, DifferentUnitsAreRefused) {
   kx::Model a = two_joints(), b = two_joints();
   b.units = std::string(1, 'm');  // (GCC 12 warns falsely on assigning a short literal here)

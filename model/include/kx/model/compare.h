@@ -28,6 +28,7 @@ struct Comparison {
   std::vector<JointComparison> joints;  ///< matched pairs first, in a's order, then joints of one side only
   bool all_within = false;              ///< every joint matched and within the limits
   double max_deg = 0, max_dist = 0;     ///< the limits applied
+  std::string units;                    ///< the models' length unit (offsets, radii and max_dist are in it)
 };
 
 /// Matches the joints of a and b by the parts they join: two joints match when the parts of their parent
