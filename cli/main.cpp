@@ -218,11 +218,13 @@ int cmd_compare(const std::string& path_a, const std::string& path_b, double deg
 
 int cmd_sample(const std::string& input, const std::string& out, const kx::cloud::SampleOptions& opt) {
   const kx::Assembly a = kx::read_assembly(input, {});
-  print_warnings(a);
   const kx::cloud::CloudAssembly c = kx::cloud::sample(a, opt);
+  for (const auto& w : c.warnings) std::cerr << "warning: " << w << "\n";  // the input's, then the scanners'
   const std::vector<std::string> files = kx::cloud::write_cloud_assembly(c, out, opt.normals);
-  std::cerr << "wrote " << files.size() << " point clouds (" << opt.points << " points each" << (opt.normals ? ", with normals" : "")
-            << ") to " << out << "\n";
+  std::cerr << "wrote " << files.size() << " point clouds (" << (opt.views > 0 ? "up to " : "") << opt.points << " points each";
+  if (opt.views > 0) std::cerr << ", seen from " << opt.views << " scanner views";
+  if (opt.outliers > 0) std::cerr << ", " << opt.outliers * 100 << " % outliers";
+  std::cerr << (opt.normals ? ", with normals" : "") << ") to " << out << "\n";
   return kOk;
 }
 
@@ -331,6 +333,13 @@ int main(int argc, char** argv) {
   sample->add_option("--noise", sample_opt.noise, "Gaussian noise sigma per coordinate, model units")->check(finite_non_negative);
   sample->add_option("--seed", sample_opt.seed, "random seed (the same seed gives the same clouds)");
   sample->add_flag("--normals", sample_opt.normals, "write the triangles' normals too (normal_x normal_y normal_z)");
+  sample->add_option("--views", sample_opt.views,
+                     "scanner positions around the assembly (0: every surface); points only where a scanner sees the surface, "
+                     "occlusion by every part included, denser where nearer and square-on")
+      ->check(CLI::Range(0, kx::cloud::kMaxViews));
+  sample->add_option("--outliers", sample_opt.outliers,
+                     "fraction of each part's points moved off the surface (within 1 % of the part's bounding-box diagonal)")
+      ->check(CLI::Range(0.0, 1.0));
 
   kx::cli::BatchArgs batch_args;
   auto* batch = kx::cli::add_batch_subcommand(app, batch_args);

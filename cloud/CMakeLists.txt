@@ -5,7 +5,7 @@ find_package(flann REQUIRED)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io search kdtree features sample_consensus segmentation)
 
 kx_add_library(cloud
-  SOURCES src/check.cpp src/read.cpp src/normals.cpp src/sample.cpp src/geometry.cpp src/pcl_peer.cpp
+  SOURCES src/check.cpp src/read.cpp src/normals.cpp src/sample.cpp src/raycast.cpp src/geometry.cpp src/pcl_peer.cpp
   DEPS kx::mesh kx::fit Eigen3::Eigen
   PRIVATE_DEPS flann::flann_cpp pcl_common pcl_io pcl_search pcl_kdtree pcl_features
     pcl_sample_consensus pcl_segmentation)

@@ -465,10 +465,110 @@ TEST(CloudSample, NoiseSigmaMeasuredBack) {
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(std::sqrt(axis2[k] / axis_n[k]), sigma, 0.03 * sigma) << "axis " << k;
 }
 
+// True when x lies on the surface of the axis-aligned box [lo, lo + size]^3.
+bool on_box(const Eigen::RowVector3d& x, const Eigen::RowVector3d& lo, double size) {
+  bool face = false;
+  for (int k = 0; k < 3; ++k) {
+    const double u = x[k] - lo[k];
+    if (u < -1e-12 || u > size + 1e-12) return false;
+    face = face || std::abs(u) <= 1e-12 || std::abs(u - size) <= 1e-12;
+  }
+  return face;
+}
+
+TEST(CloudSample, ScannerViewsSeeOnlyUnoccludedSurface) {
+  // Cube b stands on cube a: a's top face and b's bottom face touch, so no scanner sees them.
+  kx::Assembly a = one_part(kxt::cube("a"));
+  a.parts.push_back(kxt::cube("b", 1.0, {0, 0, 1}));
+  kx::cloud::SampleOptions o;
+  o.points = 4000;
+  o.views = 12;
+  o.seed = 3;
+  const auto c = kx::cloud::sample(a, o);
+  ASSERT_EQ(c.parts.size(), 2u);
+  for (int pi = 0; pi < 2; ++pi) {
+    const auto& p = c.parts[static_cast<std::size_t>(pi)];
+    ASSERT_EQ(p.P.rows(), o.points) << "every point of a free face is seen by some view";
+    int hidden = 0, top = 0;
+    for (Eigen::Index i = 0; i < p.P.rows(); ++i) {
+      EXPECT_TRUE(on_box(p.P.row(i), {0, 0, static_cast<double>(pi)}, 1.0));
+      const bool shared_face = pi == 0 ? p.N(i, 2) > 0.5 : p.N(i, 2) < -0.5;
+      hidden += shared_face;
+      top += pi == 1 && p.N(i, 2) > 0.5;
+    }
+    EXPECT_EQ(hidden, 0) << "part " << p.name;
+    if (pi == 1) EXPECT_GT(top, 0);
+  }
+  // One view sees at most three faces of a lone cube, and from then on only points on them.
+  o.views = 1;
+  const auto one = kx::cloud::sample(one_part(kxt::cube("c")), o);
+  std::set<int> faces;
+  for (Eigen::Index i = 0; i < one.parts[0].P.rows(); ++i) {
+    Eigen::Index ax = 0;
+    one.parts[0].N.row(i).cwiseAbs().maxCoeff(&ax);
+    faces.insert(static_cast<int>(2 * ax + (one.parts[0].N(i, ax) > 0)));
+  }
+  EXPECT_GE(faces.size(), 1u);
+  EXPECT_LE(faces.size(), 3u);
+  // Reproducible by seed.
+  o.views = 12;
+  EXPECT_TRUE(kx::cloud::sample(a, o).parts[1].P == c.parts[1].P);
+}
+
+TEST(CloudSample, ScannerViewsLeaveOutHiddenParts) {
+  // A small cube wholly inside a larger one is never seen: it is left out, with a warning naming it.
+  kx::Assembly a = one_part(kxt::cube("outer", 3.0));
+  a.parts.push_back(kxt::cube("inner", 1.0, {1, 1, 1}));
+  kx::cloud::SampleOptions o;
+  o.points = 500;
+  o.views = 4;
+  const auto c = kx::cloud::sample(a, o);
+  ASSERT_EQ(c.parts.size(), 1u);
+  EXPECT_EQ(c.parts[0].name, "outer");
+  ASSERT_FALSE(c.warnings.empty());
+  EXPECT_NE(c.warnings.back().find("inner"), std::string::npos) << c.warnings.back();
+  EXPECT_NE(c.warnings.back().find("left out"), std::string::npos) << c.warnings.back();
+}
+
+TEST(CloudSample, OutliersAreTheAskedFractionAndLeaveTheRestAlone) {
+  kx::cloud::SampleOptions o;
+  o.points = 20000;
+  o.seed = 5;
+  const auto clean = kx::cloud::sample(one_part(kxt::cube("c")), o);
+  o.outliers = 0.05;
+  const auto dirty = kx::cloud::sample(one_part(kxt::cube("c")), o);
+  const auto& pc = clean.parts[0];
+  const auto& pd = dirty.parts[0];
+  ASSERT_EQ(pd.P.rows(), o.points);
+  int off = 0, moved = 0;
+  double farthest = 0;
+  for (Eigen::Index i = 0; i < pd.P.rows(); ++i) {
+    if (pd.P.row(i) != pc.P.row(i)) {
+      ++moved;
+      farthest = std::max(farthest, (pd.P.row(i) - pc.P.row(i)).norm());
+    }
+    off += !on_box(pd.P.row(i), {0, 0, 0}, 1.0);
+  }
+  // Exactly round(0.05 n) points moved (a displacement that lands back on the surface has probability 0),
+  // each within 1 % of the cube's diagonal.
+  EXPECT_EQ(moved, 1000);
+  EXPECT_EQ(off, 1000);
+  EXPECT_LE(farthest, 0.01 * std::sqrt(3.0) + 1e-12);
+  EXPECT_GT(farthest, 0.5 * 0.01 * std::sqrt(3.0));
+}
+
 TEST(CloudSample, RefusesBadOptionsAndEmptyParts) {
   kx::cloud::SampleOptions o;
   const auto a = one_part(kxt::cube("c"));
   o.points = 0;
+  {
+    kx::cloud::SampleOptions bad;
+    bad.views = -1;
+    EXPECT_THROW(kx::cloud::sample(a, bad), kx::UsageError);
+    bad.views = 0;
+    bad.outliers = 1.5;
+    EXPECT_THROW(kx::cloud::sample(a, bad), kx::UsageError);
+  }
   EXPECT_THROW(kx::cloud::sample(a, o), kx::UsageError);
   o.points = 10;
   o.noise = -1;

@@ -60,12 +60,26 @@ CloudAssembly read_cloud_assembly(const std::string& path);
 /// Throws UsageError for k < 3 and InputError for a part with fewer than kMinCloudPoints points.
 void estimate_normals(CloudPart& part, int k = 16);
 
+/// Most scanner views `sample` takes.
+inline constexpr int kMaxViews = 1000;
+
 struct SampleOptions {
   long points = 50000;     ///< per part, >= 1 and <= 1e9
   double noise = 0;        ///< sigma of the Gaussian displacement per coordinate, model units, >= 0
   std::uint64_t seed = 1;  ///< the same seed gives the same cloud on every platform
   bool normals = false;    ///< for the writer: whether the normals are meant to be written (N is always filled)
+  /// 0: every surface sampled area-uniformly. N > 0: a virtual scanner at N positions around the assembly
+  /// (directions uniform on the sphere from the bounding box's centre, at 1.5 of its diagonal from it)
+  /// sees the surface: a point is drawn from a view with the density a scanner's uniform rays give
+  /// (area times the cosine of the incidence over the squared distance, so nearer and square-on faces get
+  /// denser), and kept only when no triangle of any part lies between the scanner and it.
+  int views = 0;
+  /// Fraction (0 to 1) of each part's points replaced by outliers: a point of the surface moved by a
+  /// random vector in a ball of 1 % of the part's bounding-box diagonal, with a random unit normal.
+  double outliers = 0;
 };
+
+
 
 /// Area-uniform random sampling of every part's triangles (`points` per part), positions displaced by
 /// isotropic Gaussian noise of sigma `noise` per coordinate (model units), reproducible by seed
@@ -73,6 +87,10 @@ struct SampleOptions {
 /// part i draws from its own stream, seeded from `seed` and i). N = the sampled triangle's unit normal
 /// (outward by the mesh's winding). Throws UsageError for invalid options and InputError for a part
 /// without any triangle area.
+/// With views > 0 a part gets the points it shows to the scanners: drawing stops at `points` kept or
+/// at 20 draws a point asked for; a part with fewer than kMinCloudPoints seen is left out of the result;
+/// both say so in the result's warnings. Outliers come from a stream of their own, so the surface points
+/// of a seed are the same with and without them.
 CloudAssembly sample(const Assembly& a, const SampleOptions& opt);
 
 /// Writes one binary PCD (float32 fields x y z, plus normal_x normal_y normal_z when with_normals),
