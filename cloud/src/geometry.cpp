@@ -203,13 +203,16 @@ class CloudGeometry final : public fit::Geometry {
   std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const override {
     const CloudPart& p = cp(part);
     const Tree sub(copy_rows(p.P, &elems));
-    const double reach2 = std::pow(3 * pd(part).spacing, 2);
     std::vector<std::vector<std::size_t>> nb(elems.size());
     parallel_points(elems.size(), [&](std::size_t i) {
       std::size_t idx[kPlane + 1];
       double d2[kPlane + 1];
       const int got = sub.knn(p.P.row(elems[i]).transpose(), kPlane + 1, idx, d2);
       if (rough(part, elems[i])) return;
+      // Neighbours within 1.5 times the point's own density radius (its kDensity-th neighbour in the whole
+      // part): random samples thinned to a contact leave fewer than kPlane within a few median spacings,
+      // too few to connect a surface.
+      const double reach2 = std::pow(std::max(3 * pd(part).spacing, 1.5 * density_radius(part, elems[i])), 2);
       for (int k = 1; k < got; ++k)
         if (d2[k] <= reach2 && !rough(part, elems[idx[k]])) nb[i].push_back(idx[k]);
     });
@@ -242,44 +245,83 @@ class CloudGeometry final : public fit::Geometry {
   }
 
   // Boundary points of the patch: those whose in-plane neighbours leave an angular gap wider than a
-  // right angle (as PCL's BoundaryEstimation decides), grouped into connected runs, one per loop.
+  // right angle (as PCL's BoundaryEstimation decides), each moved out to where the patch's edge lies,
+  // grouped into connected runs, one per loop. The neighbourhood is twice the point's density radius
+  // (about 40 points of a uniform sample): fewer leave gaps that wide inside a random sample too. Such a
+  // neighbourhood flags a band along the edge, so each flagged point is moved out, away from its
+  // neighbours' centroid, as far as the outermost of them: onto the edge, within about a spacing.
   std::vector<std::vector<Eigen::Vector3d>> outline(int part, const std::vector<std::int32_t>& elems,
                                                     const Eigen::Vector3d& normal) const override {
     const CloudPart& p = cp(part);
     const Tree sub(copy_rows(p.P, &elems));
-    const double r2 = std::pow(2.5 * pd(part).spacing, 2);
     const Eigen::Vector3d nz = normal.normalized();
     const Eigen::Vector3d u = nz.unitOrthogonal(), v = nz.cross(u);
-    constexpr int kRing = 16;
+    constexpr int kRing = 48;
+    constexpr double kLinkShare = 1.0;  // edge points this share of a neighbourhood apart are one loop
     std::vector<std::uint8_t> boundary(elems.size(), 0);
+    std::vector<Eigen::Vector3d> edge(elems.size());
+    std::vector<double> link(elems.size(), 0);
     parallel_points(elems.size(), [&](std::size_t i) {
       std::size_t idx[kRing + 1];
       double d2[kRing + 1];
       const Eigen::Vector3d q = p.P.row(elems[i]).transpose();
+      const double R = std::max(2.5 * pd(part).spacing, 2 * density_radius(part, elems[i]));
       const int got = sub.knn(q, kRing + 1, idx, d2);
       std::vector<double> ang;
+      Eigen::Vector2d m = Eigen::Vector2d::Zero();
       for (int k = 1; k < got; ++k) {
-        if (d2[k] > r2) break;
+        if (d2[k] > R * R) break;
         const Eigen::Vector3d d = p.P.row(elems[idx[k]]).transpose() - q;
-        ang.push_back(std::atan2(d.dot(v), d.dot(u)));
+        const Eigen::Vector2d w(d.dot(u), d.dot(v));
+        ang.push_back(std::atan2(w.y(), w.x()));
+        m += w;
       }
+      link[i] = R;
+      edge[i] = q;
       if (ang.size() < 3) {
         boundary[i] = 1;
         return;
       }
+      m /= static_cast<double>(ang.size());
       std::sort(ang.begin(), ang.end());
       double gap = ang.front() + 2 * std::numbers::pi - ang.back();
       for (std::size_t k = 1; k < ang.size(); ++k) gap = std::max(gap, ang[k] - ang[k - 1]);
       boundary[i] = gap > std::numbers::pi / 2;
+      if (!boundary[i] || !(m.norm() > 0)) return;
+      // Outward is away from the neighbours' centroid; the edge is as far out as the outermost of them.
+      const Eigen::Vector2d e = -m.normalized();
+      double h = 0;
+      for (int k = 1; k < got; ++k) {
+        if (d2[k] > R * R) break;
+        const Eigen::Vector3d d = p.P.row(elems[idx[k]]).transpose() - q;
+        h = std::max(h, e.x() * d.dot(u) + e.y() * d.dot(v));
+      }
+      edge[i] = q + h * (e.x() * u + e.y() * v);
     });
-    std::vector<std::int32_t> bidx;
+    std::vector<Eigen::Vector3d> bpts;
+    std::vector<double> blink;
     for (std::size_t i = 0; i < elems.size(); ++i)
-      if (boundary[i]) bidx.push_back(elems[i]);
-    const Tree btree(copy_rows(p.P, &bidx));
-    const double link2 = std::pow(3 * pd(part).spacing, 2);
-    std::vector<int> label(bidx.size(), -1);
+      if (boundary[i]) bpts.push_back(edge[i]), blink.push_back(link[i]);
+    std::vector<double> bxyz;
+    for (const auto& x : bpts) bxyz.insert(bxyz.end(), {x.x(), x.y(), x.z()});
+    const Tree btree(std::move(bxyz));
+    // Each edge point becomes the mean of the edge points within a quarter of its neighbourhood: the
+    // edge's position along its normal averaged over a short run of it (the noise of single points and
+    // the gaps between samples at the edge shrink; a rim of radius r is drawn in by less than R^2 / (96 r)).
+    std::vector<Eigen::Vector3d> smooth(bpts.size());
+    for (std::size_t i = 0; i < bpts.size(); ++i) {
+      std::size_t idx[kRing + 1];
+      double d2[kRing + 1];
+      const int got = btree.knn(bpts[i], kRing + 1, idx, d2);
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      int n = 0;
+      for (int k = 0; k < got; ++k)
+        if (d2[k] <= std::pow(0.25 * blink[i], 2)) sum += bpts[idx[k]], ++n;
+      smooth[i] = n > 0 ? Eigen::Vector3d(sum / n) : bpts[i];
+    }
+    std::vector<int> label(bpts.size(), -1);
     std::vector<std::vector<Eigen::Vector3d>> loops;
-    for (std::size_t s = 0; s < bidx.size(); ++s) {
+    for (std::size_t s = 0; s < bpts.size(); ++s) {
       if (label[s] >= 0) continue;
       std::vector<std::size_t> stack{s};
       label[s] = static_cast<int>(loops.size());
@@ -287,12 +329,12 @@ class CloudGeometry final : public fit::Geometry {
       while (!stack.empty()) {
         const std::size_t i = stack.back();
         stack.pop_back();
-        pts.push_back(p.P.row(bidx[i]).transpose());
+        pts.push_back(smooth[i]);
         std::size_t idx[9];
         double d2[9];
-        const int got = btree.knn(p.P.row(bidx[i]).transpose(), 9, idx, d2);
+        const int got = btree.knn(bpts[i], 9, idx, d2);
         for (int k = 1; k < got; ++k)
-          if (d2[k] <= link2 && label[idx[k]] < 0) {
+          if (d2[k] <= std::pow(kLinkShare * blink[i], 2) && label[idx[k]] < 0) {
             label[idx[k]] = label[s];
             stack.push_back(idx[k]);
           }
@@ -387,6 +429,10 @@ class CloudGeometry final : public fit::Geometry {
     std::vector<double> depth;  // at the pose as given
   };
 
+  // Distance from a point to its kDensity-th neighbour in its part (from its area share).
+  double density_radius(int part, std::int32_t e) const {
+    return std::sqrt(pd(part).area[static_cast<std::size_t>(e)] * kDensity / std::numbers::pi);
+  }
   bool rough(int part, std::int32_t e) const { return pd(part).variation[static_cast<std::size_t>(e)] > pd(part).rough_above; }
   const CloudPart& cp(int i) const { return c_.parts[static_cast<std::size_t>(i)]; }
   const PartData& pd(int i) const { return parts_[static_cast<std::size_t>(i)]; }

@@ -63,6 +63,26 @@ TEST(CloudExtract, GeneratedMechanismsAtHalfAPercentNoise) {
   }
 }
 
+// MODEL.md's flat-ring and stop rules from clouds: a yoke held on a servo's flat horn ring and resting
+// on a stop block (synth kind `stop`) reads as a revolute joint at 0.5 % noise with normals estimated.
+// Measured at 30 000 points a part: 0.166 degrees from the true axis (the ring's plane normal and centres
+// from noisy outline points), 0.18 mm offset; before the cloud outline and adjacency were density-aware
+// the yoke was read as fastened to the servo by its face.
+TEST(CloudExtract, FlatRingAtItsStopAtHalfAPercentNoise) {
+  kx::synth::Options o;
+  o.seed = 1;
+  const auto s = kx::synth::make("stop", o);
+  const auto r = from_cloud(s, 30000, 0.005, nullptr);
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+  const auto c = kx::compare(s.truth, r.model, 0.3, 1e9);
+  ASSERT_EQ(c.joints.size(), 1u);
+  EXPECT_TRUE(c.joints[0].types_agree);
+  ASSERT_TRUE(c.joints[0].angle_deg.has_value());
+  EXPECT_LT(*c.joints[0].angle_deg, 0.3);
+  ASSERT_TRUE(c.joints[0].offset.has_value());
+  EXPECT_LT(*c.joints[0].offset, 0.4);
+}
+
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
 // distance from the local plane, one coordinate's worth), and sets the tolerance. Without noise what is
 // left is the surfaces' sag over a neighbourhood (about 0.01 mm at this spacing on a 5.6 mm tube).
