@@ -1,7 +1,8 @@
 // kx_bench_cloud: accuracy of joint extraction from point clouds, against PCL's RANSAC cylinder.
 //
-//   kx_bench_cloud [--seeds N] [--kinds LIST] [--noise LIST] [--points P] [--k K] [--no-exact] [--csv FILE]
-//   kx_bench_cloud --kind K --seed S --noise X [--points P] [--k K]      (one case, in detail)
+//   kx_bench_cloud [--seeds N] [--kinds LIST] [--noise LIST] [--points P] [--views V] [--outliers F] [--k K]
+//                  [--no-exact] [--csv FILE]
+//   kx_bench_cloud --kind K --seed S --noise X [--points P] [--views V] [--outliers F] [--k K]   (one case, in detail)
 //
 // For each generator kind, seed 1..N and noise level (a fraction of the true joint's radius): generate
 // the mechanism (kx::synth::make, random pose), sample every part (kx::cloud::sample, P points per part,
@@ -65,6 +66,8 @@ struct Options {
   std::vector<std::string> kinds{"revolute", "cylindrical", "dshaft", "channel", "clearance"};
   std::vector<double> noises{0, 0.001, 0.005, 0.01};
   long points = 50000;
+  int views = 0;        ///< scanner views (kx::cloud::SampleOptions::views); 0: every surface
+  double outliers = 0;  ///< fraction of each part's points made outliers
   int k = 16;
   bool exact = true;
   std::string csv;  ///< one row per case, when set
@@ -264,6 +267,8 @@ Case run_case(const std::string& kind, std::uint64_t seed, double level, const O
   sopt.points = o.points;
   sopt.noise = cs.sigma;
   sopt.seed = seed;
+  sopt.views = o.views;
+  sopt.outliers = o.outliers;
   auto t0 = std::chrono::steady_clock::now();
   const kx::cloud::CloudAssembly exact = kx::cloud::sample(s.assembly, sopt);
   cs.sample_s = seconds_since(t0);
@@ -492,10 +497,20 @@ void print_kind_table(const std::vector<Case>& all, const Options& o) {
     }
 }
 
+// How the clouds were taken, beyond the points per part: scanner views and outliers, where asked for.
+std::string scan_words(const Options& o) {
+  std::string s;
+  if (o.views > 0) s += ", seen from " + std::to_string(o.views) + " scanner views";
+  if (o.outliers > 0) s += ", " + fmt("%g", 100 * o.outliers) + " % outliers";
+  return s;
+}
+
 std::string command(const Case& c, const Options& o) {
   std::string s = "kx_bench_cloud --kind " + c.kind + " --seed " + std::to_string(c.seed) + " --noise " + fmt("%g", c.level);
   if (o.points != 50000) s += " --points " + std::to_string(o.points);
   if (o.k != 16) s += " --k " + std::to_string(o.k);
+  if (o.views > 0) s += " --views " + std::to_string(o.views);
+  if (o.outliers > 0) s += " --outliers " + fmt("%g", o.outliers);
   return s;
 }
 
@@ -520,8 +535,8 @@ std::vector<std::string> misses(const Case& c, const KxRun& k, bool below_target
 }
 
 void print_case(const Case& c, const Options& o) {
-  std::printf("## %s seed %llu, noise %s of r = %.4f mm (sigma %.4g mm), %ld points per part\n\n", c.kind.c_str(),
-              static_cast<unsigned long long>(c.seed), pct(c.level).c_str(), c.r, c.sigma, o.points);
+  std::printf("## %s seed %llu, noise %s of r = %.4f mm (sigma %.4g mm), %ld points per part%s\n\n", c.kind.c_str(),
+              static_cast<unsigned long long>(c.seed), pct(c.level).c_str(), c.r, c.sigma, o.points, scan_words(o).c_str());
   std::printf("truth: %s %s on %s, point (%.4f, %.4f, %.4f), direction (%.5f, %.5f, %.5f)%s\n", kx::to_string(c.truth.type),
               c.truth.child.c_str(), c.truth.parent.c_str(), c.truth.point.x(), c.truth.point.y(), c.truth.point.z(),
               c.truth.direction.x(), c.truth.direction.y(), c.truth.direction.z(),
@@ -559,10 +574,10 @@ void print_case(const Case& c, const Options& o) {
   for (const auto& x : w) std::printf("- %s\n", x.c_str());
 }
 
-void write_csv(const std::vector<Case>& all, const std::string& path) {
+void write_csv(const std::vector<Case>& all, const std::string& path, const Options& o) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) throw std::runtime_error("cannot write " + path);
-  std::fprintf(f, "kind,seed,noise,r,sigma,contact_points");
+  std::fprintf(f, "kind,seed,noise,views,outliers,r,sigma,contact_points");
   for (const char* v : {"est", "exact"})
     std::fprintf(f, ",kx_%s_tolerance,kx_%s_found,kx_%s_type,kx_%s_type_right,kx_%s_extra,kx_%s_angle_deg,kx_%s_offset_r,kx_%s_radius_err_r", v, v, v,
                  v, v, v, v, v);
@@ -573,7 +588,8 @@ void write_csv(const std::vector<Case>& all, const std::string& path) {
   std::fprintf(f, "\n");
   const auto num = [](double x) { return std::isnan(x) ? std::string() : fmt("%.6g", x); };
   for (const Case& c : all) {
-    std::fprintf(f, "%s,%llu,%g,%.6g,%.6g,%ld", c.kind.c_str(), static_cast<unsigned long long>(c.seed), c.level, c.r, c.sigma, c.contact_points);
+    std::fprintf(f, "%s,%llu,%g,%d,%g,%.6g,%.6g,%ld", c.kind.c_str(), static_cast<unsigned long long>(c.seed), c.level, o.views, o.outliers, c.r, c.sigma,
+                 c.contact_points);
     for (const KxRun* k : {&c.est, &c.exact})
       std::fprintf(f, ",%s,%d,%s,%d,%d,%s,%s,%s", num(k->ran ? k->tolerance : std::nan("")).c_str(), k->found ? 1 : 0, k->type.c_str(),
                    k->type_right ? 1 : 0, k->extra, num(k->angle).c_str(), num(k->offset).c_str(), num(k->radius).c_str());
@@ -596,9 +612,9 @@ void write_csv(const std::vector<Case>& all, const std::string& path) {
 
 [[noreturn]] void usage(const std::string& why) {
   std::fprintf(stderr,
-               "%s\nusage: kx_bench_cloud [--seeds N] [--kinds LIST] [--noise LIST] [--points P] [--k K] [--no-exact]\n"
-               "                      [--csv FILE]\n"
-               "       kx_bench_cloud --kind K --seed S --noise X [--points P] [--k K] [--no-exact]\n",
+               "%s\nusage: kx_bench_cloud [--seeds N] [--kinds LIST] [--noise LIST] [--points P] [--views V] [--outliers F]\n"
+               "                      [--k K] [--no-exact] [--csv FILE]\n"
+               "       kx_bench_cloud --kind K --seed S --noise X [--points P] [--views V] [--outliers F] [--k K] [--no-exact]\n",
                why.c_str());
   std::exit(2);
 }
@@ -642,6 +658,12 @@ Options parse(int argc, char** argv) {
       } else if (a == "--points") {
         o.points = std::stol(value());
         if (o.points < 100) usage("--points must be at least 100");
+      } else if (a == "--views") {
+        o.views = std::stoi(value());
+        if (o.views < 0 || o.views > kx::cloud::kMaxViews) usage("--views must be from 0 to " + std::to_string(kx::cloud::kMaxViews));
+      } else if (a == "--outliers") {
+        o.outliers = std::stod(value());
+        if (!(o.outliers >= 0 && o.outliers <= 1)) usage("--outliers must be from 0 to 1");
       } else if (a == "--k") {
         o.k = std::stoi(value());
         if (o.k < 3) usage("--k must be at least 3");
@@ -703,8 +725,8 @@ int main(int argc, char** argv) {
     std::string kinds;
     for (const auto& k : o.kinds) kinds += (kinds.empty() ? "" : ",") + k;
     const std::vector<Cell> cs = by_group_order(cells(all, o.noises, o.kinds));
-    std::printf("## Point clouds against PCL: %s, seeds 1..%d, %ld points per part, normals estimated with k = %d\n\n", kinds.c_str(),
-                o.seeds, o.points, o.k);
+    std::printf("## Point clouds against PCL: %s, seeds 1..%d, %ld points per part%s, normals estimated with k = %d\n\n", kinds.c_str(),
+                o.seeds, o.points, scan_words(o).c_str(), o.k);
     print_main_table(cs, false);
     if (o.exact) {
       std::printf("\n## The same clouds with the sampler's exact normals (kinex and PCL)\n\n");
@@ -763,7 +785,7 @@ int main(int argc, char** argv) {
       std::printf("\n## Beyond the targets (noise above %s)\n\n", pct(kTargetNoise).c_str());
       for (const auto& f : beyond) std::printf("- %s\n", f.c_str());
     }
-    if (!o.csv.empty()) write_csv(all, o.csv);
+    if (!o.csv.empty()) write_csv(all, o.csv, o);
     const bool ok = fails.empty() && ratio_misses.empty();
     std::printf("\nVerdict: %s (noise up to %s: %d/%d joints found with the right type and nothing extra, worst axis %s° and offset %s r "
                 "against %g° and %g r; PCL/kinex mean angle >= %gx at every noise level above 0: %s). %.0f s in all.\n",
