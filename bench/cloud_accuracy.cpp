@@ -270,9 +270,12 @@ Case run_case(const std::string& kind, std::uint64_t seed, double level, const O
   sopt.views = o.views;
   sopt.outliers = o.outliers;
   auto t0 = std::chrono::steady_clock::now();
-  const kx::cloud::CloudAssembly exact = kx::cloud::sample(s.assembly, sopt);
+  kx::cloud::CloudAssembly exact = kx::cloud::sample(s.assembly, sopt);
   cs.sample_s = seconds_since(t0);
   kx::cloud::CloudAssembly est = exact;
+  // The sampler's normals stand for a scanner's, as `kinex sample --normals` writes them and the reader
+  // takes them: from the file (so the cylinder fit uses them with the positions).
+  for (auto& p : exact.parts) p.normals_from_file = true;
   t0 = std::chrono::steady_clock::now();
   for (auto& p : est.parts) kx::cloud::estimate_normals(p, o.k);
   cs.normals_s = seconds_since(t0);

@@ -235,6 +235,10 @@ class CloudGeometry final : public fit::Geometry {
 
   fit::OrientedPoints samples(int part, const std::vector<std::int32_t>& elems) const override {
     fit::OrientedPoints s;
+    // Normals from the file are measurements in their own right: fit_cylinder fits them with the positions.
+    // Estimated ones are not (they come from the same positions: fitted as if independent, the generator's
+    // round joints at 0.5 % noise came out 6 % worse on average over 9 cases, 27 % on the worst one).
+    s.fit_normals = cp(part).normals_from_file;
     const CloudPart& p = cp(part);
     for (std::int32_t e : elems) {
       s.p.push_back(p.P.row(e).transpose());

@@ -92,6 +92,42 @@ class CylinderCost final : public ceres::CostFunction {
   const double& scale_;
 };
 
+/// Normal residuals of a cylinder: e_i = L (n_i . d) / |d|, the axial component of each measured unit normal
+/// (zero on a true cylinder), in length units through L (position noise over normal noise, so that both
+/// kinds of residual weigh by their noise). Parameters: line = (o, d) as 6 doubles; only d enters.
+class NormalAxisCost final : public ceres::CostFunction {
+ public:
+  NormalAxisCost(const std::vector<Eigen::Vector3d>& n, const std::vector<double>& w, double length, const double& scale)
+      : n_(n), w_(w), length_(length), scale_(scale) {
+    set_num_residuals(static_cast<int>(n.size()));
+    mutable_parameter_block_sizes()->push_back(6);
+  }
+
+  bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
+    const Eigen::Map<const Eigen::Vector3d> d(x[0] + 3);
+    const double len = d.norm();
+    const Eigen::Vector3d dn = d / len;
+    for (std::size_t i = 0; i < n_.size(); ++i) {
+      const double c = n_[i].dot(dn);
+      double dr;
+      robustify(length_ * c, w_[i], scale_, residuals[i], dr);
+      if (jacobians && jacobians[0]) {
+        // d(n . d/|d|)/dd = (n - (n . dn) dn) / |d|; the origin does not enter.
+        const Eigen::Vector3d g = (length_ / len) * (n_[i] - c * dn);
+        for (int k = 0; k < 3; ++k) jacobians[0][6 * i + k] = 0;
+        for (int k = 0; k < 3; ++k) jacobians[0][6 * i + 3 + k] = dr * g[k];
+      }
+    }
+    return true;
+  }
+
+ private:
+  const std::vector<Eigen::Vector3d>& n_;
+  const std::vector<double>& w_;
+  const double length_;
+  const double& scale_;
+};
+
 /// Circle residuals over plane points q (weights w): e_i = |q_i - c| - r. Parameters: c (2 doubles), r (1).
 class CircleCost final : public ceres::CostFunction {
  public:

@@ -59,15 +59,17 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
   std::sort(use.begin(), use.end(), [&](std::size_t a, std::size_t b) {
     return std::lexicographical_compare(s.p[a].data(), s.p[a].data() + 3, s.p[b].data(), s.p[b].data() + 3);
   });
-  std::vector<Eigen::Vector3d> p;
+  std::vector<Eigen::Vector3d> p, nrm;
   std::vector<double> w;
   std::vector<int> count;
+  const bool with_normals = s.fit_normals && s.n.size() == s.p.size();
   for (std::size_t i : use) {
     if (!p.empty() && s.p[i] == p.back()) {
       w.back() += s.w[i];
       ++count.back();
     } else {
       p.push_back(s.p[i]);
+      if (with_normals) nrm.push_back(s.n[i].normalized());
       w.push_back(s.w[i]);
       count.push_back(1);
     }
@@ -164,21 +166,72 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
 
   // Direction uncertainty: the ambient covariance of the line block (the tangent covariance mapped through
   // the manifold), its direction part 3x3 of rank 2 in radians squared, times the residual variance.
-  out.direction_sigma_deg = std::numeric_limits<double>::infinity();
-  const std::vector<std::pair<const double*, const double*>> blocks = {{line, line}};
-  // Sparse QR is several times faster on a tall Jacobian; dense SVD where Ceres was built without it.
-  for (const ceres::CovarianceAlgorithmType algorithm : {ceres::SPARSE_QR, ceres::DENSE_SVD}) {
-    ceres::Covariance::Options co;
-    co.algorithm_type = algorithm;
-    co.num_threads = 1;
-    ceres::Covariance cov(co);
-    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
-    if (!cov.Compute(blocks, &problem) || !cov.GetCovarianceBlock(line, line, C.data())) continue;
-    const Eigen::Matrix3d Cd = C.bottomRightCorner<3, 3>();
-    const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cd).eigenvalues().maxCoeff();
-    const double s2 = detail::robust_residual_variance(e, w, ar.scale, kParameters);
-    out.direction_sigma_deg = std::sqrt(std::max(lmax, 0.0) * s2) * kDegPerRad;
-    break;
+  auto direction_sigma_deg = [&](ceres::Problem& pb, const double* ln, double scale_used) {
+    const std::vector<std::pair<const double*, const double*>> blocks = {{ln, ln}};
+    // Sparse QR is several times faster on a tall Jacobian; dense SVD where Ceres was built without it.
+    for (const ceres::CovarianceAlgorithmType algorithm : {ceres::SPARSE_QR, ceres::DENSE_SVD}) {
+      ceres::Covariance::Options co;
+      co.algorithm_type = algorithm;
+      co.num_threads = 1;
+      ceres::Covariance cov(co);
+      Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
+      if (!cov.Compute(blocks, &pb) || !cov.GetCovarianceBlock(ln, ln, C.data())) continue;
+      const Eigen::Matrix3d Cd = C.bottomRightCorner<3, 3>();
+      const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cd).eigenvalues().maxCoeff();
+      const double s2 = detail::robust_residual_variance(e, w, scale_used, kParameters);
+      return std::sqrt(std::max(lmax, 0.0) * s2) * kDegPerRad;
+    }
+    return std::numeric_limits<double>::infinity();
+  };
+  out.direction_sigma_deg = direction_sigma_deg(problem, line, ar.scale);
+
+  // Measured normals (a point cloud's): fitted too, each kind of residual weighed by its own spread about
+  // the position-only fit (the axial component of a normal is zero on the true cylinder). The result is
+  // kept only where its direction lies within 3 sigma of the position-only one, so normals that are biased
+  // (blended across an edge, oriented wrongly) cannot pull the axis away.
+  if (with_normals && std::isfinite(out.direction_sigma_deg)) {
+    std::vector<double> c(m);
+    for (std::size_t k = 0; k < m; ++k) c[k] = nrm[k].dot(dir);
+    const double sp = detail::robust_sigma(e, w), sn = detail::robust_sigma(c, w);
+    if (sp > 0 && sn > 0 && std::isfinite(sp / sn)) {
+      double line2[6];
+      std::copy(line, line + 6, line2);
+      double radius2 = radius, scale2 = ar.scale;
+      ceres::Problem both;
+      both.AddResidualBlock(new detail::CylinderCost(p, w, scale2), nullptr, line2, &radius2);
+      both.AddResidualBlock(new detail::NormalAxisCost(nrm, w, sp / sn, scale2), nullptr, line2);
+      both.SetManifold(line2, new ceres::LineManifold<3>());
+      const Eigen::Map<Eigen::Vector3d> o2(line2), d2(line2 + 3);
+      auto residuals2 = [&](std::vector<double>& r) {
+        r.resize(m);
+        const Eigen::Vector3d dn = d2.normalized();
+        for (std::size_t k = 0; k < m; ++k) r[k] = (p[k] - o2).cross(dn).norm() - radius2;
+      };
+      detail::AnnealOptions ao2 = ao;
+      ao2.fixed_scale = ar.scale;  // the position fit's last scale: the outliers it set aside stay aside
+      const detail::AnnealResult br = detail::anneal(both, scale2, residuals2, w, ao2);
+      Eigen::Vector3d dir2 = d2.normalized();
+      if (dir2.dot(d0) < 0) dir2 = -dir2;
+      const double moved = std::acos(std::min(1.0, std::abs(dir2.dot(dir)))) * kDegPerRad;
+      if (br.ok && std::isfinite(radius2) && radius2 > 0 && o2.allFinite() && d2.allFinite() && moved <= 3 * out.direction_sigma_deg) {
+        out.iterations += br.iterations;
+        out.direction = dir2;
+        out.point = o2 + (centroid - o2).dot(dir2) * dir2;
+        out.radius = radius2;
+        out.normals_used = true;
+        residuals2(e);
+        out.inliers = 0;
+        double sw2 = 0, se2 = 0;
+        for (std::size_t k = 0; k < m; ++k)
+          if (std::abs(e[k]) <= br.scale) {
+            out.inliers += count[k];
+            sw2 += w[k];
+            se2 += w[k] * e[k] * e[k];
+          }
+        out.rms = sw2 > 0 ? std::sqrt(se2 / sw2) : 0.0;
+        out.direction_sigma_deg = direction_sigma_deg(both, line2, br.scale);
+      }
+    }
   }
   out.ok = true;
   return out;

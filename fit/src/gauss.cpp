@@ -74,6 +74,7 @@ void append(OrientedPoints& dst, const OrientedPoints& src) {
     else
       dst.on_surface.insert(dst.on_surface.end(), src.on_surface.begin(), src.on_surface.end());
   }
+  dst.fit_normals = dst.p.empty() ? src.fit_normals : dst.fit_normals && src.fit_normals;
   dst.p.insert(dst.p.end(), src.p.begin(), src.p.end());
   dst.n.insert(dst.n.end(), src.n.begin(), src.n.end());
   dst.w.insert(dst.w.end(), src.w.begin(), src.w.end());

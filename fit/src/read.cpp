@@ -473,6 +473,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         // Samples whose normal is not radial about the fitted axis are not on the cylinder (a D-shaft's
         // flat that a patch of estimated normals ran into): fit again without them.
         OrientedPoints on;
+        on.fit_normals = s.fit_normals;
         for (std::size_t k = 0; k < s.size(); ++k) {
           const Eigen::Vector3d v = s.p[k] - f.point;
           const Eigen::Vector3d radial = v - v.dot(f.direction) * f.direction;

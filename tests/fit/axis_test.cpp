@@ -569,3 +569,61 @@ TEST(SlideDirection, OnePlaneOrThreeDoNotSlide) {
   EXPECT_FALSE(d.ok);
   EXPECT_GT(d.spread_deg, 30);
 }
+
+namespace {
+
+// A point cloud of a cylinder's side (radius r, length len, about z, then posed): n points, positions with
+// Gaussian noise sigma_p per coordinate, normals the true radial ones turned by noise of sigma_n radians per
+// component (renormalised); with `tilt_deg`, the normals of a cylinder whose axis is tilted that much about
+// the local y axis (a biased normal source: normals that disagree with the positions).
+kx::fit::OrientedPoints noisy_cylinder(Rng& rng, const Eigen::Isometry3d& T, double r, double len, int n, double sigma_p, double sigma_n,
+                                       double tilt_deg = 0) {
+  kx::fit::OrientedPoints s;
+  s.fit_normals = true;
+  for (int i = 0; i < n; ++i) {
+    const double a = rng.uniform(0, 2 * M_PI), z = rng.uniform(0, len);
+    const Eigen::Vector3d radial(std::cos(a), std::sin(a), 0);
+    Eigen::Vector3d nrm = radial + sigma_n * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
+    nrm += std::tan(tilt_deg / kDeg) * std::cos(a) * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d p = r * radial + Eigen::Vector3d(0, 0, z) + sigma_p * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
+    s.p.push_back(T * p);
+    s.n.push_back(T.linear() * nrm.normalized());
+    s.w.push_back(1);
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST(CylinderFit, MeasuredNormalsSharpenTheAxisAndBiasedOnesAreRefused) {
+  // 2000 points on a cylinder r = 5, length 20, position noise 0.05 (1 % of r). Position-only, the axis is
+  // good to about sigma / (sqrt(n) len / sqrt(12)) = 1.9e-4 rad; the normals' axial components, at 0.002
+  // rad noise, give it to about 0.002 / sqrt(n) = 4.5e-5 rad, so together about a quarter of the
+  // position-only error. Measured over 10 poses, worst angles: 0.042 degrees position-only; with normals
+  // of 0.01 rad noise (as informative as the positions) 0.034, with 0.002 rad 0.012.
+  double worst_pos = 0, worst_both = 0;
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    Rng rng(900 + seed);
+    const Eigen::Isometry3d T = rng.pose();
+    const Eigen::Vector3d axis = T.linear().col(2);
+    auto s = noisy_cylinder(rng, T, 5, 20, 2000, 0.05, 0.002);
+    const auto both = kx::fit::fit_cylinder(s, tilt(rng, axis, 2.0));
+    s.fit_normals = false;
+    const auto pos = kx::fit::fit_cylinder(s, tilt(rng, axis, 2.0));
+    ASSERT_TRUE(both.ok && pos.ok) << both.reason << pos.reason;
+    EXPECT_TRUE(both.normals_used);
+    EXPECT_FALSE(pos.normals_used);
+    worst_pos = std::max(worst_pos, line_angle_deg(pos.direction, axis));
+    worst_both = std::max(worst_both, line_angle_deg(both.direction, axis));
+    EXPECT_NEAR(both.radius, 5, 0.01);
+  }
+  std::cout << "worst axis angle over 10 poses: positions " << worst_pos << " deg, positions and normals " << worst_both << " deg\n";
+  EXPECT_LT(worst_both, 0.5 * worst_pos);
+  // Normals of an axis 2 degrees off (a source that is biased, not noisy): the combined fit would move the
+  // axis far beyond the position fit's uncertainty, so it is not kept.
+  Rng rng(950);
+  const Eigen::Isometry3d T = rng.pose();
+  const auto biased = kx::fit::fit_cylinder(noisy_cylinder(rng, T, 5, 20, 2000, 0.05, 0.01, 2.0), T.linear().col(2));
+  ASSERT_TRUE(biased.ok) << biased.reason;
+  EXPECT_FALSE(biased.normals_used);
+}

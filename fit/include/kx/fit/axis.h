@@ -26,6 +26,9 @@ struct OrientedPoints {
   /// the chord's sagitta). Empty means every position is on the surface. fit_cylinder fits the on-surface
   /// positions when there are enough of them.
   std::vector<std::uint8_t> on_surface;
+  /// True where the normals are measurements of the surface to fit together with the positions (a point
+  /// cloud's, from its file or estimated); false where they are a tessellation's facet normals.
+  bool fit_normals = false;
   std::size_t size() const { return p.size(); }
 };
 
@@ -105,6 +108,9 @@ struct CylinderFit {
   int points = 0;       ///< distinct positions among them: exact repeats are merged, their weights summed
   int inliers = 0;      ///< fitted samples with |residual| <= loss_scale
   double loss_scale = 0;  ///< Cauchy scale of the last round, model units
+  /// The measured normals were fitted too (OrientedPoints::fit_normals), and kept: the direction moved by
+  /// no more than 3 sigma of the position-only fit's.
+  bool normals_used = false;
 };
 
 struct CylinderOptions {
@@ -120,7 +126,9 @@ struct CylinderOptions {
   int max_iterations = 50;  ///< per Ceres solve
 };
 
-/// Least-squares cylinder over the samples' positions (normals unused), started from axis_guess (any
+/// Least-squares cylinder over the samples' positions (and, where s.fit_normals, then over positions and
+/// normals together, each residual weighed by its own robust spread about the position-only fit; kept when
+/// the direction stays within 3 sigma of the position-only one), started from axis_guess (any
 /// length but zero): the start point and radius come from a circle fitted to the positions projected on
 /// the plane normal to axis_guess (algebraic / Kasa, then geometric); then Ceres (Levenberg-Marquardt,
 /// DENSE_NORMAL_CHOLESKY, analytic Jacobian) with the axis on a ceres::LineManifold<3> (origin + unit
