@@ -1,5 +1,7 @@
 #include "raycast.h"
 
+#include <Eigen/Geometry>  // cross(): declared in Eigen/Core, defined here
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
