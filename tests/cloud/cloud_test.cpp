@@ -497,7 +497,9 @@ TEST(CloudSample, ScannerViewsSeeOnlyUnoccludedSurface) {
       top += pi == 1 && p.N(i, 2) > 0.5;
     }
     EXPECT_EQ(hidden, 0) << "part " << p.name;
-    if (pi == 1) EXPECT_GT(top, 0);
+    if (pi == 1) {
+      EXPECT_GT(top, 0);
+    }
   }
   // One view sees at most three faces of a lone cube, and from then on only points on them.
   o.views = 1;
