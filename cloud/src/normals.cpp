@@ -7,6 +7,7 @@
 // OpenMP parallel region for every single query in Debian's build, which costs about 4 us a query, three
 // times the search itself. The normal of each neighbourhood is pcl::computePointNormal, the routine
 // NormalEstimation applies to the same neighbours.
+#include "kx/core/morton.h"
 #include "kx/core/parallel.h"
 #include "kx/cloud/cloud.h"
 
@@ -51,21 +52,9 @@ std::vector<Eigen::Index> spatial_order(const Vertices& P) {
   if (n == 0) return order;
   const Eigen::RowVector3d lo = P.colwise().minCoeff(), ext = P.colwise().maxCoeff() - lo;
   const double scale = ext.maxCoeff() > 0 ? 2097151.0 / ext.maxCoeff() : 0;  // 21 bits per axis
-  auto spread = [](std::uint64_t v) {  // the bits of v, two zeros between each
-    v &= 0x1fffff;
-    v = (v | v << 32) & 0x1f00000000ffffull;
-    v = (v | v << 16) & 0x1f0000ff0000ffull;
-    v = (v | v << 8) & 0x100f00f00f00f00full;
-    v = (v | v << 4) & 0x10c30c30c30c30c3ull;
-    v = (v | v << 2) & 0x1249249249249249ull;
-    return v;
-  };
   std::vector<std::uint64_t> code(static_cast<std::size_t>(n));
-  for (Eigen::Index i = 0; i < n; ++i) {
-    std::uint64_t c = 0;
-    for (int a = 0; a < 3; ++a) c |= spread(static_cast<std::uint64_t>((P(i, a) - lo(a)) * scale)) << a;
-    code[static_cast<std::size_t>(i)] = c;
-  }
+  auto cell = [&](Eigen::Index i, int a) { return static_cast<std::uint64_t>((P(i, a) - lo(a)) * scale); };
+  for (Eigen::Index i = 0; i < n; ++i) code[static_cast<std::size_t>(i)] = morton_code(cell(i, 0), cell(i, 1), cell(i, 2));
   std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) {
     return code[static_cast<std::size_t>(a)] < code[static_cast<std::size_t>(b)];
   });

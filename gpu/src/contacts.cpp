@@ -1,3 +1,4 @@
+#include "kx/core/morton.h"
 #include "kx/core/parallel.h"
 #include "kx/gpu/contacts.h"
 
@@ -37,19 +38,10 @@ BackendWarmup::~BackendWarmup() {
 double default_tolerance(const Assembly& a) { return 2e-4 * bounds(a).diagonal(); }
 
 namespace {
-// Morton code of a point in the unit cube: 21 bits an axis, interleaved.
+// Morton code of a point in the unit cube, 21 bits an axis.
 std::uint64_t morton(const Eigen::Vector3d& u) {
-  auto spread = [](std::uint64_t v) {
-    v &= 0x1fffff;
-    v = (v | v << 32) & 0x1f00000000ffffULL;
-    v = (v | v << 16) & 0x1f0000ff0000ffULL;
-    v = (v | v << 8) & 0x100f00f00f00f00fULL;
-    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
-    v = (v | v << 2) & 0x1249249249249249ULL;
-    return v;
-  };
   auto q = [](double x) { return static_cast<std::uint64_t>(std::clamp(x, 0.0, 1.0) * 2097151.0); };
-  return spread(q(u.x())) | spread(q(u.y())) << 1 | spread(q(u.z())) << 2;
+  return morton_code(q(u.x()), q(u.y()), q(u.z()));
 }
 
 // Candidate triangle pairs are handed to the backend in batches of this many.
