@@ -124,6 +124,7 @@ int run_explain(const ExplainArgs& a) {
   opt.base = a.base;
   opt.keep_fasteners = a.keep_fasteners;
   opt.backend = gpu::parse_backend(a.backend);
+  opt.trial_depths = true;  // the free trials' deepest points are part of what explain shows
   const Extracted ext = extract_input(a.input, a.units, opt, false);
   const fit::ExtractResult& r = ext.result;
   const Model& m = r.model;

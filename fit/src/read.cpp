@@ -285,6 +285,9 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
   for (int p : moving)
     for (int q : obstacles) {
       const double allow = allowance(p) + allowance(q);
+      // Whether it goes deeper than counts is the cheaper question; the depth itself is looked up where it
+      // does, or where every trial's deepest point is wanted (kinex explain).
+      if (!opt_.trial_depths && !g_.penetrates(p, R, t, {q}, tol_ + allow)) continue;
       const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow);
       if (d - allow > excess) excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
       if (excess > tol_) {  // blocked: no need for the deepest point

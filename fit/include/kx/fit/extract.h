@@ -31,6 +31,9 @@ struct ExtractOptions {
   bool keep_fasteners = false;          ///< read bolts, nuts, washers as the geometry says (MODEL.md "Fasteners hold")
   bool limits = true;                   ///< sweep every joint for its limits (MODEL.md "limits")
   int limit_max_steps = 64;             ///< coarse steps of a sweep at most, each way (the bisection comes after)
+  /// Every trial motion's deepest point, free ones included (ExtractResult::Trial::depth), as `kinex
+  /// explain` shows them; without it a free trial's depth is not looked up (it is 0), which saves time.
+  bool trial_depths = false;
 };
 
 struct ExtractResult {
@@ -50,7 +53,7 @@ struct ExtractResult {
     int sign = 1;
     Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
     double step = 0;                    ///< model units (slide) or radians (turn)
-    double depth = 0;                   ///< penetration increase over the pose as given, model units
+    double depth = 0;                   ///< penetration increase over the pose as given, model units (free trials: only with ExtractOptions::trial_depths)
     double allowance = 0;               ///< of that, what the two parts' chordal errors account for
     std::string into;                   ///< the part it went deepest into (when blocked)
     bool blocked = false;
