@@ -81,40 +81,10 @@ struct ContactEngine::Impl {
   std::unique_ptr<PairBackend> backend;
   double reach = 0;  // how far from another part samples are tracked for penetration
 
-  // A part's surface samples (its vertices, its faces' centroids and its edges' midpoints) by index,
-  // computed from the mesh when needed rather than stored: only the edge list is kept.
-  struct Samples {
-    const Part* part = nullptr;
-    std::vector<std::array<std::uint32_t, 2>> edges;
-    explicit Samples(const Part& p) : part(&p) {
-      edges.reserve(static_cast<std::size_t>(p.F.rows()) * 3);
-      for (Eigen::Index f = 0; f < p.F.rows(); ++f)
-        for (int k = 0; k < 3; ++k) {
-          std::uint32_t u = static_cast<std::uint32_t>(p.F(f, k)), v = static_cast<std::uint32_t>(p.F(f, (k + 1) % 3));
-          if (u > v) std::swap(u, v);
-          edges.push_back({u, v});
-        }
-      std::sort(edges.begin(), edges.end());
-      edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
-      edges.shrink_to_fit();
-    }
-    std::size_t size() const { return static_cast<std::size_t>(part->V.rows() + part->F.rows()) + edges.size(); }
-    Eigen::Vector3d at(std::size_t i) const {
-      const auto nv = static_cast<std::size_t>(part->V.rows()), nf = static_cast<std::size_t>(part->F.rows());
-      if (i < nv) return part->V.row(static_cast<Eigen::Index>(i)).transpose();
-      if (i < nv + nf) {
-        const auto f = static_cast<Eigen::Index>(i - nv);
-        return (part->V.row(part->F(f, 0)) + part->V.row(part->F(f, 1)) + part->V.row(part->F(f, 2))).transpose() / 3.0;
-      }
-      const auto& e = edges[i - nv - nf];
-      return 0.5 * (part->V.row(e[0]) + part->V.row(e[1])).transpose();
-    }
-  };
-
   // Penetration baselines: the samples of part p within reach of part q, with their distance to q's
   // surface and their depth inside q in the pose as given.
   struct Baseline {
-    std::vector<std::uint32_t> idx;  // the samples (Samples indices)
+    std::vector<std::uint32_t> idx;  // the samples (SurfaceSamples indices)
     std::vector<float> dist0;        // a lower bound of each one's distance to q, 0 inside
     std::vector<double> depth0;      // its depth inside q
     // The pose each sample was in when last looked at (an index into `poses`, p's placement relative to
@@ -127,7 +97,7 @@ struct ContactEngine::Impl {
     std::vector<Eigen::Matrix<double, 3, 4>> poses;
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
   };
-  std::vector<std::optional<Samples>> samples;
+  std::vector<std::optional<SurfaceSamples>> samples;
   std::map<std::pair<int, int>, Baseline> baselines;
 
   explicit Impl(const Assembly& as) : a(as) {}
@@ -206,7 +176,7 @@ struct ContactEngine::Impl {
     Baseline& b = baseline(p, q);
     const std::size_t n = b.idx.size();
     if (n == 0) return 0.0;
-    const Samples& sp = *samples[static_cast<std::size_t>(p)];
+    const SurfaceSamples& sp = *samples[static_cast<std::size_t>(p)];
     // A rigid motion's displacement is convex in x: its largest over p's box is at a corner. Samples
     // farther than that from q cannot end up inside.
     const Eigen::AlignedBox3d& box = boxes[static_cast<std::size_t>(p)];

@@ -3,7 +3,7 @@
 #include "kernels/trimath.h"
 
 #include <cmath>
-#include <unordered_set>
+#include <algorithm>
 
 namespace kx::gpu {
 namespace {
@@ -104,21 +104,28 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   return out;
 }
 
-std::vector<Eigen::Vector3d> surface_samples(const Vertices& V, const Faces& F) {
-  std::vector<Eigen::Vector3d> s;
-  s.reserve(static_cast<std::size_t>(V.rows() + F.rows() * 3));
-  for (Eigen::Index v = 0; v < V.rows(); ++v) s.emplace_back(V.row(v).transpose());
-  std::unordered_set<std::uint64_t> edges;
-  edges.reserve(static_cast<std::size_t>(F.rows()) * 2);
-  for (Eigen::Index f = 0; f < F.rows(); ++f) {
-    s.emplace_back((V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0);
+SurfaceSamples::SurfaceSamples(const Part& p) : part_(&p) {
+  edges_.reserve(static_cast<std::size_t>(p.F.rows()) * 3);
+  for (Eigen::Index f = 0; f < p.F.rows(); ++f)
     for (int k = 0; k < 3; ++k) {
-      std::uint32_t a = static_cast<std::uint32_t>(F(f, k)), b = static_cast<std::uint32_t>(F(f, (k + 1) % 3));
-      if (a > b) std::swap(a, b);
-      if (edges.insert((static_cast<std::uint64_t>(a) << 32) | b).second) s.emplace_back(0.5 * (V.row(a) + V.row(b)).transpose());
+      std::uint32_t u = static_cast<std::uint32_t>(p.F(f, k)), v = static_cast<std::uint32_t>(p.F(f, (k + 1) % 3));
+      if (u > v) std::swap(u, v);
+      edges_.push_back({u, v});
     }
+  std::sort(edges_.begin(), edges_.end());
+  edges_.erase(std::unique(edges_.begin(), edges_.end()), edges_.end());
+  edges_.shrink_to_fit();
+}
+
+Eigen::Vector3d SurfaceSamples::at(std::size_t i) const {
+  const auto nv = static_cast<std::size_t>(part_->V.rows()), nf = static_cast<std::size_t>(part_->F.rows());
+  if (i < nv) return part_->V.row(static_cast<Eigen::Index>(i)).transpose();
+  if (i < nv + nf) {
+    const auto f = static_cast<Eigen::Index>(i - nv);
+    return (part_->V.row(part_->F(f, 0)) + part_->V.row(part_->F(f, 1)) + part_->V.row(part_->F(f, 2))).transpose() / 3.0;
   }
-  return s;
+  const auto& e = edges_[i - nv - nf];
+  return 0.5 * (part_->V.row(e[0]) + part_->V.row(e[1])).transpose();
 }
 
 }  // namespace kx::gpu

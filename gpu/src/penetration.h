@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -31,7 +32,18 @@ struct Nearest {
 Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius,
                 double enough = -1, std::int64_t hint = -1);
 
-/// Surface samples of a part: vertices, edge midpoints and face centroids.
-std::vector<Eigen::Vector3d> surface_samples(const Vertices& V, const Faces& F);
+/// A part's surface samples (its vertices, its faces' centroids and its edges' midpoints) by index,
+/// computed from the mesh when asked for rather than stored: only the edge list is kept. The part must
+/// outlive it.
+class SurfaceSamples {
+ public:
+  explicit SurfaceSamples(const Part& p);
+  std::size_t size() const { return static_cast<std::size_t>(part_->V.rows() + part_->F.rows()) + edges_.size(); }
+  Eigen::Vector3d at(std::size_t i) const;
+
+ private:
+  const Part* part_;
+  std::vector<std::array<std::uint32_t, 2>> edges_;  // each edge once, (lower, higher) vertex
+};
 
 }  // namespace kx::gpu

@@ -231,7 +231,9 @@ TEST(Collision, GivenPoseIsBaseline) {
   const kx::Part& ps = s.assembly.parts[static_cast<std::size_t>(shaft)];
   const kx::gpu::ObbTree tree(pb.V, pb.F);
   std::size_t inside = 0;
-  for (const Eigen::Vector3d& q : kx::gpu::surface_samples(ps.V, ps.F)) {
+  const kx::gpu::SurfaceSamples samples(ps);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const Eigen::Vector3d q = samples.at(i);
     const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, q, 1.0);
     inside += n.found && n.inside && n.dist > 1e-6;
   }
