@@ -50,6 +50,8 @@ constexpr std::size_t kBatchPairs = 1 << 16;
 constexpr std::size_t kParallelSamples = 4096;
 // and in this many chunks, handed out to the cores as they come free.
 constexpr std::size_t kSampleChunks = 8;
+// Samples per run of neighbours that a penetration query can skip in one test.
+constexpr std::size_t kClusterSamples = 32;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;
@@ -95,6 +97,20 @@ struct ContactEngine::Impl {
     std::vector<std::uint32_t> last_pose;
     std::vector<float> last_u;
     std::vector<Eigen::Matrix<double, 3, 4>> poses;
+    // Runs of kClusterSamples consecutive samples (neighbours, in the curve order below), each with a ball
+    // holding their given positions and the same bound kept for the run as a whole, at the pose where it
+    // was last opened: a run whose ball cannot have moved from its bound to the depth in question is
+    // skipped in one test, which is most of them in a sweep, whose samples are mostly far from anything.
+    struct Run {
+      Eigen::Vector3d c;       // centre of the ball, in p's given frame
+      double r = 0;            // its radius
+      double depth0_min = 0;   // the least depth0 in the run
+      float dist0_min = 0;     // the least dist0 in the run
+      float u = 0;             // an upper bound of every sample's signed depth at poses[pose]
+      std::uint32_t pose = 0;
+    };
+    std::vector<Run> runs;
+    float dist0_min = INFINITY;  // over all samples
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
   };
   std::vector<std::optional<SurfaceSamples>> samples;
@@ -164,6 +180,25 @@ struct ContactEngine::Impl {
     }
     b.last_pose.assign(b.idx.size(), 0);
     b.poses.push_back(Eigen::Matrix<double, 3, 4>::Identity());
+    for (std::size_t lo = 0; lo < b.idx.size(); lo += kClusterSamples) {
+      const std::size_t hi = std::min(b.idx.size(), lo + kClusterSamples);
+      Eigen::AlignedBox3d box;
+      for (std::size_t i = lo; i < hi; ++i) box.extend(sp->at(b.idx[i]));
+      Baseline::Run run;
+      run.c = box.center();
+      run.depth0_min = INFINITY;
+      run.dist0_min = INFINITY;
+      run.u = -INFINITY;
+      for (std::size_t i = lo; i < hi; ++i) {
+        run.r = std::max(run.r, (sp->at(b.idx[i]) - run.c).norm());
+        run.depth0_min = std::min(run.depth0_min, b.depth0[i]);
+        run.dist0_min = std::min(run.dist0_min, b.dist0[i]);
+        run.u = std::max(run.u, b.last_u[i]);
+      }
+      run.r = std::nextafter(run.r, INFINITY);
+      b.dist0_min = std::min(b.dist0_min, run.dist0_min);
+      b.runs.push_back(run);
+    }
     b.reach = reach;
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
@@ -197,42 +232,77 @@ struct ContactEngine::Impl {
     // each chunk at its own first such sample, and the lowest chunk that has one answers (the same value
     // from run to run, which the reasons quote).
     std::atomic<bool> done{false};
+    const std::size_t nr = b.runs.size();
     const std::size_t chunks = n < kParallelSamples ? 1 : kSampleChunks;
     std::vector<double> worst_of(chunks, 0.0);
+    // Largest displacement of any point of a ball (c, r) between two placements (A, a) and (B, b):
+    // |(A - B) c + a - b| + |A - B| r, the Frobenius norm bounding the spectral one.
+    auto ball_moved = [](const Eigen::Matrix3d& A, const Eigen::Vector3d& a, const Eigen::Matrix3d& B, const Eigen::Vector3d& bb,
+                         const Eigen::Vector3d& c, double r) {
+      const Eigen::Matrix3d D = A - B;
+      return (D * c + a - bb).norm() + D.norm() * r;
+    };
+    if (b.dist0_min > disp) return 0.0;  // every sample is farther from q than any point of p moves
     parallel_for(chunks, [&](std::size_t k) {
-      const std::size_t lo = n * k / chunks, hi = n * (k + 1) / chunks;
+      const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
       std::int64_t hint = -1;  // the face the last sample looked at found
-      for (std::size_t i = lo; i < hi && !done.load(std::memory_order_relaxed); ++i) {
-        if (b.dist0[i] > disp) continue;  // farther from q than any point of p moves
-        const Eigen::Vector3d x0 = sp.at(b.idx[i]);
-        const Eigen::Vector3d x = R * x0 + t;
-        const double moved = (x - x0).norm();
-        if (b.dist0[i] > moved) continue;  // farther from q than it moves
-        // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
-        // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
-        const double matters = b.depth0[i] + extra;
-        const auto& last = b.poses[b.last_pose[i]];
-        const Eigen::Vector3d x_last = last.leftCols<3>() * x0 + last.col(3);
-        const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), b.depth0[i] + moved);
-        if (bound <= matters) continue;
-        // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
-        // within it shows the sample outside by at least that much.
-        const double radius = bound + 1e-12;
-        const Nearest nq = closest(pq.V, pq.F, tq, x, radius, only_whether ? matters : -1.0, hint);
-        if (nq.found) hint = nq.face;
-        b.last_pose[i] = cur;
-        if (nq.early) {
-          b.last_u[i] = round_up(nq.dist);  // some face is that near: no deeper than that inside
+      bool stop = false;
+      for (std::size_t ri = rlo; ri < rhi && !stop && !done.load(std::memory_order_relaxed); ++ri) {
+        Baseline::Run& run = b.runs[ri];
+        if (run.dist0_min > disp) continue;
+        const auto& rl = b.poses[run.pose];
+        // No sample of the run can be deeper than its bound plus how far its ball has moved since.
+        if (static_cast<double>(run.u) + ball_moved(R, t, rl.leftCols<3>(), rl.col(3), run.c, run.r) <= run.depth0_min + extra)
           continue;
+        if (static_cast<double>(run.dist0_min) > ball_moved(R, t, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), run.c, run.r))
+          continue;
+        double u_run = -INFINITY;  // the run's new bound, at this pose
+        const std::size_t lo = ri * kClusterSamples, hi = std::min(n, lo + kClusterSamples);
+        for (std::size_t i = lo; i < hi; ++i) {
+          if (b.dist0[i] > disp) {  // farther from q than any point of p moves
+            u_run = std::max(u_run, disp - b.dist0[i]);
+            continue;
+          }
+          const Eigen::Vector3d x0 = sp.at(b.idx[i]);
+          const Eigen::Vector3d x = R * x0 + t;
+          const double moved = (x - x0).norm();
+          if (b.dist0[i] > moved) {  // farther from q than it moves
+            u_run = std::max(u_run, moved - b.dist0[i]);
+            continue;
+          }
+          // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
+          // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
+          const double matters = b.depth0[i] + extra;
+          const auto& last = b.poses[b.last_pose[i]];
+          const Eigen::Vector3d x_last = last.leftCols<3>() * x0 + last.col(3);
+          const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), b.depth0[i] + moved);
+          if (bound <= matters) {
+            u_run = std::max(u_run, bound);
+            continue;
+          }
+          // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
+          // within it shows the sample outside by at least that much.
+          const double radius = bound + 1e-12;
+          const Nearest nq = closest(pq.V, pq.F, tq, x, radius, only_whether ? matters : -1.0, hint);
+          if (nq.found) hint = nq.face;
+          b.last_pose[i] = cur;
+          if (nq.early) {
+            b.last_u[i] = round_up(nq.dist);  // some face is that near: no deeper than that inside
+            u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
+            continue;
+          }
+          const double depth = nq.found && nq.inside ? nq.dist : 0.0;
+          b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
+          u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
+          worst = std::max(worst, depth - b.depth0[i]);
+          if (worst > stop_above) {
+            if (only_whether) done.store(true, std::memory_order_relaxed);
+            stop = true;
+            break;
+          }
         }
-        const double depth = nq.found && nq.inside ? nq.dist : 0.0;
-        b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
-        worst = std::max(worst, depth - b.depth0[i]);
-        if (worst > stop_above) {
-          if (only_whether) done.store(true, std::memory_order_relaxed);
-          break;
-        }
+        if (!stop) run.pose = cur, run.u = round_up(u_run);  // (left as it was where the run was cut short)
       }
       worst_of[k] = worst;
     });
