@@ -208,6 +208,7 @@ int run_explain(const ExplainArgs& a) {
                         {"depth", t.depth}, {"allowance", t.allowance}, {"blocked", t.blocked}, {"keeps_contact", t.keeps}, {"verdict", t.verdict}};
         if (t.motion == "turn") tj["point"] = vec(t.point);
         if (!t.into.empty()) tj["into"] = t.into;
+        if (t.at) tj["at"] = vec(*t.at);
         if (t.travel) tj["travel"] = *t.travel;
         x["motions"].push_back(tj);
       }
@@ -264,6 +265,7 @@ int run_explain(const ExplainArgs& a) {
         << (t.motion == "turn" ? fmt("%.4g deg", t.step * 180.0 / 3.14159265358979323846) : fmt("%.4g", t.step)) << ": " << t.verdict;
       if (t.blocked) {
         o << ", " << fmt("%.4g", t.depth) << " deeper into " << t.into;
+        if (t.at) o << " at " << fmt_vec(*t.at);
         if (t.allowance > 0) o << " (of which " << fmt("%.3g", t.allowance) << " is the tessellations' chordal error)";
       } else
         o << " (deepest " << fmt("%.3g", t.depth) << ", " << fmt("%.0f", 100 * t.keeps) << " % of the contact slides on itself)";

@@ -354,7 +354,7 @@ class CloudGeometry final : public fit::Geometry {
   }
 
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
-                              double stop_above) override {
+                              double stop_above, Eigen::Vector3d* /*where: a quorum of points, no one place*/) override {
     // Increases of depth of both sides' tracked points; the answer is the increase that at least
     // `quorum` of them reach, so one noisy point cannot make a collision.
     struct Side {

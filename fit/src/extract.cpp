@@ -146,11 +146,16 @@ bool Extractor::merge_pins(Model& m) {
     by_link[k.second].push_back({k.first, &r});
   }
   for (const auto& [link, nb] : by_link) {
-    if (parts_of(link).size() != 1 || nb.size() < 2 || base_.count(link)) continue;
+    if (nb.size() < 2 || base_.count(link)) continue;
+    // One part, with the screws that hold things to it (a servo horn with its screw).
+    int own = 0;
+    for (int p : parts_of(link)) own += fastener_parts_.count(p) ? 0 : 1;
+    if (own != 1) continue;
     bool coaxial = true;
     const PairReading* first = nb.front().second;
     for (const auto& [other, r] : nb) {
-      coaxial &= r->kind == PairReading::Axis && is_joint(r->type);
+      // A shaft's cylinder or a flat ring (a horn between its servo and the next link, a thrust washer).
+      coaxial &= (r->kind == PairReading::Axis || r->kind == PairReading::Ring) && is_joint(r->type);
       if (!coaxial) break;
       coaxial &= angle_deg(r->direction, first->direction) <= opt_.coaxial_deg &&
                  line_distance(first->point, first->direction, r->point) <= std::max(10 * tol_, 0.05 * first->radius.value_or(0));

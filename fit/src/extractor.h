@@ -48,6 +48,11 @@ constexpr double kPressDepthTolerances = 20;
 // contact's area slides on itself: its normals within 15 degrees of square to the motion.
 constexpr double kKeepShare = 0.2;
 constexpr double kTangentialSin = 0.26;  // sin(15 degrees)
+// A face around a circle bears on it where the face's centroid lies within this share of its reach
+// from the circle's axis.
+constexpr double kRingCentring = 0.15;
+// A face group (one plane direction of a contact) counts from this share of the contact's plane area on.
+constexpr double kMinFaceShare = 0.05;
 
 // Plane patches of a contact that face one way (as seen from link a), merged.
 struct FaceGroup {
@@ -199,6 +204,9 @@ class Extractor {
   struct RingFit {
     Eigen::Vector3d centre, normal;
     double radius, rms, arc_deg;
+    // It bounds its face from outside (a horn's rim), or from inside with the face all round it (a
+    // washer's bore): not a hole's edge beside which the face lies.
+    bool outer = false;
   };
   // The rings of a flat contact, as one axis: circles on the outlines of its plane patches (either side),
   // grouped by the axis they share (concentric rims, holes and a second ring along the normal agree);
@@ -206,6 +214,7 @@ class Extractor {
   // circle counts its arc times its radius, so a screw hole weighs little against a rim) wins.
   // Best-supported circle first; empty when no outline has a rim.
   std::vector<RingFit> rings(const std::vector<const Patch*>& planes);
+
 
 
   // The smooth patches of both sides of a contact (side 0: part a), cached.
@@ -240,6 +249,7 @@ class Extractor {
   struct Probe {
     double depth = 0;
     int into = -1;
+    std::optional<Eigen::Vector3d> at;  // where it went that deep, where the geometry says
     double allowance = 0;  // the tessellations' share of the depth that does not count
     bool blocked = false;
   };
@@ -264,8 +274,10 @@ class Extractor {
     Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
     double radius = 0;  // largest distance of its surface from the axis
     double length = 0;  // extent along the axis
+    double share = 0;   // the share of its surface whose normal lies in a plane through the axis
   };
-  const Revolved& revolved(int part);
+  /// The lines about which the part is a body of revolution, most nearly first (empty: none).
+  const std::vector<Revolved>& revolved(int part);
 
   // The same test about a given line (a ring on a shaft: a nut's faces may hold a third of its area each
   // way, which leaves its own axis undetermined): its surface centroid on the line, and 90 % of its
@@ -358,8 +370,9 @@ class Extractor {
   std::vector<double> volume_;
   std::set<int> base_;
   std::set<int> clamp_links_;
-  std::map<int, Revolved> revolved_;
+  std::map<int, std::vector<Revolved>> revolved_;
   std::map<std::pair<int, int>, std::pair<std::string, std::string>> rigid_;  // part pair -> (kind, reason)
+  std::set<int> fastener_parts_;  // the shafts, nuts and washers of the fastener stacks found
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;

@@ -4,10 +4,10 @@
 
 namespace kx::fit::detail {
 
-const Extractor::Revolved& Extractor::revolved(int part) {
+const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
   auto it = revolved_.find(part);
   if (it != revolved_.end()) return it->second;
-  Revolved rv;
+  std::vector<Revolved> rv;
   const auto held = all_samples(part);
   const OrientedPoints& s = *held;
   double W = 0;
@@ -21,14 +21,22 @@ const Extractor::Revolved& Extractor::revolved(int part) {
   if (W > 0 && s.size() >= 12) {
     c /= W;
     M /= W;
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
-    const Eigen::Vector3d l = es.eigenvalues();
-    // The axis is the eigenvector whose eigenvalue stands apart from the other two (equal by symmetry).
-    const Eigen::Vector3d d = (l[1] - l[0] < l[2] - l[1]) ? es.eigenvectors().col(2) : es.eigenvectors().col(0);
-    // The shape test about that axis through the surface's centroid (which lies on it by construction).
-    const bool distinct = std::abs(l[2] - l[1]) + std::abs(l[1] - l[0]) > 0.05;
-    rv = revolved_about(part, c, d);
-    rv.ok = rv.ok && distinct;
+    Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
+    for (std::size_t k = 0; k < s.size(); ++k) P += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose();
+    // The axis: a principal direction of the normals (the one whose eigenvalue stands apart where the
+    // axial faces' share differs from a third: equal by symmetry for the other two) or of the surface
+    // itself (where that share is near a third, as on a short screw, and the normals leave it open).
+    // Each is tried; those about which the surface is one of revolution are kept, most nearly first (a
+    // dome or a ball passes about several).
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> en(M), ep(P);
+    for (const auto* es : {&en, &ep})
+      for (int k = 0; k < 3; ++k) {
+        const Revolved r = revolved_about(part, c, es->eigenvectors().col(k));
+        bool seen = false;
+        for (const Revolved& q : rv) seen |= std::abs(q.direction.dot(r.direction)) > std::cos(kRadPerDeg);
+        if (r.ok && !seen) rv.push_back(r);
+      }
+    std::stable_sort(rv.begin(), rv.end(), [](const Revolved& a, const Revolved& b) { return a.share > b.share; });
   }
   return revolved_.emplace(part, rv).first->second;
 }
@@ -47,11 +55,14 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
     const Eigen::Vector3d radial = v - along * d;
     lo = std::min(lo, along), hi = std::max(hi, along);
     rmax = std::max(rmax, radial.norm());
+    // A surface of revolution's normal lies in the plane through the axis (a shaft's side, a head's
+    // face, a countersunk head's cone, a rounded head): no share of it goes round the axis. Hex flats
+    // stray from that by up to 30 degrees.
     const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
-    const bool outward = radial.norm() > 1e-12 && std::abs(s.n[k].dot(radial.normalized())) >= cos31;
+    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= std::sin(31 * kRadPerDeg);
     W += s.w[k];
     c += s.w[k] * s.p[k];
-    if (axial || outward) ok += s.w[k];
+    if (axial || meridian) ok += s.w[k];
   }
   if (!(W > 0)) return rv;
   c /= W;
@@ -59,6 +70,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
   rv.direction = canonical(d);
   rv.radius = rmax;
   rv.length = hi - lo;
+  rv.share = ok / W;
   rv.ok = ok >= 0.9 * W && line_distance(point, d, c) <= std::max(10 * tol_, 0.05 * rmax);
   return rv;
 }
@@ -100,7 +112,7 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
       if (through) (faces_pos ? out.axial_neg : out.axial_pos) += pt.area;
       continue;
     }
-    double radial = 0, sign = 0, w = 0;
+    double radial = 0, sign = 0, w = 0, meridian = 0, ax = 0, u = 0;
     for (std::size_t k = 0; k < pt.samples.size(); ++k) {
       const Eigen::Vector3d v = pt.samples.p[k] - point;
       const Eigen::Vector3d r = v - v.dot(d) * d;
@@ -108,9 +120,27 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
       const double cr = pt.samples.n[k].dot(r.normalized());
       w += pt.samples.w[k];
       if (std::abs(cr) >= kRadialCos) radial += pt.samples.w[k];
+      if (std::abs(pt.samples.n[k].dot(d.cross(r.normalized()))) <= kTangentialSin) meridian += pt.samples.w[k];
       sign += pt.samples.w[k] * cr;
+      ax += pt.samples.w[k] * pt.samples.n[k].dot(d);
+      u += pt.samples.w[k] * v.dot(d);
     }
     if (w > 0 && radial >= 0.8 * w) {
+      (sign > 0 ? out.shaft : out.bore) += pt.area;
+      continue;
+    }
+    // A cone or a rounded face about the line (a countersunk head in its countersink, a nut's chamfer):
+    // it presses along the line like a plane face across it, on the side it looks to.
+    if (w > 0 && meridian >= 0.8 * w && std::abs(ax / w) >= std::sin(20 * kRadPerDeg)) {
+      const bool faces_pos = ax > 0;
+      u /= w;
+      const bool through = faces_pos ? shaft_hi > u + 2 * tol_ : shaft_lo < u - 2 * tol_;
+      if (through) (faces_pos ? out.axial_neg : out.axial_pos) += pt.area;
+      continue;
+    }
+    // A surface of revolution that faces across the line on the whole (a thread's flanks tilted both
+    // ways, a shank running into a fillet): a shaft or a bore still.
+    if (w > 0 && meridian >= 0.8 * w) {
       (sign > 0 ? out.shaft : out.bore) += pt.area;
       continue;
     }
@@ -126,15 +156,22 @@ void Extractor::fasten_stacks() {
   std::set<int> used;
   for (int s = 0; s < n; ++s) {
     if (used.count(s) || base_.count(s)) continue;
-    const Revolved& rs = revolved(s);
-    if (!rs.ok) continue;
     // The shaft: a body of revolution with a convex cylinder contact about its axis.
+    const Revolved* found = nullptr;
     double lo = INFINITY, hi = -INFINITY;
     const auto surface = all_samples(s);
-    for (const auto& x : surface->p) lo = std::min(lo, (x - rs.point).dot(rs.direction)), hi = std::max(hi, (x - rs.point).dot(rs.direction));
-    bool shaft = false;
-    for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, rs.point, rs.direction, lo, hi).shaft > 0;
-    if (!shaft) continue;
+    for (const Revolved& r : revolved(s)) {
+      lo = INFINITY, hi = -INFINITY;
+      for (const auto& x : surface->p) lo = std::min(lo, (x - r.point).dot(r.direction)), hi = std::max(hi, (x - r.point).dot(r.direction));
+      bool shaft = false;
+      for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, r.point, r.direction, lo, hi).shaft > 0;
+      if (shaft) {
+        found = &r;
+        break;
+      }
+    }
+    if (!found) continue;
+    const Revolved& rs = *found;
     // Rings on it: coaxial bodies of revolution no longer than their diameter, touching the stack.
     std::vector<int> stack{s};
     for (std::size_t qi = 0; qi < stack.size(); ++qi)
@@ -151,7 +188,14 @@ void Extractor::fasten_stacks() {
       named |= named_as_fastener(info_[static_cast<std::size_t>(p)].name);
       for (const Contact* c : of_part[p]) {
         const int o = c->a == p ? c->b : c->a;
-        if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
+        if (std::find(stack.begin(), stack.end(), o) != stack.end()) {
+          // The head on a ring of the stack (a washer, a cap) presses through it.
+          if (p == s) {
+            const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction, lo, hi);
+            if (cx.all && cx.axial_pos + cx.axial_neg > 0) headed = true;
+          }
+          continue;
+        }
         const Coaxial cx = coaxial_side(p, *c, rs.point, rs.direction, lo, hi);
         if (!cx.all) continue;
         Coaxial& e = clamped[o];
@@ -161,14 +205,93 @@ void Extractor::fasten_stacks() {
         if (p == s && cx.axial_pos + cx.axial_neg > 0) headed = true;
       }
     }
+    // Only a part that the stack presses along the line (a face the shaft passes through) or holds in a
+    // bore (a thread) is clamped: one that a ring of the stack merely sits on from its far side, or turns
+    // in (a servo horn on its output boss), is not.
+    for (auto it = clamped.begin(); it != clamped.end();)
+      it = it->second.axial_pos + it->second.axial_neg + it->second.shaft > 0 ? std::next(it) : clamped.erase(it);
+    // And it is held: with the clamped parts it touches, pressed from both sides along the line, or from
+    // one side and threaded (the shaft in a bore of one of them). A part that a ring only lies under is
+    // free to lift off (an arm on a horn whose screw sits in the arm's opening).
+    {
+      std::map<int, int> group;
+      for (const auto& [o, e] : clamped) group[o] = o;
+      auto root = [&](int x) {
+        while (group[x] != x) x = group[x];
+        return x;
+      };
+      for (const auto& [o, e] : clamped)
+        for (const Contact* c : of_part[o]) {
+          const int other = c->a == o ? c->b : c->a;
+          if (clamped.count(other)) group[root(o)] = root(other);
+        }
+      std::map<int, std::array<bool, 3>> side;  // pressed looking +d, looking -d, threaded
+      for (const auto& [o, e] : clamped) {
+        auto& f = side[root(o)];
+        f[0] = f[0] || e.axial_pos > 0;
+        f[1] = f[1] || e.axial_neg > 0;
+        f[2] = f[2] || e.shaft > 0;
+      }
+      for (auto it = clamped.begin(); it != clamped.end();) {
+        const auto& f = side[root(it->first)];
+        it = (f[0] && f[1]) || ((f[0] || f[1]) && f[2]) ? std::next(it) : clamped.erase(it);
+      }
+    }
     bool pos = false, neg = false, thread = false;
     for (const auto& [o, e] : clamped) {
       pos |= e.axial_pos > 0;
       neg |= e.axial_neg > 0;
-      thread |= e.shaft > 0 && e.axial_pos + e.axial_neg == 0;
+      thread |= e.shaft > 0;
     }
-    const bool held = (pos && neg) || ((pos || neg) && thread);
-    const bool fastener = held && !clamped.empty() && (clamped.size() >= 2 || (headed && stack.size() >= 2) || named);
+    const bool slender = rs.length >= 2 * rs.radius;  // longer than its head is wide: a horn or a knob is flat
+    // A screw into one part: its head on that part's face (one side only: a shaft with shoulders on both
+    // sides of a block turns in it) and its shank in that part's bore, touching nothing else, slender or
+    // named as a fastener. Its thread is the hold the geometry does not show.
+    bool lone = false;
+    if (clamped.size() == 1 && stack.size() == 1 && headed && pos != neg && (slender || named)) {
+      const auto& [o, e] = *clamped.begin();
+      bool only = true;
+      for (const Contact* c : of_part[s]) only &= (c->a == s ? c->b : c->a) == o;
+      // Its tip ends inside the part (a blind hole): a shaft that comes out on the far side has something
+      // to carry there and may be meant to turn.
+      double olo = INFINITY, ohi = -INFINITY;
+      for (const auto& x : all_samples(o)->p) olo = std::min(olo, (x - rs.point).dot(rs.direction)), ohi = std::max(ohi, (x - rs.point).dot(rs.direction));
+      const bool blind = pos ? lo > olo + tol_ : hi < ohi - tol_;
+      lone = only && blind && e.shaft > 0 && volume_[static_cast<std::size_t>(o)] > volume_[static_cast<std::size_t>(s)];
+    }
+    // A screw into a ring of its own stack (a horn's screw, its head on the horn inside the next link's
+    // opening), holding nothing else: the two are one.
+    int into = -1;
+    if (clamped.empty() && stack.size() >= 2 && (slender || named)) {
+      // Touching nothing but its stack, or grazing another part with faces that neither press nor hold.
+      bool only = true;
+      for (const Contact* c : of_part[s]) {
+        const int o = c->a == s ? c->b : c->a;
+        if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
+        const Coaxial cx = coaxial_side(s, *c, rs.point, rs.direction, lo, hi);
+        only &= cx.all && cx.axial_pos + cx.axial_neg + cx.shaft == 0;
+      }
+      for (const Contact* c : of_part[s]) {
+        const int r = c->a == s ? c->b : c->a;
+        const Coaxial cx = coaxial_side(s, *c, rs.point, rs.direction, lo, hi);
+        if (only && into < 0 && cx.all && cx.shaft > 0 && (cx.axial_pos > 0) != (cx.axial_neg > 0) &&
+            volume_[static_cast<std::size_t>(r)] > volume_[static_cast<std::size_t>(s)])
+          into = r;
+      }
+    }
+    if (into >= 0) {
+      std::ostringstream why;
+      why << "fastener: " << info_[static_cast<std::size_t>(s)].name << " is a screw into " << info_[static_cast<std::size_t>(into)].name
+          << " (its head on it, its shank in its bore, against a thread) about (" << fmt3(rs.direction)
+          << "); read as fixed (--keep-fasteners reads it as the geometry says)";
+      used.insert(s);
+      fastener_parts_.insert(s);
+      note_rigid(uf_.find(s), uf_.find(into), "fastener", why.str());
+      uf_.unite(s, into);
+      continue;
+    }
+    const bool held = (pos && neg) || ((pos || neg) && (thread || lone));
+    const bool fastener = held && !clamped.empty() && (clamped.size() >= 2 || (headed && stack.size() >= 2) || named || lone);
     if (!fastener) continue;
     std::ostringstream why;
     why << "fastener: " << info_[static_cast<std::size_t>(s)].name;
@@ -176,10 +299,11 @@ void Extractor::fasten_stacks() {
     why << " clamps ";
     std::size_t k = 0;
     for (const auto& [o, e] : clamped) why << (k++ ? ", " : "") << info_[static_cast<std::size_t>(o)].name;
-    why << (pos && neg ? " from both sides" : " against a thread") << " about (" << fmt3(rs.direction) << "); read as fixed (--keep-fasteners reads it as the geometry says)";
+    why << (pos && neg ? " from both sides" : lone ? " (a screw into it, against a thread)" : " against a thread") << " about (" << fmt3(rs.direction) << "); read as fixed (--keep-fasteners reads it as the geometry says)";
     std::vector<int> all = stack;
     for (const auto& [o, e] : clamped) all.push_back(o);
     for (int p : all) used.insert(p);
+    for (int p : stack) fastener_parts_.insert(p);
     for (std::size_t i = 1; i < all.size(); ++i) {
       note_rigid(uf_.find(all[0]), uf_.find(all[i]), "fastener", why.str());
       for (std::size_t j = 1; j < i; ++j) note_rigid(uf_.find(all[j]), uf_.find(all[i]), "fastener", why.str());

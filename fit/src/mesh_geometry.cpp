@@ -175,8 +175,8 @@ class MeshGeometry final : public Geometry {
 
   void set_reach(double reach) override { engine_.set_reach(reach); }
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
-                              double stop_above) override {
-    return engine_.penetration_increase(moving, R, t, obstacles, stop_above);
+                              double stop_above, Eigen::Vector3d* where) override {
+    return engine_.penetration_increase(moving, R, t, obstacles, stop_above, where);
   }
   bool penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
                   double depth) override {

@@ -102,7 +102,23 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
         // Circles over less (down to half) only corroborate a rim on the same axis.
         if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
           continue;
-        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg});
+        // Which side of it the face lies on: inside, it is the face's rim; outside, a hole in it, which
+        // bears like a rim only where the face lies all round it (a washer, a two-armed horn about its
+        // hub: the face's centroid on the axis), not beside it (a servo case on its bracket around the
+        // bracket's opening for the horn).
+        double in = 0, w = 0, reach = 0;
+        Eigen::Vector3d mid = Eigen::Vector3d::Zero();
+        for (std::size_t k = 0; k < p->samples.size(); ++k) {
+          const Eigen::Vector3d v = p->samples.p[k] - c.centre;
+          const double rho = (v - v.dot(normal) * normal).norm();
+          w += p->samples.w[k];
+          mid += p->samples.w[k] * (v - v.dot(normal) * normal);
+          reach = std::max(reach, rho);
+          if (rho <= c.radius + 2 * tol_) in += p->samples.w[k];
+        }
+        const bool outer = w > 0 && in >= 0.9 * w;
+        const bool around = w > 0 && (mid / w).norm() <= kRingCentring * reach;
+        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around});
       }
     }
   }
@@ -125,7 +141,13 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
     for (const auto& f : g) s += f.arc_deg / 360.0 * f.radius;
     return s;
   };
+  // A ring bears where some rim bounds its face from outside (a bearing ring's edge) or from inside with
+  // the face all round it. Rims of holes beside which a face lies only (a screw hole, the opening for a
+  // servo's horn in the bracket its case lies on) make no ring; once there is one, every rim competes
+  // for the axis (the best-supported one may be the edge of the hole that the ring turns in).
+  const bool bears = std::any_of(found.begin(), found.end(), [](const RingFit& f) { return f.arc_deg >= 240 && f.outer; });
   std::vector<RingFit> best;
+  if (!bears) return best;
   for (auto& g : groups) {
     const bool rim = std::any_of(g.begin(), g.end(), [](const RingFit& f) { return f.arc_deg >= 240; });
     if (rim && (best.empty() || support(g) > support(best))) best = g;
@@ -246,10 +268,14 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
     sum_c[g] += p->area * c;
     gs[g].area += p->area;
   }
+  double total = 0;
   for (std::size_t g = 0; g < gs.size(); ++g) {
     if (sum_n[g].norm() > 0) gs[g].normal = sum_n[g].normalized();
     if (gs[g].area > 0) gs[g].centroid = sum_c[g] / gs[g].area;
+    total += gs[g].area;
   }
+  // Slivers (see one_plane in read_pair) meet no face along a line that matters.
+  gs.erase(std::remove_if(gs.begin(), gs.end(), [&](const FaceGroup& g) { return g.area < kMinFaceShare * total; }), gs.end());
   return gs;
 }
 
@@ -288,8 +314,13 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
       // Whether it goes deeper than counts is the cheaper question; the depth itself is looked up where it
       // does, or where every trial's deepest point is wanted (kinex explain).
       if (!opt_.trial_depths && !g_.penetrates(p, R, t, {q}, tol_ + allow)) continue;
-      const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow);
-      if (d - allow > excess) excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
+      Eigen::Vector3d at(NAN, NAN, NAN);
+      const double d = g_.penetration_increase(p, R, t, {q}, tol_ + allow, &at);
+      if (d - allow > excess) {
+        excess = d - allow, pr.depth = d, pr.into = q, pr.allowance = allow;
+        pr.at.reset();
+        if (at.allFinite()) pr.at = at;
+      }
       if (excess > tol_) {  // blocked: no need for the deepest point
         pr.blocked = true;
         return pr;
@@ -313,6 +344,7 @@ std::string Extractor::deepest(const std::vector<ExtractResult::Trial>& trials) 
     if (!first) s << "; ";
     first = false;
     s << t.motion << (t.sign > 0 ? " +" : " -") << " along (" << fmt3(t.direction) << ") goes " << t.depth << " deeper into " << t.into;
+    if (t.at) s << " at (" << fmt3(*t.at) << ")";
   }
   return first ? std::string("no motion tried was free") : s.str();
 }
@@ -405,8 +437,14 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
 
   // One plane (all plane patches parallel: a face, or the two cheeks of a bracket) and how much of the
   // contact it is.
+  // Slivers (a chamfer's edge grazing a face: under kMinFaceShare of the plane area) do not turn one face
+  // into faces in several directions.
   bool one_plane = !planes.empty();
-  for (const Patch* p : planes) one_plane &= angle_deg(p->gauss.direction, planes.front()->gauss.direction) < 10;
+  double plane_area = 0;
+  for (const Patch* p : planes) plane_area += p->area;
+  const Patch* biggest = planes.empty() ? nullptr : *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
+  for (const Patch* p : planes)
+    if (p->area >= kMinFaceShare * plane_area) one_plane &= angle_deg(p->gauss.direction, biggest->gauss.direction) < 10;
   // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
   // beside it gives the axis as the line through both centres.
   auto read_rings = [&](const std::vector<RingFit>& rs) {
@@ -559,7 +597,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     tr.depth = pr.depth;
     tr.allowance = pr.allowance;
     tr.blocked = pr.blocked;
-    if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
+    if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name, tr.at = pr.at;
     tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
     tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
     r.trials.push_back(tr);

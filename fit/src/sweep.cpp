@@ -99,6 +99,15 @@ SweepSide sweep(Geometry& g, const std::vector<int>& moving, const std::vector<i
     const double inc = s.increase(hi + dx, std::numeric_limits<double>::infinity(), std::vector<int>{q});
     if (inc > deepest) deepest = inc, blocker = part_names[static_cast<std::size_t>(q)];
   }
+  if (blocker.empty()) {
+    // Nothing deeper just past it (a sampled depth need not grow steadily): the part that blocks the
+    // bracket's end names the limit.
+    for (int q : obstacles) {
+      const double inc = s.increase(hi, std::numeric_limits<double>::infinity(), std::vector<int>{q});
+      if (inc > deepest) deepest = inc, blocker = part_names[static_cast<std::size_t>(q)];
+    }
+    deepest = 0;
+  }
   const double i2 = deepest;
   double touch = lo;
   if (i2 > i1 && i1 > 0) touch = std::clamp(hi - i1 * dx / (i2 - i1), 0.0, hi);

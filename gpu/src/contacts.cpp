@@ -207,7 +207,8 @@ struct ContactEngine::Impl {
   // once above stop_above. With `only_whether`, the question is only whether it exceeds stop_above: the
   // result is then above stop_above when it does, and otherwise at most stop_above (not the largest
   // increase), which lets a sample be cleared by any face within the depth in question.
-  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, bool only_whether) {
+  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, bool only_whether,
+                Eigen::Vector3d* at = nullptr) {
     Baseline& b = baseline(p, q);
     const std::size_t n = b.idx.size();
     if (n == 0) return 0.0;
@@ -235,6 +236,7 @@ struct ContactEngine::Impl {
     const std::size_t nr = b.runs.size();
     const std::size_t chunks = n < kParallelSamples ? 1 : kSampleChunks;
     std::vector<double> worst_of(chunks, 0.0);
+    std::vector<Eigen::Vector3d> at_of(chunks, Eigen::Vector3d::Zero());
     // Largest displacement of any point of a ball (c, r) between two placements (A, a) and (B, b):
     // |(A - B) c + a - b| + |A - B| r, the Frobenius norm bounding the spectral one.
     auto ball_moved = [](const Eigen::Matrix3d& A, const Eigen::Vector3d& a, const Eigen::Matrix3d& B, const Eigen::Vector3d& bb,
@@ -295,7 +297,7 @@ struct ContactEngine::Impl {
           const double depth = nq.found && nq.inside ? nq.dist : 0.0;
           b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
           u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
-          worst = std::max(worst, depth - b.depth0[i]);
+          if (depth - b.depth0[i] > worst) worst = depth - b.depth0[i], at_of[k] = x;
           if (worst > stop_above) {
             if (only_whether) done.store(true, std::memory_order_relaxed);
             stop = true;
@@ -306,13 +308,18 @@ struct ContactEngine::Impl {
       }
       worst_of[k] = worst;
     });
-    for (double w : worst_of)
-      if (w > stop_above) return w;
-    return *std::max_element(worst_of.begin(), worst_of.end());
+    for (std::size_t k = 0; k < chunks; ++k)
+      if (worst_of[k] > stop_above) {
+        if (at) *at = at_of[k];
+        return worst_of[k];
+      }
+    const std::size_t k = static_cast<std::size_t>(std::max_element(worst_of.begin(), worst_of.end()) - worst_of.begin());
+    if (at && worst_of[k] > 0) *at = at_of[k];
+    return worst_of[k];
   }
 
   double increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
-                  double stop_above, bool only_whether);
+                  double stop_above, bool only_whether, Eigen::Vector3d* where = nullptr);
 
   MeshView view(int i) const {
     const Part& p = a.parts[static_cast<std::size_t>(i)];
@@ -472,7 +479,8 @@ double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius
 }
 
 double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                                     const std::vector<int>& obstacles, double stop_above, bool only_whether) {
+                                     const std::vector<int>& obstacles, double stop_above, bool only_whether,
+                                     Eigen::Vector3d* where) {
   const int n = static_cast<int>(a.parts.size());
   if (moving < 0 || moving >= n) throw UsageError("penetration_increase: no part " + std::to_string(moving));
   if (samples.empty()) samples.resize(static_cast<std::size_t>(n));
@@ -482,17 +490,26 @@ double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const
   double worst = 0;
   for (int q : obstacles) {
     if (q == moving || q < 0 || q >= n) continue;
-    worst = std::max(worst, deepen(moving, q, R, t, stop_above, only_whether));
+    Eigen::Vector3d at;
+    const double a = deepen(moving, q, R, t, stop_above, only_whether, where ? &at : nullptr);
+    if (a > worst) {
+      worst = a;
+      if (where) *where = at;  // the moving part's sample, where it moved to
+    }
     if (worst > stop_above) break;
-    worst = std::max(worst, deepen(q, moving, Ri, ti, stop_above, only_whether));
+    const double b = deepen(q, moving, Ri, ti, stop_above, only_whether, where ? &at : nullptr);
+    if (b > worst) {
+      worst = b;
+      if (where) *where = R * at + t;  // the obstacle's sample, seen from the moving part: back in the input frame
+    }
     if (worst > stop_above) break;
   }
   return worst;
 }
 
 double ContactEngine::penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                                           const std::vector<int>& obstacles, double stop_above) {
-  return impl_->increase(moving, R, t, obstacles, stop_above, false);
+                                           const std::vector<int>& obstacles, double stop_above, Eigen::Vector3d* where) {
+  return impl_->increase(moving, R, t, obstacles, stop_above, false, where);
 }
 
 bool ContactEngine::penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,

@@ -416,6 +416,118 @@ Mechanism bolted(Rng& rng, const Res& res, bool neutral_names) {
   return m;
 }
 
+// ---- a servo with its horn and screws as separate parts ---------------------------------------------
+//
+// As CAD exports a servo sub-assembly. Frame: z the output axis, the case's top face at z = 0. The case is
+// the box |x| <= bx, -yb <= y <= yf, -hgt <= z <= 0, with the output boss (radius rb, height hb) on its top
+// face and two screws (`fixing_1`, `fixing_2`: a head on the top face, the shank in a blind hole of the
+// case, touching nothing else) near its far end; it stands on a plate with a round hole under it. The horn is a disc (radius Rh, from z = 0 to th) on the
+// case's top face, its bore from below on the boss (the boss's top face on the bore's ceiling) and a screw
+// hole above. The arm lies on the horn. The horn's screw (`horn_fixing`) is in the horn's hole, its end
+// short of the boss, and either (one draw in two) its head on the arm, the shank through the arm's hole
+// (tight or 0.2 to 0.4 mm larger): it clamps the arm to the horn; or its head on the horn inside an opening
+// of the arm larger than the head: it holds the horn only (the boss then has 0.15 to 0.3 mm of clearance in
+// the horn's bore, so that the horn lies on the case and under the arm on flat rings alone). Truth: one
+// revolute joint from the case to the arm about the axis, turning all the way round; the screws in the
+// link of what they hold; the plate in the case's (a face held there around a hole, no ring to turn on). In the second case the horn (a part whose contacts are all coaxial, reaching two
+// links) is merged into the case's link, the larger (MODEL.md, pins: both fit on coincident faces).
+
+Mechanism horn(Rng& rng, const Res& res) {
+  const double Rh = rng.uniform(6, 9), th = rng.uniform(5, 6.5);          // horn (with its hub)
+  const double rb = rng.uniform(2, 2.8), hb = rng.uniform(1.0, 1.5);      // boss
+  const double rsc = rng.uniform(0.8, 1.0), rhd = 1.7 * rsc, hh = rng.uniform(1.0, 1.4);  // horn screw
+  const double bx = Rh + rng.uniform(3, 5), yb = Rh + rng.uniform(3, 5), yf = rng.uniform(22, 30), hgt = rng.uniform(18, 26);
+  const double rcs = rng.uniform(1.0, 1.4), rch = 1.8 * rcs, hcs = rng.uniform(0.9, 1.3);  // case screws
+  const double dh = rng.uniform(6, 9), ds = dh - rng.uniform(0.5, 1.0);   // their holes' depth, their shanks
+  const double xs = bx - rch - rng.uniform(0.8, 1.5), ys = rng.uniform(std::max(Rh + 4, yf - 8), yf - rch - 1);
+  const bool on_arm = rng.unit() < 0.5;
+  const double boss_gap = on_arm ? 0.0 : rng.uniform(0.15, 0.3);
+  const double ta = rng.uniform(3, 4), Ra = Rh + rng.uniform(1, 3), La = rng.uniform(30, 45), arm_dir = rng.uniform(0, kTwoPi);
+  const double arm_hole = on_arm ? rsc + (rng.unit() < 0.5 ? 0.0 : rng.uniform(0.2, 0.4)) : rhd + rng.uniform(0.6, 1.5);
+  const double z_end = hb + rng.uniform(0.3, 0.6);                       // the horn screw's end
+  const double z_head = on_arm ? th + ta : th;                            // its head's underside
+  const int n_boss = res.circle(40), n_bore = distinct(res.circle(44), n_boss);
+  const int n_hole = res.circle(28), n_shank = distinct(res.circle(24), n_hole), n_arm = distinct(res.circle(30), n_shank);
+  const int n_horn = res.circle(72), n_head = res.circle(28);
+  const auto [p_boss, p_bore] = phases(rng, n_boss, n_bore);
+  const auto [p_hole, p_shank] = phases(rng, n_hole, n_shank);
+  const double p_arm = phase_against(rng, p_shank, n_shank, n_arm);
+
+  // The case, its boss and the screws' blind holes.
+  const std::array<Vec2, 2> at{Vec2(-xs, ys), Vec2(xs, ys)};
+  const int n_ch = res.circle(28), n_cs = distinct(res.circle(24), n_ch);
+  std::array<double, 2> ph_ch{}, ph_cs{};
+  for (std::size_t k = 0; k < 2; ++k) std::tie(ph_ch[k], ph_cs[k]) = phases(rng, n_ch, n_cs);
+  Builder cb(res.step(2.5));
+  const Polygon body = box(-bx, bx, -yb, yf, res, 2.0);
+  const Loop c_lo = cb.loop(body, -hgt), c_hi = cb.loop(body, 0);
+  cb.wall(c_lo, c_hi);
+  cb.face(c_lo, {}, false);
+  const Loop k_lo = cb.loop(circle(rb, n_boss, p_boss), 0), k_hi = cb.loop(k_lo.poly, hb);
+  cb.wall(k_lo, k_hi);
+  cb.face(k_hi, {}, true);
+  std::vector<Loop> h_top, h_bot;
+  for (std::size_t k = 0; k < 2; ++k) {
+    h_top.push_back(cb.loop(shifted(circle(rcs, n_ch, ph_ch[k]), at[k]), 0));
+    h_bot.push_back(cb.loop(h_top.back().poly, -dh));
+    cb.wall(h_top.back(), h_bot.back());
+    cb.face(h_bot.back(), {}, true);
+  }
+  cb.face(c_hi, {&k_lo, &h_top[0], &h_top[1]}, true);
+
+  // A headed screw: the shank of radius r from z0 to z1, the head of radius rh from z1 to z1 + h.
+  auto screw = [&](const Vec2& c, double r, int n, double ph, double rh, double z0, double z1, double h) {
+    Builder b(res.step(2.0));
+    const Loop s_lo = b.loop(shifted(circle(r, n, ph), c), z0), s_hi = b.loop(s_lo.poly, z1);
+    b.face(s_lo, {}, false);
+    b.wall(s_lo, s_hi);
+    const Loop e_lo = b.loop(shifted(circle(rh, n_head, 0), c), z1), e_hi = b.loop(e_lo.poly, z1 + h);
+    b.face(e_lo, {&s_hi}, false);
+    b.wall(e_lo, e_hi);
+    b.face(e_hi, {}, true);
+    return b.take();
+  };
+
+  // The horn: bottom face, bore, ceiling, screw hole, top face, rim.
+  Builder hb_(res.step(2.0));
+  const Loop o_lo = hb_.loop(circle(Rh, n_horn, rng.uniform(0, kTwoPi / n_horn)), 0), o_hi = hb_.loop(o_lo.poly, th);
+  const Loop b_lo = hb_.loop(circle(rb + boss_gap, n_bore, p_bore), 0), b_hi = hb_.loop(b_lo.poly, hb);
+  const Loop s_lo = hb_.loop(circle(rsc, n_hole, p_hole), hb), s_hi = hb_.loop(s_lo.poly, th);
+  hb_.wall(o_lo, o_hi);
+  hb_.face(o_lo, {&b_lo}, false);
+  hb_.wall(b_hi, b_lo);
+  hb_.face(b_hi, {&s_lo}, false);
+  hb_.wall(s_hi, s_lo);
+  hb_.face(o_hi, {&s_hi}, true);
+
+  // The plate the case stands on, with a round hole under the case (for its cable): a face around a
+  // circle, not a ring to turn on.
+  const double tp = rng.uniform(2.5, 4), mp = rng.uniform(3, 8), rp = rng.uniform(2, 4);
+  const Vec2 hp(rng.uniform(-bx + rp + 1, bx - rp - 1), rng.uniform(-yb + rp + 1, yf - rp - 1));
+  Mesh plate = bored_plate(box(-bx - mp, bx + mp, -yb - mp, yf + mp, res, 4.0), shifted(circle(rp, res.circle(48), rng.uniform(0, 1)), hp), -hgt - tp, -hgt, res);
+
+  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
+  Mechanism m;
+  m.parts.push_back({"case", cb.take()});
+  m.parts.push_back({"plate", std::move(plate)});
+  for (std::size_t k = 0; k < 2; ++k)
+    m.parts.push_back({"fixing_" + std::to_string(k + 1), screw(at[k], rcs, n_cs, ph_cs[k], rch, -ds, 0, hcs)});
+  m.parts.push_back({"horn", hb_.take()});
+  m.parts.push_back({"horn_fixing", screw(Vec2::Zero(), rsc, n_shank, p_shank, rhd, z_end, z_head, hh)});
+  m.parts.push_back({"arm", bored_plate(arm_outline, circle(arm_hole, on_arm ? n_arm : res.circle(40), p_arm), th, th + ta, res)});
+  if (on_arm)
+    m.links = {{"case", {"case", "plate", "fixing_1", "fixing_2"}}, {"arm", {"arm", "horn", "horn_fixing"}}};
+  else
+    m.links = {{"case", {"case", "plate", "fixing_1", "fixing_2", "horn", "horn_fixing"}}, {"arm", {"arm"}}};
+  m.root = "case";
+  ModelJoint j = joint("case", "arm", JointType::Revolute, Rh, on_arm ? "mixed" : "plane",
+                       on_arm ? kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb : kPi * (Rh * Rh - arm_hole * arm_hole));
+  j.contact_parts = on_arm ? decltype(j.contact_parts){"case", "horn"} : decltype(j.contact_parts){"horn", "arm"};
+  set_limits(j, std::nullopt, std::nullopt, false, "", "");
+  m.joints.push_back(j);
+  return m;
+}
+
 // ---- an arm lying on its base -----------------------------------------------------------------------
 //
 // Frame: z the joint axis, the base's front face at z = 0. The base is one prism from z = -tz to 0: a floor

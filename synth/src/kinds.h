@@ -130,6 +130,7 @@ Mechanism carriage(Rng& rng, const Res& res, bool both_ends);
 Mechanism loose_pin(Rng& rng, const Res& res);
 Mechanism tube_on_rod(Rng& rng, const Res& res);
 Mechanism bolted(Rng& rng, const Res& res, bool neutral_names);
+Mechanism horn(Rng& rng, const Res& res);
 Mechanism lying(Rng& rng, const Res& res);
 Mechanism arm(Rng& rng, const Res& res);
 

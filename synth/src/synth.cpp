@@ -53,6 +53,7 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "tube") return tube_on_rod(rng, res);
   if (kind == "bolted") return bolted(rng, res, false);
   if (kind == "bolted_anon") return bolted(rng, res, true);
+  if (kind == "horn") return horn(rng, res);
   if (kind == "lying") return lying(rng, res);
   if (kind == "arm") return arm(rng, res);
   throw UsageError("synth: unknown kind '" + kind + "'");
@@ -236,7 +237,7 @@ using namespace detail;
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
           "servo", "stop", "rest", "press", "chain", "lever", "pocket", "endstop", "endstops",
-          "loosepin", "tube", "bolted", "bolted_anon", "coarse_revolute", "coarse_servo", "lying", "arm", "scene"};
+          "loosepin", "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "arm", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {

@@ -2,6 +2,7 @@
 #include "kx/mesh/io.h"
 #include "testutil.h"
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -198,6 +199,25 @@ TEST(Cli, ExplainSaysWhatDecided) {
   EXPECT_NE(seated.out.find("[seated]"), std::string::npos) << seated.out;
   EXPECT_NE(seated.out.find("pulls off"), std::string::npos) << seated.out;
   EXPECT_NE(seated.out.find("deeper into"), std::string::npos) << seated.out;
+  // And where: the blocked motions' deepest points lie on the servo or the bracket, moved by the trial step.
+  const auto seated_json = run_kinex({"explain", dir, "servo", "bracket", "--backend", "cpu", "--format", "json"});
+  ASSERT_EQ(seated_json.code, 0) << seated_json.err;
+  const kx::Assembly pocket = kx::read_assembly(dir);
+  Eigen::AlignedBox3d box;
+  for (const auto& p : pocket.parts)
+    if (p.name == "servo" || p.name == "bracket")
+      for (Eigen::Index i = 0; i < p.V.rows(); ++i) box.extend(Eigen::Vector3d(p.V.row(i).transpose()));
+  int placed = 0;
+  const auto seated_doc = nlohmann::json::parse(seated_json.out);
+  for (const auto& rd : seated_doc["readings"])
+    for (const auto& m : rd["motions"])
+      if (m["blocked"].get<bool>()) {
+        ASSERT_TRUE(m.contains("at")) << m;
+        const Eigen::Vector3d at(m["at"][0].get<double>(), m["at"][1].get<double>(), m["at"][2].get<double>());
+        EXPECT_LE(box.exteriorDistance(at), m["step"].get<double>() + 1e-9) << m;
+        ++placed;
+      }
+  EXPECT_GT(placed, 0) << seated_json.out;
 
   const auto joint = run_kinex({"explain", dir, "arm", "servo", "--backend", "cpu", "--format", "json"});
   ASSERT_EQ(joint.code, 0) << joint.err;

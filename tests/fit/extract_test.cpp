@@ -171,7 +171,7 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
   const std::vector<std::pair<std::string, std::vector<std::uint64_t>>> cases = {
       {"pocket", {1, 2}},  {"endstop", {1}},         {"endstops", {1, 2, 3}},     {"loosepin", {1, 2}},
       {"tube", {1}},       {"bolted", {1}},          {"bolted_anon", {2}},        {"coarse_revolute", {1, 2}},
-      {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}}};
+      {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}},                {"horn", {1, 2}}};
   for (const auto& [kind, seeds] : cases)
     for (std::uint64_t seed : seeds) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
@@ -220,6 +220,14 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
       }
       if (kind == "pocket") {
         EXPECT_TRUE(kinds_seen.count("seated")) << "the servo body in its pocket";
+      }
+      if (kind == "horn") {
+        // The case's screws, and the horn's: screws into one part, held by a thread the geometry lacks.
+        EXPECT_TRUE(kinds_seen.count("fastener"));
+        std::size_t fastened = 0;
+        for (const auto& e : r.model.rigid)
+          if (e.kind == "fastener") fastened += std::count_if(e.parts.begin(), e.parts.end(), [](const std::string& p) { return p.find("fixing") != std::string::npos; });
+        EXPECT_GE(fastened, 3u);
       }
       if (kind == "bolted" || kind == "bolted_anon") {
         EXPECT_TRUE(kinds_seen.count("fastener"));

@@ -362,7 +362,7 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
     // child lies on a part of the parent besides its joint partner (a link on a plain pin lying on the
     // pin's bracket): the count is more; every touching pair is then within a link, a true joint's or
     // stop's pair, or between the two links of a true joint, and each link's parts touch as one group.
-    const std::set<std::string> more{"loosepin", "bolted", "bolted_anon", "arm"};
+    const std::set<std::string> more{"loosepin", "bolted", "bolted_anon", "horn", "arm"};
     if (!more.count(kind)) {
       EXPECT_EQ(cpu.pairs.size(), expected);
     }

@@ -189,6 +189,7 @@ long euler(const std::string& kind, const Scene& twin, std::size_t index) {
     return 2;
   }
   if (kind == "loosepin") return name == "link" ? 0 : 2;
+  if (kind == "horn") return name == "horn" || name == "arm" || name == "plate" ? 0 : 2;  // the case's holes are blind
   if (kind == "arm") {
     if (name == "plate" || name == "bracket_0") return -2;  // two bolt holes (the pocket is blind)
     if (starts("servo_") || starts("bolt_") || name == "pin") return 2;
@@ -214,7 +215,7 @@ TEST(Synth, KindsAndBadOptions) {
   const std::vector<std::string> k = kx::synth::kinds();
   for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "servo", "stop",
                            "rest", "press", "chain", "scene", "lever", "pocket", "endstop", "endstops", "loosepin",
-                           "tube", "bolted", "bolted_anon", "coarse_revolute", "coarse_servo", "lying"})
+                           "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying"})
     EXPECT_NE(std::find(k.begin(), k.end(), name), k.end()) << name;
   EXPECT_THROW(make("gearbox", opts(1)), kx::UsageError);
   EXPECT_THROW(make("coarse_gearbox", opts(1)), kx::UsageError);
@@ -247,8 +248,10 @@ TEST(Synth, EveryPartClosedOrientedOutwardAndClean) {
           // also rules out pinched vertices and stray components.
           const long chi = static_cast<long>(p.V.rows()) - t.edges + static_cast<long>(p.F.rows());
           EXPECT_EQ(chi, euler(kind, twin, index));
-          // Outward: positive volume. Parts are at least ~500 mm^3 (the rest kind's lever).
-          EXPECT_GT(kx::signed_volume(p.V, p.F), 300.0);
+          // Outward: positive volume. Parts are at least ~500 mm^3 (the rest kind's lever), the horn
+          // kind's screws at least ~12 mm^3.
+          const bool small_screw = kind == "horn" && twin.assembly.parts.at(index).name.find("fixing") != std::string::npos;
+          EXPECT_GT(kx::signed_volume(p.V, p.F), small_screw ? 10.0 : 300.0);
           // The input checks find nothing to repair: closed, one component, outward, nothing welded.
           kx::Part copy = p;
           std::vector<std::string> warnings;
@@ -1411,7 +1414,7 @@ TEST(Synth, WriteSceneWritesStlsAndTruth) {
 
 const std::vector<std::string>& cad_kinds() {
   static const std::vector<std::string> k{"pocket", "endstop", "endstops", "loosepin", "tube", "bolted",
-                                          "bolted_anon", "coarse_revolute", "coarse_servo", "lying", "arm"};
+                                          "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "arm"};
   return k;
 }
 

@@ -56,6 +56,7 @@ struct ExtractResult {
     double depth = 0;                   ///< penetration increase over the pose as given, model units (free trials: only with ExtractOptions::trial_depths)
     double allowance = 0;               ///< of that, what the two parts' chordal errors account for
     std::string into;                   ///< the part it went deepest into (when blocked)
+    std::optional<Eigen::Vector3d> at;  ///< where (input frame, the link moved; meshes only)
     bool blocked = false;
     double keeps = 0;                   ///< share of the contact that slides on itself in this motion
     std::optional<double> travel;       ///< a free slide: how far until the contact ends

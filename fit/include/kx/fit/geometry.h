@@ -82,9 +82,11 @@ class Geometry {
   /// How far points are tracked from another part in trial motions (model units).
   virtual void set_reach(double reach) = 0;
   /// How much deeper than in the pose as given part `moving`, moved by x -> R x + t, penetrates the
-  /// parts `obstacles` (and they it), model units; may stop early once above stop_above.
+  /// parts `obstacles` (and they it), model units; may stop early once above stop_above. A geometry that
+  /// can say where sets `where` (input frame, the moving part moved) to the point that went that deep.
   virtual double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                                      const std::vector<int>& obstacles, double stop_above = INFINITY) = 0;
+                                      const std::vector<int>& obstacles, double stop_above = INFINITY,
+                                      Eigen::Vector3d* where = nullptr) = 0;
   /// penetration_increase(...) > depth: whether the motion goes deeper than that. A geometry may answer it
   /// with less work than the largest increase takes (the mesh's does).
   virtual bool penetrates(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,

@@ -98,8 +98,11 @@ class ContactEngine {
   /// (it uses every core within one call).
   /// With stop_above set, returns as soon as the increase exceeds it (a value above stop_above, not
   /// necessarily the largest).
+  /// `where`, when given, receives the sample that went that much deeper, in the input frame with the
+  /// moving part moved (left as it is when nothing went deeper).
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                              const std::vector<int>& obstacles, double stop_above = INFINITY);
+                              const std::vector<int>& obstacles, double stop_above = INFINITY,
+                              Eigen::Vector3d* where = nullptr);
   /// penetration_increase(...) > depth, answered with less work: a sample that cannot have gone that
   /// deep since it was last looked at is skipped, and one with any face of the other part within that
   /// depth of it is cleared without finding the nearest. The question of a collision test or a sweep.
