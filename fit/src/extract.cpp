@@ -148,8 +148,9 @@ bool Extractor::merge_pins(Model& m) {
   for (const auto& [link, nb] : by_link) {
     if (nb.size() < 2 || base_.count(link)) continue;
     // One part, with the screws that hold things to it (a servo horn with its screw).
-    int own = 0;
-    for (int p : parts_of(link)) own += fastener_parts_.count(p) ? 0 : 1;
+    int own = 0, body = -1;
+    for (int p : parts_of(link))
+      if (!fastener_parts_.count(p)) ++own, body = p;
     if (own != 1) continue;
     bool coaxial = true;
     const PairReading* first = nb.front().second;
@@ -161,6 +162,11 @@ bool Extractor::merge_pins(Model& m) {
                  line_distance(first->point, first->direction, r->point) <= std::max(10 * tol_, 0.05 * first->radius.value_or(0));
     }
     if (!coaxial) continue;
+    // On a flat ring, only a body of revolution about the line is a pin (a horn, a washer): a hinge's leaf
+    // touches the other leaf's knuckles on flat rings and its pin in its bore, all about one line.
+    bool ring = false;
+    for (const auto& [other, r] : nb) ring |= r->kind == PairReading::Ring;
+    if (ring && !revolved_about(body, first->point, first->direction).ok) continue;
     // Into the link it fits tightest (smallest surface gap), else the larger (nearer the root). Gaps
     // within half again of the smallest (plus 2 % of the tolerance) are a tie.
     double min_gap = nb.front().second->gap;

@@ -196,9 +196,12 @@ MeshReport check_part(Part& p, std::vector<std::string>& warnings) {
         if (flip[f]) std::swap(a, b);  // direction of this edge in f's final orientation
         std::int32_t on[3];
         const int n = faces_on_edge(a, b, on, 3);
+        // Across a boundary edge there is nothing; across a non-manifold one (two sheets meeting on an
+        // edge, as exporters write touching bodies) which face pairs with which is unknown, so neither
+        // is oriented from the other: each sheet keeps its own (outward where closed, else the file's).
         if (n != 2) {
           comp_closed.back() = 0;
-          if (n == 1) continue;
+          continue;
         }
         inc.each(a, [&](std::int32_t g) {
           const auto gu = static_cast<std::size_t>(g);

@@ -503,7 +503,9 @@ Mechanism horn(Rng& rng, const Res& res) {
   // The plate the case stands on, with a round hole under the case (for its cable): a face around a
   // circle, not a ring to turn on.
   const double tp = rng.uniform(2.5, 4), mp = rng.uniform(3, 8), rp = rng.uniform(2, 4);
-  const Vec2 hp(rng.uniform(-bx + rp + 1, bx - rp - 1), rng.uniform(-yb + rp + 1, yf - rp - 1));
+  // Near a corner of the case's footprint, well off its centre (a hole centred under a face would be a
+  // washer's bore).
+  const Vec2 hp((rng.unit() < 0.5 ? -1 : 1) * (bx - rp - rng.uniform(1, 2)), rng.unit() < 0.5 ? -yb + rp + rng.uniform(1, 2) : yf - rp - rng.uniform(1, 2));
   Mesh plate = bored_plate(box(-bx - mp, bx + mp, -yb - mp, yf + mp, res, 4.0), shifted(circle(rp, res.circle(48), rng.uniform(0, 1)), hp), -hgt - tp, -hgt, res);
 
   const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);

@@ -395,6 +395,21 @@ TEST(ExtractReal, RailAndCarriageDoNotTouch) {
   const auto r = kx::fit::extract(a, {});
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"carriage", "rail"}));
   EXPECT_TRUE(r.model.joints.empty());
+  // Past the 0.2 mm clearance the carriage slides along the rail until it leaves either end: its centre at
+  // x = 20, 34.7 mm long, on a rail from -75 to 75. The carriage's mesh has non-manifold edges; each sheet
+  // meeting on them keeps its own orientation, so the rail's samples under it are not read as inside it.
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  opt.tolerance = 0.25;
+  const auto at = kx::fit::extract(a, opt);
+  ASSERT_EQ(at.model.joints.size(), 1u) << kx::joint_table(at.model);
+  const auto& j = at.model.joints[0];
+  EXPECT_EQ(j.type, kx::JointType::Prismatic) << j.reason;
+  EXPECT_LT(angle_deg(j.direction, Eigen::Vector3d::UnitX()), 1e-6);
+  ASSERT_TRUE(j.limits && j.limits->lower && j.limits->upper) << j.reason;
+  const double s = j.direction.x() > 0 ? 1 : -1;
+  EXPECT_NEAR(s > 0 ? *j.limits->upper : -*j.limits->lower, 75 - 2.65, 0.01);
+  EXPECT_NEAR(s > 0 ? *j.limits->lower : -*j.limits->upper, -75 - 37.35, 0.01);
 }
 
 TEST(ExtractReal, ArmJointsMatchTheUrdf) {
