@@ -33,26 +33,9 @@
 
 namespace kx::fit::detail {
 
-// A contact whose interfering share (faces passed each other by more than the tolerance) reaches this is
-// a press fit: rigid.
-constexpr double kPressedShare = 0.25;
-// On coarse curved surfaces interference over less than this share is looked at again deeper down: chord
-// pokes cover strips along the vertices, a press fit the whole contact.
-constexpr double kPressedByChordsShare = 0.6;
-// A cylinder sample's normal within this cosine (about 20 degrees) of radial about the fitted axis.
-constexpr double kRadialCos = 0.94;
 // Faces passed each other by more than this many tolerances are not a press fit but a part sunk into another
-// (the mesh geometry's interference window).
+// (the mesh geometry's interference window). The other thresholds are ExtractOptions::rules.
 constexpr double kPressDepthTolerances = 20;
-// A free motion keeps the contact (is a joint motion, not a lift-off) when at least this share of the
-// contact's area slides on itself: its normals within 15 degrees of square to the motion.
-constexpr double kKeepShare = 0.2;
-constexpr double kTangentialSin = 0.26;  // sin(15 degrees)
-// A face around a circle bears on it where the face's centroid lies within this share of its reach
-// from the circle's axis.
-constexpr double kRingCentring = 0.15;
-// A face group (one plane direction of a contact) counts from this share of the contact's plane area on.
-constexpr double kMinFaceShare = 0.05;
 
 // Plane patches of a contact that face one way (as seen from link a), merged.
 struct FaceGroup {
@@ -240,9 +223,9 @@ class Extractor {
   std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la);
 
   // Share of the significant patches' area whose surface slides on itself in a slide along d.
-  static double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d);
+  double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d);
   // The same for a turn about the line (point, d): each sample's velocity against its normal.
-  static double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
+  double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
 
   // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
   // part of b the deepest went (or which part of b went deepest into a).

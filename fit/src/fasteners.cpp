@@ -46,7 +46,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
   const auto held = all_samples(part);
   const OrientedPoints& s = *held;
   const Eigen::Vector3d d = dir.normalized();
-  const double cos31 = std::cos(31 * kRadPerDeg);
+  const double cos_rev = std::cos(opt_.rules.revolved_deg * kRadPerDeg);
   double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (std::size_t k = 0; k < s.size(); ++k) {
@@ -58,8 +58,8 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
     // A surface of revolution's normal lies in the plane through the axis (a shaft's side, a head's
     // face, a countersunk head's cone, a rounded head): no share of it goes round the axis. Hex flats
     // stray from that by up to 30 degrees.
-    const bool axial = std::abs(s.n[k].dot(d)) >= cos31;
-    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= std::sin(31 * kRadPerDeg);
+    const bool axial = std::abs(s.n[k].dot(d)) >= cos_rev;
+    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= std::sin(opt_.rules.revolved_deg * kRadPerDeg);
     W += s.w[k];
     c += s.w[k] * s.p[k];
     if (axial || meridian) ok += s.w[k];
@@ -71,7 +71,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
   rv.radius = rmax;
   rv.length = hi - lo;
   rv.share = ok / W;
-  rv.ok = ok >= 0.9 * W && line_distance(point, d, c) <= std::max(10 * tol_, 0.05 * rmax);
+  rv.ok = ok >= opt_.rules.revolved_share * W && line_distance(point, d, c) <= std::max(10 * tol_, 0.05 * rmax);
   return rv;
 }
 
@@ -119,8 +119,8 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
       if (r.norm() <= 1e-12) continue;
       const double cr = pt.samples.n[k].dot(r.normalized());
       w += pt.samples.w[k];
-      if (std::abs(cr) >= kRadialCos) radial += pt.samples.w[k];
-      if (std::abs(pt.samples.n[k].dot(d.cross(r.normalized()))) <= kTangentialSin) meridian += pt.samples.w[k];
+      if (std::abs(cr) >= opt_.rules.radial_cos) radial += pt.samples.w[k];
+      if (std::abs(pt.samples.n[k].dot(d.cross(r.normalized()))) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg)) meridian += pt.samples.w[k];
       sign += pt.samples.w[k] * cr;
       ax += pt.samples.w[k] * pt.samples.n[k].dot(d);
       u += pt.samples.w[k] * v.dot(d);

@@ -100,7 +100,7 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
         // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
         // bar, half a circle, is not a rim), on a good part of its loop.
         // Circles over less (down to half) only corroborate a rim on the same axis.
-        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < 150 || c.inliers < 0.3 * static_cast<double>(pts.size()))
+        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < opt_.rules.circle_arc_deg || c.inliers < 0.3 * static_cast<double>(pts.size()))
           continue;
         // Which side of it the face lies on: inside, it is the face's rim; outside, a hole in it, which
         // bears like a rim only where the face lies all round it (a washer, a two-armed horn about its
@@ -116,8 +116,8 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
           reach = std::max(reach, rho);
           if (rho <= c.radius + 2 * tol_) in += p->samples.w[k];
         }
-        const bool outer = w > 0 && in >= 0.9 * w;
-        const bool around = w > 0 && (mid / w).norm() <= kRingCentring * reach;
+        const bool outer = w > 0 && in >= opt_.rules.rim_inside_share * w;
+        const bool around = w > 0 && (mid / w).norm() <= opt_.rules.ring_centring * reach;
         found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around});
       }
     }
@@ -145,11 +145,12 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   // the face all round it. Rims of holes beside which a face lies only (a screw hole, the opening for a
   // servo's horn in the bracket its case lies on) make no ring; once there is one, every rim competes
   // for the axis (the best-supported one may be the edge of the hole that the ring turns in).
-  const bool bears = std::any_of(found.begin(), found.end(), [](const RingFit& f) { return f.arc_deg >= 240 && f.outer; });
+  const double rim_arc = opt_.rules.rim_arc_deg;
+  const bool bears = std::any_of(found.begin(), found.end(), [&](const RingFit& f) { return f.arc_deg >= rim_arc && f.outer; });
   std::vector<RingFit> best;
   if (!bears) return best;
   for (auto& g : groups) {
-    const bool rim = std::any_of(g.begin(), g.end(), [](const RingFit& f) { return f.arc_deg >= 240; });
+    const bool rim = std::any_of(g.begin(), g.end(), [&](const RingFit& f) { return f.arc_deg >= rim_arc; });
     if (rim && (best.empty() || support(g) > support(best))) best = g;
   }
   std::sort(best.begin(), best.end(), [](const RingFit& x, const RingFit& y) {
@@ -219,7 +220,7 @@ double Extractor::contact_travel(const std::vector<Patch>& all, double significa
     if (p.area < significant) continue;
     const bool in_a = uf_.find(p.part) == la;
     const bool cyl = p.gauss.kind == SurfaceKind::Cylinder;
-    if (cyl ? angle_deg(p.gauss.direction, d) > 10 : std::abs(p.gauss.direction.dot(d)) > kTangentialSin) continue;
+    if (cyl ? angle_deg(p.gauss.direction, d) > 10 : std::abs(p.gauss.direction.dot(d)) > std::sin(opt_.rules.tangential_deg * kRadPerDeg)) continue;
     const Eigen::Vector3d n = cyl ? canonical(p.gauss.direction) : (in_a ? p.gauss.direction : Eigen::Vector3d(-p.gauss.direction));
     std::size_t f = 0;
     for (; f < faces.size(); ++f)
@@ -258,7 +259,7 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
     if (w > 0) c /= w;
     std::size_t g = 0;
     for (; g < gs.size(); ++g)
-      if (gs[g].normal.dot(n) > std::cos(10 * kRadPerDeg)) break;  // facing the same way, not opposite
+      if (gs[g].normal.dot(n) > std::cos(opt_.rules.face_group_deg * kRadPerDeg)) break;  // facing the same way, not opposite
     if (g == gs.size()) {
       gs.push_back({n, c, 0});
       sum_n.push_back(Eigen::Vector3d::Zero());
@@ -275,7 +276,7 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
     total += gs[g].area;
   }
   // Slivers (see one_plane in read_pair) meet no face along a line that matters.
-  gs.erase(std::remove_if(gs.begin(), gs.end(), [&](const FaceGroup& g) { return g.area < kMinFaceShare * total; }), gs.end());
+  gs.erase(std::remove_if(gs.begin(), gs.end(), [&](const FaceGroup& g) { return g.area < opt_.rules.min_face_share * total; }), gs.end());
   return gs;
 }
 
@@ -285,7 +286,7 @@ double Extractor::keep_share_slide(const std::vector<Patch>& all, double signifi
     if (p.area < significant) continue;
     for (std::size_t k = 0; k < p.samples.size(); ++k) {
       total += p.samples.w[k];
-      if (std::abs(p.samples.n[k].dot(d)) <= kTangentialSin) keep += p.samples.w[k];
+      if (std::abs(p.samples.n[k].dot(d)) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg)) keep += p.samples.w[k];
     }
   }
   return total > 0 ? keep / total : 0;
@@ -298,7 +299,7 @@ double Extractor::keep_share_turn(const std::vector<Patch>& all, double signific
     for (std::size_t k = 0; k < p.samples.size(); ++k) {
       total += p.samples.w[k];
       const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
-      if (std::abs(p.samples.n[k].dot(v)) <= kTangentialSin * v.norm()) keep += p.samples.w[k];
+      if (std::abs(p.samples.n[k].dot(v)) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg) * v.norm()) keep += p.samples.w[k];
     }
   }
   return total > 0 ? keep / total : 0;
@@ -393,7 +394,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // A vertex of a shaft pokes into a bore's material by at most the bore's sagitta (the bore's chords stand
   // proud of its circle; the shaft's recede), so the larger of the two parts' sagittas is what chords explain;
   // and they explain only strips along the vertices, never most of a contact.
-  if (overlap > 0 && overlap >= kPressedShare * r.area && overlap < kPressedByChordsShare * r.area && allowance(A) + allowance(B) > 0) {
+  if (overlap > 0 && overlap >= opt_.rules.pressed_share * r.area && overlap < opt_.rules.pressed_by_chords_share * r.area && allowance(A) + allowance(B) > 0) {
     double deep = 0;
     for (const Contact* c : cs) {
       const double allow = std::max(allowance(c->a), allowance(c->b));
@@ -412,7 +413,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     }
     overlap = std::min(overlap, deep);
   }
-  if (overlap > 0 && overlap >= kPressedShare * r.area) {
+  if (overlap > 0 && overlap >= opt_.rules.pressed_share * r.area) {
     std::ostringstream why;
     why << "pressed together: " << overlap << " of the contact's " << r.area << " interferes by more than the tolerance";
     r.type = Outcome::Fixed;
@@ -423,7 +424,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   }
 
   // Surface kind of the contact: what its significant patches are.
-  const double significant = 0.02 * r.area;
+  const double significant = opt_.rules.significant_share * r.area;
   std::set<std::string> kinds;
   std::vector<const Patch*> cyl, planes;
   for (const auto& p : all) {
@@ -437,14 +438,14 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
 
   // One plane (all plane patches parallel: a face, or the two cheeks of a bracket) and how much of the
   // contact it is.
-  // Slivers (a chamfer's edge grazing a face: under kMinFaceShare of the plane area) do not turn one face
+  // Slivers (a chamfer's edge grazing a face: under opt_.rules.min_face_share of the plane area) do not turn one face
   // into faces in several directions.
   bool one_plane = !planes.empty();
   double plane_area = 0;
   for (const Patch* p : planes) plane_area += p->area;
   const Patch* biggest = planes.empty() ? nullptr : *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
   for (const Patch* p : planes)
-    if (p->area >= kMinFaceShare * plane_area) one_plane &= angle_deg(p->gauss.direction, biggest->gauss.direction) < 10;
+    if (p->area >= opt_.rules.min_face_share * plane_area) one_plane &= angle_deg(p->gauss.direction, biggest->gauss.direction) < opt_.rules.face_group_deg;
   // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
   // beside it gives the axis as the line through both centres.
   auto read_rings = [&](const std::vector<RingFit>& rs) {
@@ -483,14 +484,14 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   if (!planes.empty()) {
     const Patch* big = *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
     for (const Patch* p : planes)
-      if (angle_deg(p->gauss.direction, big->gauss.direction) < 10) main_planes.push_back(p), main_area += p->area;
+      if (angle_deg(p->gauss.direction, big->gauss.direction) < opt_.rules.face_group_deg) main_planes.push_back(p), main_area += p->area;
   }
   for (const auto& p : all)
     if (p.area >= significant) all_area += p.area;
   // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
   // collars); short walls over part of the arc (bosses in non-round holes) do not.
-  const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [](const Patch* p) { return p->gauss.arc_deg >= 240; });
-  if (!main_planes.empty() && !full_wall && (!cyl.empty() || !one_plane) && main_area >= 0.75 * all_area) {
+  const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [&](const Patch* p) { return p->gauss.arc_deg >= opt_.rules.rim_arc_deg; });
+  if (!main_planes.empty() && !full_wall && (!cyl.empty() || !one_plane) && main_area >= opt_.rules.flat_share * all_area) {
     const auto rs = rings(main_planes);
     if (!rs.empty()) {
       read_rings(rs);
@@ -521,7 +522,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         for (std::size_t k = 0; k < s.size(); ++k) {
           const Eigen::Vector3d v = s.p[k] - f.point;
           const Eigen::Vector3d radial = v - v.dot(f.direction) * f.direction;
-          if (radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= kRadialCos) {
+          if (radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= opt_.rules.radial_cos) {
             on.p.push_back(s.p[k]);
             on.n.push_back(s.n[k]);
             on.w.push_back(s.w[k]);
@@ -599,7 +600,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     tr.blocked = pr.blocked;
     if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name, tr.at = pr.at;
     tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
-    tr.verdict = tr.blocked ? "blocked" : (tr.keeps < kKeepShare ? "lifts off" : "free");
+    tr.verdict = tr.blocked ? "blocked" : (tr.keeps < opt_.rules.keep_share ? "lifts off" : "free");
     r.trials.push_back(tr);
     return r.trials.back();
   };
@@ -691,7 +692,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       for (std::size_t i = 0; i < groups.size(); ++i)
         for (std::size_t k = i + 1; k < groups.size(); ++k) {
           const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
-          if (c.norm() < std::sin(20 * kRadPerDeg)) continue;  // parallel faces meet nowhere
+          if (c.norm() < std::sin(opt_.rules.face_line_deg * kRadPerDeg)) continue;  // parallel faces meet nowhere
           const Eigen::Vector3d d = canonical(c.normalized());
           bool known = false;
           for (const auto& e : lines) known |= angle_deg(e, d) < 3;
@@ -706,7 +707,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         for (int sign : {+1, -1}) {
           ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, lines[li], step);
           bl[sign > 0 ? 0 : 1] = tr.blocked;
-          if (tr.blocked || tr.keeps < kKeepShare) continue;
+          if (tr.blocked || tr.keeps < opt_.rules.keep_share) continue;
           if (pulls_off(r.trials.back())) pulled = true;
           else joint = true;
         }

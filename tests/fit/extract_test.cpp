@@ -243,6 +243,27 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
               worst_deg, worst_offset, worst_slide, worst_turn * 180 / std::numbers::pi);
 }
 
+// The rules' thresholds are options: with no circle long enough to be a rim, the servo's flat horn ring
+// gives no ring cue.
+TEST(Extract, ReadingRulesAreOptions) {
+  kx::synth::Options o;
+  o.seed = 1;
+  const auto s = kx::synth::make("servo", o);
+  kx::fit::ExtractOptions opt;
+  opt.backend = kx::gpu::Backend::Cpu;
+  opt.limits = false;
+  auto ring_cues = [](const kx::Model& m) {
+    int n = 0;
+    for (const auto& j : m.joints) n += j.axis_cue == "ring" || j.axis_cue == "two_rings";
+    return n;
+  };
+  const auto given = kx::fit::extract(s.assembly, opt);
+  EXPECT_EQ(ring_cues(given.model), 1) << kx::joint_table(given.model);
+  opt.rules.rim_arc_deg = 361;
+  const auto none = kx::fit::extract(s.assembly, opt);
+  EXPECT_EQ(ring_cues(none.model), 0) << kx::joint_table(none.model);
+}
+
 // A link at its stop turns one way only: the joint stays revolute, with its limit at 0 on the blocked side.
 TEST(Extract, LinkAtItsStopHasAOneSidedLimit) {
   kx::synth::Options o;

@@ -21,6 +21,27 @@
 
 namespace kx::fit {
 
+/// The thresholds of the rules that read a contact (README, "How a joint is read"), as the README states
+/// them. Shares are of area unless said otherwise; angles in degrees.
+struct ReadingRules {
+  double significant_share = 0.02;  ///< patches under this share of a contact's area are left out of its reading
+  double radial_cos = 0.94;         ///< a sample faces straight away from an axis within this cosine (about 20 degrees)
+  double tangential_deg = 15;       ///< a sample slides on itself where its normal is within this of square to the motion
+  double keep_share = 0.2;          ///< a free motion keeps the contact where this share of it slides on itself
+  double pressed_share = 0.25;      ///< a contact this much interference (faces passed by more than the tolerance) is a press fit
+  double pressed_by_chords_share = 0.6;  ///< on coarse curved surfaces, less interference than this is looked at again deeper down
+  double flat_share = 0.75;         ///< a contact this much one plane is read for flat rings
+  double rim_arc_deg = 240;         ///< a circle over this much of a turn is a rim (a cylinder patch over it, a full wall)
+  double circle_arc_deg = 150;      ///< outline circles over less than this are not kept
+  double rim_inside_share = 0.9;    ///< a circle with this share of its face inside it bounds the face from outside
+  double ring_centring = 0.15;      ///< a face around a circle bears on it with its centroid within this share of its reach of the axis
+  double face_group_deg = 10;       ///< plane patches facing the same way within this are one face group
+  double min_face_share = 0.05;     ///< face groups under this share of the contact's plane area are slivers
+  double face_line_deg = 20;        ///< two face groups meet on a line where they face more than this apart
+  double revolved_share = 0.9;      ///< a body of revolution has this share of its surface's normals in planes through its axis
+  double revolved_deg = 31;         ///< ... within this angle (a hexagon's flats stray 30 degrees)
+};
+
 struct ExtractOptions {
   double tolerance = 0;                 ///< contact tolerance, model units; <= 0: CLI.md's default
   std::vector<std::string> base;        ///< parts that stay put (fixed to the ground and to each other)
@@ -34,6 +55,7 @@ struct ExtractOptions {
   /// Every trial motion's deepest point, free ones included (ExtractResult::Trial::depth), as `kinex
   /// explain` shows them; without it a free trial's depth is not looked up (it is 0), which saves time.
   bool trial_depths = false;
+  ReadingRules rules;                   ///< the reading rules' thresholds
 };
 
 struct ExtractResult {
