@@ -241,6 +241,8 @@ class Extractor {
 
   // A part's extent along d.
   double part_extent(int part, const Eigen::Vector3d& d);
+  // The part's surface samples' least and greatest x . d.
+  std::pair<double, double> part_range(int part, const Eigen::Vector3d& d);
 
   // The blocked trials in words: how deep each went, into which part.
   static std::string deepest(const std::vector<ExtractResult::Trial>& trials);

@@ -158,11 +158,10 @@ void Extractor::fasten_stacks() {
     if (used.count(s) || base_.count(s)) continue;
     // The shaft: a body of revolution with a convex cylinder contact about its axis.
     const Revolved* found = nullptr;
-    double lo = INFINITY, hi = -INFINITY;
-    const auto surface = all_samples(s);
+    double lo = INFINITY, hi = -INFINITY;  // the shaft's extent along its axis, from the axis point
     for (const Revolved& r : revolved(s)) {
-      lo = INFINITY, hi = -INFINITY;
-      for (const auto& x : surface->p) lo = std::min(lo, (x - r.point).dot(r.direction)), hi = std::max(hi, (x - r.point).dot(r.direction));
+      std::tie(lo, hi) = part_range(s, r.direction);
+      lo -= r.point.dot(r.direction), hi -= r.point.dot(r.direction);
       bool shaft = false;
       for (const Contact* c : of_part[s]) shaft |= coaxial_side(s, *c, r.point, r.direction, lo, hi).shaft > 0;
       if (shaft) {
@@ -214,26 +213,21 @@ void Extractor::fasten_stacks() {
     // one side and threaded (the shaft in a bore of one of them). A part that a ring only lies under is
     // free to lift off (an arm on a horn whose screw sits in the arm's opening).
     {
-      std::map<int, int> group;
-      for (const auto& [o, e] : clamped) group[o] = o;
-      auto root = [&](int x) {
-        while (group[x] != x) x = group[x];
-        return x;
-      };
+      UnionFind group(info_.size());
       for (const auto& [o, e] : clamped)
         for (const Contact* c : of_part[o]) {
           const int other = c->a == o ? c->b : c->a;
-          if (clamped.count(other)) group[root(o)] = root(other);
+          if (clamped.count(other)) group.unite(o, other);
         }
       std::map<int, std::array<bool, 3>> side;  // pressed looking +d, looking -d, threaded
       for (const auto& [o, e] : clamped) {
-        auto& f = side[root(o)];
+        auto& f = side[group.find(o)];
         f[0] = f[0] || e.axial_pos > 0;
         f[1] = f[1] || e.axial_neg > 0;
         f[2] = f[2] || e.shaft > 0;
       }
       for (auto it = clamped.begin(); it != clamped.end();) {
-        const auto& f = side[root(it->first)];
+        const auto& f = side[group.find(it->first)];
         it = (f[0] && f[1]) || ((f[0] || f[1]) && f[2]) ? std::next(it) : clamped.erase(it);
       }
     }
@@ -254,8 +248,8 @@ void Extractor::fasten_stacks() {
       for (const Contact* c : of_part[s]) only &= (c->a == s ? c->b : c->a) == o;
       // Its tip ends inside the part (a blind hole): a shaft that comes out on the far side has something
       // to carry there and may be meant to turn.
-      double olo = INFINITY, ohi = -INFINITY;
-      for (const auto& x : all_samples(o)->p) olo = std::min(olo, (x - rs.point).dot(rs.direction)), ohi = std::max(ohi, (x - rs.point).dot(rs.direction));
+      auto [olo, ohi] = part_range(o, rs.direction);
+      olo -= rs.point.dot(rs.direction), ohi -= rs.point.dot(rs.direction);
       const bool blind = pos ? lo > olo + tol_ : hi < ohi - tol_;
       lone = only && blind && e.shaft > 0 && volume_[static_cast<std::size_t>(o)] > volume_[static_cast<std::size_t>(s)];
     }

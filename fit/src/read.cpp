@@ -330,10 +330,15 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
   return pr;
 }
 
-double Extractor::part_extent(int part, const Eigen::Vector3d& d) {
+std::pair<double, double> Extractor::part_range(int part, const Eigen::Vector3d& d) {
   double lo = INFINITY, hi = -INFINITY;
   const auto held = all_samples(part);
   for (const auto& x : held->p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+  return {lo, hi};
+}
+
+double Extractor::part_extent(int part, const Eigen::Vector3d& d) {
+  const auto [lo, hi] = part_range(part, d);
   return hi > lo ? hi - lo : 0.0;
 }
 
