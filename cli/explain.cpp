@@ -268,7 +268,8 @@ int run_explain(const ExplainArgs& a) {
         if (t.at) o << " at " << fmt_vec(*t.at);
         if (t.allowance > 0) o << " (of which " << fmt("%.3g", t.allowance) << " is the tessellations' chordal error)";
       } else
-        o << " (deepest " << fmt("%.3g", t.depth) << ", " << fmt("%.0f", 100 * t.keeps) << " % of the contact slides on itself)";
+        o << " (deepest " << fmt("%.3g", t.depth) << (t.at ? " at " + fmt_vec(*t.at) : std::string()) << ", " << fmt("%.0f", 100 * t.keeps)
+          << " % of the contact slides on itself)";
       if (t.travel) o << ", contact ends after " << fmt("%.4g", *t.travel);
       o << "\n";
     }

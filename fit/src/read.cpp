@@ -603,7 +603,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     tr.depth = pr.depth;
     tr.allowance = pr.allowance;
     tr.blocked = pr.blocked;
-    if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name, tr.at = pr.at;
+    if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
+    if (pr.depth > 0) tr.at = pr.at;  // the deepest point, blocked or not (free ones where explain asks for depths)
     tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
     tr.verdict = tr.blocked ? "blocked" : (tr.keeps < opt_.rules.keep_share ? "lifts off" : "free");
     r.trials.push_back(tr);
