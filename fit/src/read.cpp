@@ -443,14 +443,20 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
 
   // One plane (all plane patches parallel: a face, or the two cheeks of a bracket) and how much of the
   // contact it is.
-  // Slivers (a chamfer's edge grazing a face: under opt_.rules.min_face_share of the plane area) do not turn one face
-  // into faces in several directions.
+  // Slivers (a chamfer's edge grazing a face: a direction whose patches hold under min_face_share of the
+  // plane area) do not turn one face into faces in several directions; a peg's four narrow sides in a slot
+  // do, together.
   bool one_plane = !planes.empty();
   double plane_area = 0;
   for (const Patch* p : planes) plane_area += p->area;
   const Patch* biggest = planes.empty() ? nullptr : *std::max_element(planes.begin(), planes.end(), [](auto x, auto y) { return x->area < y->area; });
-  for (const Patch* p : planes)
-    if (p->area >= opt_.rules.min_face_share * plane_area) one_plane &= angle_deg(p->gauss.direction, biggest->gauss.direction) < opt_.rules.face_group_deg;
+  for (const Patch* p : planes) {
+    if (angle_deg(p->gauss.direction, biggest->gauss.direction) < opt_.rules.face_group_deg) continue;
+    double along = 0;  // the area of the patches lying the way this one does
+    for (const Patch* q : planes)
+      if (angle_deg(q->gauss.direction, p->gauss.direction) < opt_.rules.face_group_deg) along += q->area;
+    one_plane &= along < opt_.rules.min_face_share * plane_area;
+  }
   // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
   // beside it gives the axis as the line through both centres.
   auto read_rings = [&](const std::vector<RingFit>& rs) {
