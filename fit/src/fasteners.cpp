@@ -46,7 +46,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
   const auto held = all_samples(part);
   const OrientedPoints& s = *held;
   const Eigen::Vector3d d = dir.normalized();
-  const double cos_rev = std::cos(opt_.rules.revolved_deg * kRadPerDeg);
+  const double cos_rev = std::cos(opt_.rules.revolved_deg * kRadPerDeg), sin_rev = std::sin(opt_.rules.revolved_deg * kRadPerDeg);
   double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (std::size_t k = 0; k < s.size(); ++k) {
@@ -59,7 +59,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
     // face, a countersunk head's cone, a rounded head): no share of it goes round the axis. Hex flats
     // stray from that by up to 30 degrees.
     const bool axial = std::abs(s.n[k].dot(d)) >= cos_rev;
-    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= std::sin(opt_.rules.revolved_deg * kRadPerDeg);
+    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= sin_rev;
     W += s.w[k];
     c += s.w[k] * s.p[k];
     if (axial || meridian) ok += s.w[k];
@@ -95,6 +95,7 @@ bool Extractor::named_as_fastener(const std::string& name) {
 }
 
 Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d, double shaft_lo, double shaft_hi) {
+  const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   Coaxial out;
   const auto& elems = c.a == p ? c.elems_a : c.elems_b;
   const std::vector<Patch> ps = patches(p, elems);
@@ -120,7 +121,7 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
       const double cr = pt.samples.n[k].dot(r.normalized());
       w += pt.samples.w[k];
       if (std::abs(cr) >= opt_.rules.radial_cos) radial += pt.samples.w[k];
-      if (std::abs(pt.samples.n[k].dot(d.cross(r.normalized()))) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg)) meridian += pt.samples.w[k];
+      if (std::abs(pt.samples.n[k].dot(d.cross(r.normalized()))) <= tangential) meridian += pt.samples.w[k];
       sign += pt.samples.w[k] * cr;
       ax += pt.samples.w[k] * pt.samples.n[k].dot(d);
       u += pt.samples.w[k] * v.dot(d);

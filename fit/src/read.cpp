@@ -281,25 +281,27 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
 }
 
 double Extractor::keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d) {
+  const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
   for (const Patch& p : all) {
     if (p.area < significant) continue;
     for (std::size_t k = 0; k < p.samples.size(); ++k) {
       total += p.samples.w[k];
-      if (std::abs(p.samples.n[k].dot(d)) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg)) keep += p.samples.w[k];
+      if (std::abs(p.samples.n[k].dot(d)) <= tangential) keep += p.samples.w[k];
     }
   }
   return total > 0 ? keep / total : 0;
 }
 
 double Extractor::keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+  const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
   for (const Patch& p : all) {
     if (p.area < significant) continue;
     for (std::size_t k = 0; k < p.samples.size(); ++k) {
       total += p.samples.w[k];
       const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
-      if (std::abs(p.samples.n[k].dot(v)) <= std::sin(opt_.rules.tangential_deg * kRadPerDeg) * v.norm()) keep += p.samples.w[k];
+      if (std::abs(p.samples.n[k].dot(v)) <= tangential * v.norm()) keep += p.samples.w[k];
     }
   }
   return total > 0 ? keep / total : 0;
