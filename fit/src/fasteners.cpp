@@ -97,8 +97,7 @@ bool Extractor::named_as_fastener(const std::string& name) {
 Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d, double shaft_lo, double shaft_hi) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   Coaxial out;
-  const auto& elems = c.a == p ? c.elems_a : c.elems_b;
-  const std::vector<Patch> ps = patches(p, elems);
+  const std::vector<Patch>& ps = contact_patches(c)[c.a == p ? 0 : 1];
   double total = 0;
   for (const Patch& pt : ps) total += pt.area;
   for (const Patch& pt : ps) {
@@ -260,19 +259,16 @@ void Extractor::fasten_stacks() {
     if (clamped.empty() && stack.size() >= 2 && (slender || named)) {
       // Touching nothing but its stack, or grazing another part with faces that neither press nor hold.
       bool only = true;
+      int ring = -1;
       for (const Contact* c : of_part[s]) {
         const int o = c->a == s ? c->b : c->a;
-        if (std::find(stack.begin(), stack.end(), o) != stack.end()) continue;
         const Coaxial cx = coaxial_side(s, *c, rs.point, rs.direction, lo, hi);
-        only &= cx.all && cx.axial_pos + cx.axial_neg + cx.shaft == 0;
+        if (std::find(stack.begin(), stack.end(), o) == stack.end()) only &= cx.all && cx.axial_pos + cx.axial_neg + cx.shaft == 0;
+        else if (ring < 0 && cx.all && cx.shaft > 0 && (cx.axial_pos > 0) != (cx.axial_neg > 0) &&
+                 volume_[static_cast<std::size_t>(o)] > volume_[static_cast<std::size_t>(s)])
+          ring = o;
       }
-      for (const Contact* c : of_part[s]) {
-        const int r = c->a == s ? c->b : c->a;
-        const Coaxial cx = coaxial_side(s, *c, rs.point, rs.direction, lo, hi);
-        if (only && into < 0 && cx.all && cx.shaft > 0 && (cx.axial_pos > 0) != (cx.axial_neg > 0) &&
-            volume_[static_cast<std::size_t>(r)] > volume_[static_cast<std::size_t>(s)])
-          into = r;
-      }
+      if (only) into = ring;
     }
     if (into >= 0) {
       std::ostringstream why;

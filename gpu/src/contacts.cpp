@@ -182,15 +182,16 @@ struct ContactEngine::Impl {
     b.poses.push_back(Eigen::Matrix<double, 3, 4>::Identity());
     for (std::size_t lo = 0; lo < b.idx.size(); lo += kClusterSamples) {
       const std::size_t hi = std::min(b.idx.size(), lo + kClusterSamples);
+      std::array<Eigen::Vector3d, kClusterSamples> x;
       Eigen::AlignedBox3d box;
-      for (std::size_t i = lo; i < hi; ++i) box.extend(sp->at(b.idx[i]));
+      for (std::size_t i = lo; i < hi; ++i) box.extend(x[i - lo] = sp->at(b.idx[i]));
       Baseline::Run run;
       run.c = box.center();
       run.depth0_min = INFINITY;
       run.dist0_min = INFINITY;
       run.u = -INFINITY;
       for (std::size_t i = lo; i < hi; ++i) {
-        run.r = std::max(run.r, (sp->at(b.idx[i]) - run.c).norm());
+        run.r = std::max(run.r, (x[i - lo] - run.c).norm());
         run.depth0_min = std::min(run.depth0_min, b.depth0[i]);
         run.dist0_min = std::min(run.dist0_min, b.dist0[i]);
         run.u = std::max(run.u, b.last_u[i]);
