@@ -23,7 +23,7 @@
 #include "kx/cloud/pcl_peer.h"
 #include "kx/fit/extract.h"
 #include "kx/fit/geometry.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 #include "kx/synth/synth.h"
 

@@ -10,9 +10,10 @@
 // the commands that reproduce them), and a one-line verdict against the acceptance targets. Progress
 // goes to stderr.
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 #include "kx/synth/synth.h"
 
@@ -170,7 +171,6 @@ void run_generated(const std::string& kind, std::uint64_t seed, const Options& o
     a = &read;
   }
   kx::fit::ExtractOptions eo;
-  eo.backend = kx::gpu::parse_backend(o.backend);
   const auto fail = [&](const std::string& w) { fails.push_back({kind, seed, w}); };
 
   ++st.runs;
@@ -178,7 +178,7 @@ void run_generated(const std::string& kind, std::uint64_t seed, const Options& o
   kx::fit::ExtractResult r;
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    r = kx::fit::extract(*a, eo);
+    r = kx::gpu::extract(*a, eo, kx::gpu::parse_backend(o.backend));
   } catch (const std::exception& e) {
     st.seconds += seconds_since(t0);
     st.missed += static_cast<long>(s.truth.joints.size());
@@ -313,14 +313,13 @@ void run_real(const RealCase& c, const fs::path& root, const Options& o, std::ve
   }
   ++sum.cases;
   kx::fit::ExtractOptions eo;
-  eo.backend = kx::gpu::parse_backend(o.backend);
   eo.tolerance = c.tolerance;
   kx::fit::ExtractResult r;
   double secs = 0;
   try {
     const kx::Assembly a = kx::read_assembly(dir.string());
     const auto t0 = std::chrono::steady_clock::now();
-    r = kx::fit::extract(a, eo);
+    r = kx::gpu::extract(a, eo, kx::gpu::parse_backend(o.backend));
     secs = seconds_since(t0);
   } catch (const std::exception& e) {
     sum.rows += static_cast<int>(c.expect.size());

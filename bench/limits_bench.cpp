@@ -10,6 +10,7 @@
 // way, until the collision rule blocks it (penetration deeper than the tolerance), and reports the last
 // free grid angle; its error and its queries are counted on the same joints.
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/fit/geometry.h"
 #include "kx/mesh/io.h"
 #include "kx/model/model.h"
@@ -89,13 +90,12 @@ int main(int argc, char** argv) {
       kx::synth::write_scene(s, dir.string());
       const kx::Assembly a = kx::read_assembly(dir.string(), {});
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::Backend::Cpu;
       auto t0 = std::chrono::steady_clock::now();
-      const kx::fit::ExtractResult r = kx::fit::extract(a, opt);
+      const kx::fit::ExtractResult r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
       const double with = secs_since(t0);
       opt.limits = false;
       t0 = std::chrono::steady_clock::now();
-      kx::fit::extract(a, opt);
+      kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
       row.seconds += with - secs_since(t0);
       std::map<std::string, int> queries;  // of the sweeps that ended at a limit, by joint and side
       for (const auto& sw : r.sweeps)
@@ -132,7 +132,7 @@ int main(int argc, char** argv) {
         }
         // The grid peer on turn limits (revolute joints): 0.4-degree steps from the pose as given.
         if (tj.type != kx::JointType::Revolute || !tj.limits) continue;
-        const auto g = kx::fit::mesh_geometry(a, kx::gpu::Backend::Cpu);
+        const auto g = kx::gpu::mesh_geometry(a, kx::gpu::Backend::Cpu);
         std::vector<int> moving, obstacles;
         for (int i = 0; i < g->part_count(); ++i) (g->part(i).name == tj.child ? moving : obstacles).push_back(i);
         g->set_reach(a.parts.empty() ? 1.0 : 2 * kx::bounds(a).diagonal());

@@ -18,6 +18,7 @@
 
 #include "kx/core/parallel.h"
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
 
@@ -142,10 +143,9 @@ int main(int argc, char** argv) {
     std::printf("| %zu | %zu | %.2f | %.2f | %.2f | %.2f / %.2f |", serial.parts.size(), triangles, t1, tn, t1 / tn, c1, cn);
     if (!read_only) {
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::parse_backend(backend);
       opt.tolerance = tolerance;
       const auto t0 = std::chrono::steady_clock::now();
-      const kx::fit::ExtractResult r = kx::fit::extract(parallel, opt);
+      const kx::fit::ExtractResult r = kx::gpu::extract(parallel, opt, kx::gpu::parse_backend(backend));
       const double te = seconds_since(t0);
       std::printf(" %.2f | %zu | %.3f |", te, r.model.joints.size(), tn / te);
       std::fprintf(stderr, "extraction backend: %s\n", r.backend.c_str());

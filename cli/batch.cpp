@@ -8,7 +8,7 @@
 #include "kx/fit/extract.h"
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 #include "kx/export/html.h"
 #include "kx/export/mjcf.h"
@@ -253,9 +253,7 @@ std::string base_name(const std::string& input) {
   std::string name = p.filename().string();
   if (name.empty() || name == "." || name == "..") name = comparable(p).filename().string();
   std::error_code ec;
-  std::string ext = p.extension().string();
-  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  if (!fs::is_directory(p, ec) && (is_mesh_file(p.string()) || is_step_file(p.string()) || ext == ".pcd") && !p.stem().empty())
+  if (!fs::is_directory(p, ec) && input::is_assembly_file(p.string()) && !p.stem().empty())
     name = p.stem().string();
   return safe_file_name(name);
 }
@@ -836,13 +834,12 @@ int run_worker(const WorkerArgs& w) {
   opt.tolerance = w.extract.tolerance;
   opt.base = w.extract.base;
   opt.keep_fasteners = w.extract.keep_fasteners;
-  opt.backend = backend;
   auto wants = [&](const char* f) { return std::find(formats.begin(), formats.end(), f) != formats.end(); };
   const bool meshes = wants("urdf") || wants("mjcf") || wants("sdf") || wants("html");
-  const Extracted ext = extract_input(w.input, w.extract.units, opt, meshes);
+  const Extracted ext = extract_input(w.input, {w.extract.units, w.extract.tolerance, backend, meshes}, opt);
   const auto t_write = Clock::now();
   const fit::ExtractResult& r = ext.result;
-  const Assembly& a = ext.mesh;
+  const Assembly& a = ext.mesh();
   const fs::path dir(w.dir);
   // The simulator formats first: they are the ones that can refuse a model; a JSON beside a missing one is
   // redone on resume. One robot tree for all of them.

@@ -123,9 +123,8 @@ int run_explain(const ExplainArgs& a) {
   opt.tolerance = a.tolerance;
   opt.base = a.base;
   opt.keep_fasteners = a.keep_fasteners;
-  opt.backend = gpu::parse_backend(a.backend);
   opt.trial_depths = true;  // the free trials' deepest points are part of what explain shows
-  const Extracted ext = extract_input(a.input, a.units, opt, false);
+  const Extracted ext = extract_input(a.input, {a.units, a.tolerance, gpu::parse_backend(a.backend), false}, opt);
   const fit::ExtractResult& r = ext.result;
   const Model& m = r.model;
   const std::set<std::string> pa = parts_named(m, a.a, a.input), pb = parts_named(m, a.b, a.input);

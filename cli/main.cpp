@@ -8,7 +8,7 @@
 #include "kx/gpu/contacts.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 #include "kx/synth/synth.h"
 #include "kx/export/html.h"
@@ -204,11 +204,10 @@ int cmd_extract(const ExtractArgs& x) {
   opt.tolerance = x.tolerance;
   opt.base = x.base;
   opt.keep_fasteners = x.keep_fasteners;
-  opt.backend = backend;
-  const kx::cli::Extracted ext = kx::cli::extract_input(x.input, x.units, opt, simulator);
+  const kx::cli::Extracted ext = kx::cli::extract_input(x.input, {x.units, x.tolerance, backend, simulator}, opt);
   const auto t_write = std::chrono::steady_clock::now();
   const kx::fit::ExtractResult& r = ext.result;
-  const kx::Assembly& a = ext.mesh;
+  const kx::Assembly& a = ext.mesh();
   if (simulator) {
     kx::ExportOptions eo;
     eo.density = x.density;

@@ -9,5 +9,3 @@ kx_add_library(cloud
   DEPS kx::mesh kx::fit Eigen3::Eigen
   PRIVATE_DEPS flann::flann_cpp pcl_common pcl_io pcl_search pcl_kdtree pcl_features
     pcl_sample_consensus pcl_segmentation)
-# The PLY body check is the mesh reader's (the same walk of the body against the header).
-target_include_directories(kx_cloud PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)

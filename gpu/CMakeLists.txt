@@ -12,7 +12,7 @@ add_custom_command(
   COMMENT "Embedding the OpenCL program")
 
 kx_add_library(gpu
-  SOURCES src/obbtree.cpp src/contacts.cpp src/penetration.cpp src/cpu_backend.cpp src/opencl_backend.cpp ${KX_CL_HEADER}
-  DEPS kx::mesh
+  SOURCES src/obbtree.cpp src/contacts.cpp src/penetration.cpp src/cpu_backend.cpp src/opencl_backend.cpp src/geometry.cpp ${KX_CL_HEADER}
+  DEPS kx::core kx::fit
   PRIVATE_DEPS OpenCL::OpenCL)
 target_include_directories(kx_gpu PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -14,7 +14,7 @@ set_target_properties(kx_step PROPERTIES PREFIX "lib" OUTPUT_NAME kx_step)
 kx_warnings(kx_step)
 
 kx_add_library(mesh
-  SOURCES src/mesh.cpp src/parse.cpp src/read.cpp src/check.cpp src/files.cpp src/step_reader.cpp
+  SOURCES src/stl.cpp src/obj.cpp src/ply_off.cpp src/openmesh.cpp src/formats.cpp src/read.cpp src/check.cpp src/step_reader.cpp
   DEPS kx::core Eigen3::Eigen
   PRIVATE_DEPS OpenMeshCore ${CMAKE_DL_LIBS})
 target_compile_definitions(kx_mesh PRIVATE KINEX_STEP_MODULE="$<TARGET_FILE:kx_step>")

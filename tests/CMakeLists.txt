@@ -46,11 +46,15 @@ target_link_libraries(fit_test PRIVATE kx::fit)
 
 # Extraction end to end (generated mechanisms, and the real assemblies where ../shared is present).
 kx_add_test(extract_test fit/extract_test.cpp)
-target_link_libraries(extract_test PRIVATE kx::fit)
+target_link_libraries(extract_test PRIVATE kx::fit kx::gpu)
 
 # Point clouds: PCD/PLY reading and its checks, sampling, normals.
 kx_add_test(cloud_test cloud/cloud_test.cpp)
 target_link_libraries(cloud_test PRIVATE kx::cloud kx::mesh)
+
+# Input dispatch: the mesh format registry and the input sources.
+kx_add_test(input_test input/input_test.cpp)
+target_link_libraries(input_test PRIVATE kx::input kx::cloud)
 
 # Extraction from point clouds end to end (library and command line).
 kx_add_test(cloud_extract_test cloud/cloud_extract_test.cpp)
@@ -85,7 +89,7 @@ add_dependencies(html_test kinex)
 # STEP input: assemblies written through OpenCASCADE's writer and read back (mesh/src/step.cpp), extracted.
 find_package(OpenCASCADE REQUIRED)
 kx_add_test(step_test mesh/step_test.cpp)
-target_link_libraries(step_test PRIVATE kx::fit TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo TKBRep TKGeomBase
+target_link_libraries(step_test PRIVATE kx::fit kx::gpu TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo TKBRep TKGeomBase
   TKG3d TKG2d TKMath TKernel)
 target_include_directories(step_test SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 add_dependencies(step_test kinex)

@@ -1,8 +1,7 @@
 #include "check.h"
 
+#include "kx/core/assembly.h"
 #include "kx/mesh/check.h"
-#include "kx/mesh/mesh.h"
-#include "parse.h"
 
 #include <algorithm>
 #include <charconv>
@@ -447,7 +446,7 @@ PlyKind scan_ply_header(std::string_view b) {
 }
 
 void check_ply_cloud(std::string_view bytes, const std::string& origin) {
-  kx::detail::check_ply_header(bytes, origin);
+  kx::check_ply(bytes, origin);
   std::size_t pos = 0, line_no = 0;
   while (pos < bytes.size()) {
     std::size_t e = bytes.find('\n', pos);

@@ -2,7 +2,7 @@
 // every triangle of an assembly (all parts together) and a segment test against it.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

@@ -4,7 +4,7 @@
 #include "kx/cloud/cloud.h"
 
 #include "check.h"
-#include "files.h"
+#include "kx/core/reading.h"
 #include "internal.h"
 #include "kx/mesh/check.h"
 #include "kx/mesh/io.h"
@@ -40,9 +40,6 @@ void quiet_pcl() {
 
 namespace {
 
-using kx::detail::lower_ext;
-using kx::detail::missing;
-void require_regular_file(const std::string& path) { kx::detail::require_regular_file(path, "a point-cloud file"); }
 
 // At most `limit` bytes from the start of a regular file ("" for anything else, never blocking).
 std::string read_prefix(const std::string& path, std::size_t limit) {
@@ -56,21 +53,7 @@ std::string read_prefix(const std::string& path, std::size_t limit) {
   return s;
 }
 
-std::string read_bytes(const std::string& path) {
-  require_regular_file(path);
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
-  std::string s;
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  if (!ec) s.reserve(static_cast<std::size_t>(size));
-  char chunk[1 << 16];
-  for (std::size_t got; (got = std::fread(chunk, 1, sizeof chunk, f)) > 0;) s.append(chunk, got);
-  const bool bad = std::ferror(f) != 0;
-  std::fclose(f);
-  if (bad) throw InputError(path + ": read error (" + std::strerror(errno) + ")");
-  return s;
-}
+std::string read_bytes(const std::string& path) { return kx::read_bytes(path, "a point-cloud file"); }
 
 // A PLY is a cloud when its header declares vertices and no faces.
 bool ply_is_cloud(const std::string& path) {

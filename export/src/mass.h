@@ -1,7 +1,7 @@
 // Mass properties of triangle meshes: volume integrals by the divergence theorem, convex hulls (qhull).
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

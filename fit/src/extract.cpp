@@ -418,14 +418,4 @@ ExtractResult extract(Geometry& g, const ExtractOptions& opt) {
   return detail::Extractor(g, opt).run();
 }
 
-ExtractResult extract(const Assembly& a, const ExtractOptions& opt) {
-  if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
-  const auto t0 = std::chrono::steady_clock::now();
-  const auto g = mesh_geometry(a, opt.backend);
-  const double trees = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ExtractResult r = detail::Extractor(*g, opt).run();
-  r.phases.insert(r.phases.begin(), {"trees", trees});
-  return r;
-}
-
 }  // namespace kx::fit

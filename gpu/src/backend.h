@@ -2,7 +2,7 @@
 // implementations (CPU, always built; OpenCL), both computing kx_pair_in_contact from trimath.h.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstdint>
 #include <memory>

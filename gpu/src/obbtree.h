@@ -1,7 +1,7 @@
 // Oriented-bounding-box tree over one part's triangles, built once and kept.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

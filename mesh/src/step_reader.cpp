@@ -7,7 +7,7 @@
 // through a pipe; a child that dies is a file OpenCASCADE could not read.
 #include "step.h"
 
-#include "files.h"
+#include "kx/core/reading.h"
 
 #include <algorithm>
 #include <chrono>

@@ -1,5 +1,6 @@
 // Joint extraction end to end: generated mechanisms against their truth, real assemblies against theirs.
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/mesh/io.h"
 #include "kx/synth/synth.h"
 #include "real_truth.h"
@@ -94,8 +95,7 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
       o.seed = seed;
       const auto s = kx::synth::make(kind, o);
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::Backend::Cpu;
-      const auto r = kx::fit::extract(s.assembly, opt);
+      const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
       ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
       EXPECT_EQ(r.model.links.size(), s.truth.links.size());
       EXPECT_EQ(r.model.roots, s.truth.roots);
@@ -140,8 +140,7 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
       o.seed = seed;
       const auto s = kx::synth::make(kind, o);
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::Backend::Cpu;
-      const auto r = kx::fit::extract(s.assembly, opt);
+      const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
       ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
       ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::joint_table(r.model);
       for (const auto& tl : s.truth.links) {
@@ -179,8 +178,7 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
       o.seed = seed;
       const auto s = kx::synth::make(kind, o);
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::Backend::Cpu;
-      const auto r = kx::fit::extract(s.assembly, opt);
+      const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
       ASSERT_EQ(r.model.links.size(), s.truth.links.size()) << kx::joint_table(r.model);
       for (const auto& tl : s.truth.links) {
         bool same = false;
@@ -233,7 +231,7 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
         EXPECT_TRUE(kinds_seen.count("fastener"));
         // --keep-fasteners reads the stacks as the geometry says: the nuts turn on their bolts.
         opt.keep_fasteners = true;
-        const auto kept = kx::fit::extract(s.assembly, opt);
+        const auto kept = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
         EXPECT_GT(kept.model.links.size(), 1u);
         EXPECT_FALSE(kept.model.joints.empty());
         for (const auto& e : kept.model.rigid) EXPECT_NE(e.kind, "fastener");
@@ -250,17 +248,16 @@ TEST(Extract, ReadingRulesAreOptions) {
   o.seed = 1;
   const auto s = kx::synth::make("servo", o);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
   opt.limits = false;
   auto ring_cues = [](const kx::Model& m) {
     int n = 0;
     for (const auto& j : m.joints) n += j.axis_cue == "ring" || j.axis_cue == "two_rings";
     return n;
   };
-  const auto given = kx::fit::extract(s.assembly, opt);
+  const auto given = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
   EXPECT_EQ(ring_cues(given.model), 1) << kx::joint_table(given.model);
   opt.rules.rim_arc_deg = 361;
-  const auto none = kx::fit::extract(s.assembly, opt);
+  const auto none = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
   EXPECT_EQ(ring_cues(none.model), 0) << kx::joint_table(none.model);
 }
 
@@ -270,8 +267,7 @@ TEST(Extract, LinkAtItsStopHasAOneSidedLimit) {
   o.seed = 2;
   const auto s = kx::synth::make("stop", o);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(s.assembly, opt);
+  const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
   ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
   const auto& j = r.model.joints[0];
   EXPECT_EQ(j.type, kx::JointType::Revolute);
@@ -295,8 +291,7 @@ TEST(Extract, SceneOfSeveralMechanisms) {
   o.seed = 4;
   const auto s = kx::synth::make("scene", o);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(s.assembly, opt);
+  const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
   EXPECT_EQ(r.model.roots, s.truth.roots);
   ASSERT_EQ(r.model.joints.size(), s.truth.joints.size()) << kx::joint_table(r.model);
   for (const auto& tj : s.truth.joints) {
@@ -313,13 +308,13 @@ TEST(Extract, IsolatedAndBaseErrors) {
   a.parts.push_back(kxt::cube("a"));
   a.parts.push_back(kxt::cube("b", 1.0, {5, 0, 0}));
   a.reports.resize(2);
-  const auto r = kx::fit::extract(a, {});
+  const auto r = kx::gpu::extract(a, {});
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"a", "b"}));
   EXPECT_TRUE(r.model.joints.empty());
   EXPECT_EQ(r.model.links.size(), 2u);
   kx::fit::ExtractOptions bad;
   bad.base = {"nosuch"};
-  EXPECT_THROW(kx::fit::extract(a, bad), kx::InputError);
+  EXPECT_THROW(kx::gpu::extract(a, bad), kx::InputError);
 }
 
 // ---- real assemblies in ../shared/data/real (skipped where absent) -----------------------------------
@@ -336,8 +331,7 @@ TEST(ExtractReal, FlatHingeZeroClearance) {
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(a, opt);
+  const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
   const auto& j = r.model.joints[0];
   EXPECT_EQ(j.type, kx::JointType::Revolute) << j.reason;
@@ -358,8 +352,7 @@ TEST(ExtractReal, FlatHingeWithClearanceReportsIsolatedLeaf) {
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(a, opt);
+  const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"hinge_female"}));
   // The pin touches only the male leaf: never merged. The bare geometry lets it turn, and slide until it
   // leaves the knuckles after its own length: that slide only pulls it out (MODEL.md, "Pulling off is no
@@ -369,7 +362,7 @@ TEST(ExtractReal, FlatHingeWithClearanceReportsIsolatedLeaf) {
   EXPECT_NE(r.model.joints[0].reason.find("only pulls it off"), std::string::npos) << r.model.joints[0].reason;
   // Past the 0.2 mm clearance the female leaf joins: one revolute joint between the leaves.
   opt.tolerance = 0.25;
-  const auto wide = kx::fit::extract(a, opt);
+  const auto wide = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   ASSERT_EQ(wide.model.joints.size(), 1u) << kx::joint_table(wide.model);
   EXPECT_EQ(wide.model.joints[0].type, kx::JointType::Revolute);
   EXPECT_LT(angle_deg(wide.model.joints[0].direction, {1, 0, 0}), 0.05);
@@ -381,8 +374,7 @@ TEST(ExtractReal, LinearBearingIsCylindricalOnTheRod) {
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(a, opt);
+  const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   const kx::ModelJoint* bearing = nullptr;
   for (const auto& j : r.model.joints)
     if (link_parts(r.model, j.child).count("lm8uu_bearing") || link_parts(r.model, j.parent).count("lm8uu_bearing")) bearing = &j;
@@ -402,7 +394,7 @@ TEST(ExtractReal, LinearBearingIsCylindricalOnTheRod) {
     }
   // Both supports as base: the rod is fixed to them and only the bearing moves.
   opt.base = {"sk8_bracket_zminus", "sk8_bracket_zplus"};
-  const auto based = kx::fit::extract(a, opt);
+  const auto based = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   ASSERT_EQ(based.model.joints.size(), 1u) << kx::joint_table(based.model);
   EXPECT_EQ(based.model.joints[0].type, kx::JointType::Cylindrical);
   EXPECT_EQ(link_parts(based.model, based.model.roots[0]),
@@ -413,16 +405,15 @@ TEST(ExtractReal, RailAndCarriageDoNotTouch) {
   const std::string dir = real("nop_mgn12_rail_carriage");
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir);
-  const auto r = kx::fit::extract(a, {});
+  const auto r = kx::gpu::extract(a, {});
   EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"carriage", "rail"}));
   EXPECT_TRUE(r.model.joints.empty());
   // Past the 0.2 mm clearance the carriage slides along the rail until it leaves either end: its centre at
   // x = 20, 34.7 mm long, on a rail from -75 to 75. The carriage's mesh has non-manifold edges; each sheet
   // meeting on them keeps its own orientation, so the rail's samples under it are not read as inside it.
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
   opt.tolerance = 0.25;
-  const auto at = kx::fit::extract(a, opt);
+  const auto at = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   ASSERT_EQ(at.model.joints.size(), 1u) << kx::joint_table(at.model);
   const auto& j = at.model.joints[0];
   EXPECT_EQ(j.type, kx::JointType::Prismatic) << j.reason;
@@ -442,8 +433,7 @@ TEST(ExtractReal, ArmJointsMatchTheUrdf) {
   if (dir.empty()) GTEST_SKIP() << "../shared absent";
   const auto a = kx::read_assembly(dir, {"m"});
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(a, opt);
+  const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   struct Truth { const char* parent; const char* child; const char* type; Eigen::Vector3d axis, point; };
   const Truth truth[] = {
       {"base_link__wx250s_1_base", "shoulder_link__wx250s_2_shoulder", "revolute", {0, 0, 1}, {0, 0, 0.072}},
@@ -614,8 +604,7 @@ TEST(Extract, SunkPartIsReportedNotGuessed) {
   a.parts.push_back(kxt::cube("apart", 10.0, {100.0, 0.0, 0.0}));
   a.reports.resize(3);
   kx::fit::ExtractOptions opt;
-  opt.backend = kx::gpu::Backend::Cpu;
-  const auto r = kx::fit::extract(a, opt);
+  const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
   EXPECT_TRUE(r.model.joints.empty());
   EXPECT_EQ(r.model.isolated, std::vector<std::string>{"apart"});
   ASSERT_EQ(r.model.unresolved.size(), 1u) << kx::joint_table(r.model);

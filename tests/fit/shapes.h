@@ -2,7 +2,7 @@
 // surface, flat facets), built in a local frame and placed in a random rigid pose.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Geometry>
 

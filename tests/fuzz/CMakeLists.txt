@@ -1,4 +1,4 @@
-# libFuzzer targets: the byte-level parsers (mesh/src/parse.h, cloud/src/check.h), the part check (check_part) and the
+# libFuzzer targets: the byte-level parsers (mesh/src/parse.h: stl.cpp, obj.cpp, ply_off.cpp; cloud/src/check.h), the part check (check_part) and the
 # STEP reader (mesh/src/step.h), each
 # built with -fsanitize=fuzzer,address,undefined. The mesh sources they reach are compiled here with the
 # same instrumentation; OpenMesh (not instrumented) is kept out. Configure with CC=clang CXX=clang++.
@@ -8,7 +8,8 @@ endif()
 
 set(KX_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 
-add_library(kx_fuzz_mesh STATIC ${PROJECT_SOURCE_DIR}/mesh/src/parse.cpp ${PROJECT_SOURCE_DIR}/mesh/src/check.cpp)
+add_library(kx_fuzz_mesh STATIC ${PROJECT_SOURCE_DIR}/mesh/src/stl.cpp ${PROJECT_SOURCE_DIR}/mesh/src/obj.cpp
+  ${PROJECT_SOURCE_DIR}/mesh/src/ply_off.cpp ${PROJECT_SOURCE_DIR}/mesh/src/check.cpp ${PROJECT_SOURCE_DIR}/core/src/reading.cpp)
 target_include_directories(kx_fuzz_mesh PUBLIC ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
 target_link_libraries(kx_fuzz_mesh PUBLIC Eigen3::Eigen)
 target_compile_options(kx_fuzz_mesh PUBLIC ${KX_SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
@@ -32,7 +33,7 @@ endforeach()
 # The STEP reader (mesh/src/step.cpp) on OpenCASCADE, which is not instrumented: kinex's side is.
 find_package(OpenCASCADE REQUIRED)
 add_library(kx_fuzz_step STATIC ${PROJECT_SOURCE_DIR}/mesh/src/step.cpp ${PROJECT_SOURCE_DIR}/mesh/src/step_reader.cpp
-  ${PROJECT_SOURCE_DIR}/mesh/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/parallel.cpp)
+  ${PROJECT_SOURCE_DIR}/core/src/reading.cpp ${PROJECT_SOURCE_DIR}/core/src/files.cpp ${PROJECT_SOURCE_DIR}/core/src/parallel.cpp)
 target_include_directories(kx_fuzz_step PUBLIC ${PROJECT_SOURCE_DIR}/core/include ${PROJECT_SOURCE_DIR}/mesh/include ${PROJECT_SOURCE_DIR}/mesh/src)
 target_include_directories(kx_fuzz_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 find_package(Threads REQUIRED)

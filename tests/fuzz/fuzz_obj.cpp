@@ -2,7 +2,7 @@
 // InputError; nothing else.
 #include "parse.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstddef>
 #include <cstdint>

@@ -2,7 +2,7 @@
 // accept or throw InputError, in bounded time and memory; nothing else.
 #include "check.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstddef>
 #include <cstdint>

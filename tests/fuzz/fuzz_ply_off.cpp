@@ -2,7 +2,7 @@
 // InputError, in bounded time and memory; nothing else.
 #include "parse.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstddef>
 #include <cstdint>

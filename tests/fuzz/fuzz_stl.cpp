@@ -1,7 +1,7 @@
 // parse_stl on arbitrary bytes: it returns a consistent soup or throws InputError; nothing else.
 #include "parse.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstddef>
 #include <cstdint>

@@ -4,6 +4,7 @@
 // the exact B-rep axes.
 #include "kx/core/files.h"
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/mesh/io.h"
 #include "kx/model/model.h"
 #include "step_write.h"
@@ -234,9 +235,8 @@ TEST(Step, MechanismsReadBackWithExactBrepAxes) {
       const kx::Assembly a = read(f);
       ASSERT_EQ(a.parts.size(), 2u);
       kx::fit::ExtractOptions opt;
-      opt.backend = kx::gpu::Backend::Cpu;
       opt.limits = false;
-      const auto r = kx::fit::extract(a, opt);
+      const auto r = kx::gpu::extract(a, opt, kx::gpu::Backend::Cpu);
       ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
       const kx::ModelJoint& j = r.model.joints[0];
       EXPECT_EQ(j.type, c.type) << j.reason;
@@ -259,7 +259,7 @@ TEST(Step, MechanismsReadBackWithExactBrepAxes) {
       // The same tessellation without its faces: the mesh fit alone, as a mesh file would give it.
       kx::Assembly bare = a;
       for (auto& p : bare.parts) p.face_of_triangle.clear(), p.brep_faces.clear();
-      const auto m = kx::fit::extract(bare, opt);
+      const auto m = kx::gpu::extract(bare, opt, kx::gpu::Backend::Cpu);
       ASSERT_EQ(m.model.joints.size(), 1u) << kx::joint_table(m.model);
       const kx::ModelJoint& mj = m.model.joints[0];
       EXPECT_EQ(mj.type, c.type);

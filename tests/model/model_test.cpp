@@ -1,6 +1,6 @@
 // The kinetic-model document: serialisation round trip and atomic writes.
 #include "kx/model/model.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "testutil.h"
 
 #include <gtest/gtest.h>

@@ -14,8 +14,9 @@
 #pragma once
 
 #include "kx/fit/extract.h"
+#include "kx/gpu/geometry.h"
 #include "kx/mesh/io.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 
 #include <nlohmann/json.hpp>
@@ -468,10 +469,9 @@ inline Outcome run(const RealInput& in, kx::gpu::Backend backend = kx::gpu::Back
     o.truth = read_truth(in.truth, a);
     o.notes = o.truth.notes;
     kx::fit::ExtractOptions opt;
-    opt.backend = backend;
     if (!spec.isolated_at_default.empty()) {
       const auto t0 = std::chrono::steady_clock::now();
-      const auto d = kx::fit::extract(a, opt);
+      const auto d = kx::gpu::extract(a, opt, backend);
       o.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const PartSet iso(d.model.isolated.begin(), d.model.isolated.end());
       for (const auto& p : spec.isolated_at_default)
@@ -480,7 +480,7 @@ inline Outcome run(const RealInput& in, kx::gpu::Backend backend = kx::gpu::Back
     opt.tolerance = spec.tolerance;
     opt.base = spec.base;
     const auto t0 = std::chrono::steady_clock::now();
-    o.result = kx::fit::extract(a, opt);
+    o.result = kx::gpu::extract(a, opt, backend);
     o.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const auto not_isolated = o.score.not_isolated;
     o.score = score(o.result.model, o.truth);

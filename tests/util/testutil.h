@@ -1,7 +1,7 @@
 // Helpers shared by the test executables.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <filesystem>
 #include <string>

@@ -3,7 +3,7 @@
 // No PCL type crosses this boundary: a cloud part is a position array and a normal array.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

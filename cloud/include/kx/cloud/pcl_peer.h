@@ -2,7 +2,7 @@
 // cylinder by pcl::SACSegmentationFromNormals. No PCL type crosses this boundary.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

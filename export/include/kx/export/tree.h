@@ -8,7 +8,7 @@
 
 #include "kx/core/files.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 
 #include <Eigen/Core>

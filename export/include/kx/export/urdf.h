@@ -4,7 +4,7 @@
 #include "kx/core/files.h"
 #include "kx/export/tree.h"
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 
 #include <string>

@@ -6,7 +6,7 @@
 // ok = false and a reason.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

@@ -8,8 +8,6 @@
 #pragma once
 
 #include "kx/fit/geometry.h"
-#include "kx/gpu/contacts.h"
-#include "kx/mesh/mesh.h"
 #include "kx/model/model.h"
 #include "kx/model/table.h"
 
@@ -45,7 +43,6 @@ struct ReadingRules {
 struct ExtractOptions {
   double tolerance = 0;                 ///< contact tolerance, model units; <= 0: CLI.md's default
   std::vector<std::string> base;        ///< parts that stay put (fixed to the ground and to each other)
-  gpu::Backend backend = gpu::Backend::Auto;
   double step_tolerances = 4;           ///< trial-motion step, in tolerances (must exceed 1)
   double patch_angle_deg = 25;          ///< adjacent contact triangles further apart than this start a new patch
   double coaxial_deg = 3;               ///< cylinder patches within this angle are one axis (one shaft, two lugs)
@@ -111,9 +108,8 @@ struct ExtractResult {
   std::vector<std::string> warnings;    ///< one line each, for stderr
 };
 
-/// The kinetic model of an assembly. Throws InputError when a --base part does not exist.
-ExtractResult extract(const Assembly& a, const ExtractOptions& opt = {});
-/// The same through any geometry (a mesh's, a point cloud's); opt.backend is the geometry's business.
+/// The kinetic model of an assembly, read through its geometry (a mesh's: gpu::extract; a point cloud's:
+/// cloud::cloud_geometry). Throws InputError when a --base part does not exist.
 ExtractResult extract(Geometry& g, const ExtractOptions& opt = {});
 
 }  // namespace kx::fit

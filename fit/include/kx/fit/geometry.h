@@ -9,8 +9,7 @@
 #pragma once
 
 #include "kx/fit/axis.h"
-#include "kx/gpu/contacts.h"
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 
@@ -104,8 +103,5 @@ class Geometry {
     return {};
   }
 };
-
-/// A mesh assembly's geometry: OBB trees and the contact kernels of gpu/. The assembly must outlive it.
-std::unique_ptr<Geometry> mesh_geometry(const Assembly& a, gpu::Backend backend);
 
 }  // namespace kx::fit

@@ -6,7 +6,7 @@
 // surfaces count as contact.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Core>
 

@@ -1,9 +1,10 @@
 // Input checks on one part: what is an error, what is a warning, what is repaired.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace kx {
@@ -20,6 +21,11 @@ inline constexpr double kMaxCoordinate = 1e9;
 ///   and outward (positive volume) on every closed component;
 /// - warnings (appended, one line each): open, non-manifold, re-oriented, dropped triangles.
 MeshReport check_part(Part& part, std::vector<std::string>& warnings);
+
+/// Checks a PLY file's bytes as the mesh reader does before OpenMesh reads them: the header, counts the
+/// file's size can hold, the body against the header. Throws InputError naming `origin` and the problem.
+/// The point-cloud reader checks its PLY files with it too.
+void check_ply(std::string_view bytes, const std::string& origin);
 
 /// Throws InputError if two parts share a name.
 void check_unique_names(const std::vector<Part>& parts);

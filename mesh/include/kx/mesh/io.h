@@ -1,7 +1,7 @@
 // Reading assemblies and writing meshes.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <cstddef>
 #include <string>
@@ -54,10 +54,30 @@ Part read_mesh_file(const std::string& path);
 /// Writes binary STL (float32), atomically. Throws InputError on I/O failure.
 void write_stl(const std::string& path, const Vertices& V, const Faces& F, const std::string& header = "kinex");
 
-/// True for the extensions read_assembly takes as mesh parts (.stl .obj .ply .off, any case).
+/// One mesh input format as the registry lists it (mesh/src/formats.cpp: a new format is a reader in a
+/// file of its own and one entry there). Exactly one of the two readers is set. Parts come back unchecked.
+struct MeshFormat {
+  std::string name;                     ///< "STL", "STEP"
+  std::vector<std::string> extensions;  ///< lower case, with the dot; matched in any case
+  /// A part file (one part per file in a folder): its objects, one for most formats, one per `o`/`g`
+  /// group for OBJ, named where the file names them (else empty: the caller names them after the file).
+  std::vector<Part> (*objects)(const std::string& path) = nullptr;
+  /// A whole-assembly file (STEP): every part, in the file's own unit, and its tree (may be null).
+  Assembly (*assembly)(const std::string& path, const ReadOptions& opt, StepTree* tree) = nullptr;
+};
+
+/// Every mesh format kinex reads, in the order messages list them.
+const std::vector<MeshFormat>& mesh_formats();
+/// The format of a file, by its extension (any case); null when none reads it.
+const MeshFormat* mesh_format(const std::string& path);
+/// The formats' extensions as messages list them (".stl, .obj, .ply or .off"): the part files' only, or
+/// all; `last_joint` between the last two (" or ", ", ").
+std::string mesh_extensions(bool part_files_only, const std::string& last_joint = " or ");
+
+/// True for the extensions read_assembly takes as part files in a folder (.stl .obj .ply .off, any case).
 bool is_mesh_file(const std::string& path);
 
-/// True for the extensions read as STEP assemblies (.step .stp, any case).
+/// True for the extensions read as whole assemblies (STEP: .step .stp, any case).
 bool is_step_file(const std::string& path);
 
 }  // namespace kx

@@ -5,7 +5,7 @@
 // segment counts and phases), with vertices on every sharp edge, as CAD exporters write them.
 #pragma once
 
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 #include "kx/model/model.h"
 
 #include <cstdint>

@@ -1,15 +1,18 @@
-// File checks shared by the readers (files.h): no OpenMesh or OpenCASCADE here, so the fuzzers link it alone.
-#include "files.h"
+// The file checks every reader shares (reading.h): no OpenMesh or OpenCASCADE here, so the fuzzers link it alone.
+#include "kx/core/reading.h"
 
 #include "kx/core/errors.h"
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <system_error>
 
 namespace fs = std::filesystem;
 
-namespace kx::detail {
+namespace kx {
 
 std::string lower_ext(const fs::path& p) {
   std::string e = p.extension().string();
@@ -34,4 +37,20 @@ void require_regular_file(const std::string& path, const std::string& kind) {
   if (!fs::is_regular_file(st)) throw InputError(path + ": not a regular file (a pipe, socket or device)");
 }
 
-}  // namespace kx::detail
+std::string read_bytes(const std::string& path, const std::string& kind) {
+  require_regular_file(path, kind);
+  std::error_code ec;
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError(path + ": cannot open for reading (" + std::strerror(errno) + ")");
+  std::string s;
+  char chunk[1 << 16];
+  const auto size = fs::file_size(path, ec);
+  if (!ec) s.reserve(static_cast<std::size_t>(size));
+  for (std::size_t got; (got = std::fread(chunk, 1, sizeof chunk, f)) > 0;) s.append(chunk, got);
+  const bool bad = std::ferror(f) != 0;
+  std::fclose(f);
+  if (bad) throw InputError(path + ": read error (" + std::strerror(errno) + ")");
+  return s;
+}
+
+}  // namespace kx

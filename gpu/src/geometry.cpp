@@ -1,15 +1,20 @@
-// The mesh side of Geometry: contact triangles, OBB trees and the contact kernels of gpu/.
-#include "kx/fit/geometry.h"
+// The mesh side of fit::Geometry: contact triangles, OBB trees and the contact kernels.
+#include "kx/gpu/geometry.h"
+
+#include "kx/fit/axis.h"
 
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <chrono>
 #include <iterator>
 #include <map>
 #include <set>
 
-namespace kx::fit {
+namespace kx::gpu {
 namespace {
+
+using namespace kx::fit;
 
 // How deep faces may have passed each other, in tolerances, and still be read as pressed together
 // rather than as a part sunk into another (0.4 mm at a 0.02 mm tolerance).
@@ -17,7 +22,7 @@ constexpr double kPressDepth = 20;
 
 class MeshGeometry final : public Geometry {
  public:
-  MeshGeometry(const Assembly& a, gpu::Backend backend) : a_(a), engine_(a, backend) {
+  MeshGeometry(const Assembly& a, Backend backend) : a_(a), engine_(a, backend) {
     for (const Part& p : a.parts) volume_.push_back(std::abs(signed_volume(p.V, p.F)));
   }
 
@@ -201,14 +206,24 @@ class MeshGeometry final : public Geometry {
     return b;
   }
   const Assembly& a_;
-  gpu::ContactEngine engine_;
+  ContactEngine engine_;
   std::vector<double> volume_;
 };
 
 }  // namespace
 
-std::unique_ptr<Geometry> mesh_geometry(const Assembly& a, gpu::Backend backend) {
+std::unique_ptr<fit::Geometry> mesh_geometry(const Assembly& a, Backend backend) {
   return std::make_unique<MeshGeometry>(a, backend);
 }
 
-}  // namespace kx::fit
+fit::ExtractResult extract(const Assembly& a, const fit::ExtractOptions& opt, Backend backend) {
+  if (opt.step_tolerances <= 1) throw UsageError("trial-motion step must exceed the tolerance");
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto g = mesh_geometry(a, backend);
+  const double trees = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fit::ExtractResult r = fit::extract(*g, opt);
+  r.phases.insert(r.phases.begin(), {"trees", trees});
+  return r;
+}
+
+}  // namespace kx::gpu

@@ -1,4 +1,4 @@
-#include "kx/mesh/mesh.h"
+#include "kx/core/assembly.h"
 
 #include <Eigen/Geometry>
 

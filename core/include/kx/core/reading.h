@@ -1,10 +1,10 @@
-// File checks shared by the mesh and point-cloud readers (cloud/ includes mesh/src privately).
+// Reading inputs: the file checks every reader shares (mesh, point-cloud and STEP readers).
 #pragma once
 
 #include <filesystem>
 #include <string>
 
-namespace kx::detail {
+namespace kx {
 
 /// The extension, lower case, with its dot ("" when none).
 std::string lower_ext(const std::filesystem::path& p);
@@ -17,4 +17,7 @@ std::string lower_ext(const std::filesystem::path& p);
 /// Throws InputError otherwise; `kind` names what a folder is not ("a mesh file", "a point-cloud file").
 void require_regular_file(const std::string& path, const std::string& kind);
 
-}  // namespace kx::detail
+/// A regular file's bytes, whole (require_regular_file first). Throws InputError on I/O failure.
+std::string read_bytes(const std::string& path, const std::string& kind);
+
+}  // namespace kx
