@@ -60,7 +60,7 @@ double secs_since(std::chrono::steady_clock::time_point t0) {
 
 int main(int argc, char** argv) {
   int seeds = 20;
-  std::vector<std::string> kinds{"lever", "cylindrical", "dshaft", "channel"};
+  std::vector<std::string> kinds{"lever", "hinge", "cylindrical", "dshaft", "channel"};
   fs::path work = fs::temp_directory_path() / "kx_bench_limits";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

@@ -338,7 +338,9 @@ int main(int argc, char** argv) {
   double resolution = 1.0;
   bool no_pose = false;
   auto* synth = app.add_subcommand("synth", "Write a generated mechanism with its true kinetic model (truth.json)");
-  synth->add_option("KIND", kind, "mechanism: revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop, rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, coarse_revolute, coarse_servo, lying, arm, scene")->required();
+  std::string kinds_list;
+  for (const std::string& k : kx::synth::kinds()) kinds_list += (kinds_list.empty() ? "" : ", ") + k;
+  synth->add_option("KIND", kind, "mechanism: " + kinds_list)->required();
   synth->add_option("-o,--out", out, "output folder")->required();
   synth->add_option("--seed", seed, "random seed (pose and dimensions)");
   synth->add_option("--resolution", resolution, "scales every segment count")->check(CLI::Range(1e-4, 100.0));

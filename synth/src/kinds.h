@@ -1,6 +1,6 @@
 // A mechanism in its own frame, with its truth, and the generator's kinds that build one (basic.cpp: shafts,
 // rods and bars in bores, tubes and channels; servo.cpp: servo joints on flat rings, stops, rests, press
-// fits, the chain, the lever between stop blocks; cad.cpp: the cases of CAD exports, a servo seated in a
+// fits, the chain, the lever between stop blocks, the hinge whose leaves meet; cad.cpp: the cases of CAD exports, a servo seated in a
 // pocket, a carriage at its end stops, a link on a plain pin, a tube on a longer rod, bolted stacks, an arm
 // lying on its base).
 #pragma once
@@ -125,6 +125,9 @@ Mechanism rest(Rng& rng, const Res& res);
 Mechanism press(Rng& rng, const Res& res);
 Mechanism chain(Rng& rng, const Res& res);
 Mechanism lever(Rng& rng, const Res& res);
+/// Two leaves on a headed pin, each a thick knuckle plate through the axis in one half of the height and
+/// a thin leaf in the other: turning either way, the leaves meet (revolute, both limits).
+Mechanism hinge(Rng& rng, const Res& res);
 Mechanism pocket(Rng& rng, const Res& res);
 Mechanism carriage(Rng& rng, const Res& res, bool both_ends);
 Mechanism loose_pin(Rng& rng, const Res& res);

@@ -649,4 +649,118 @@ Mechanism lever(Rng& rng, const Res& res) {
 }
 
 
+namespace {
+
+/// Whether two convex polygons (corners counter-clockwise) overlap with some area: no edge normal of
+/// either separates them by more than `slack` (separating axes).
+bool convex_overlap(const std::vector<Vec2>& a, const std::vector<Vec2>& b, double slack) {
+  for (const auto* p : {&a, &b}) {
+    for (std::size_t i = 0; i < p->size(); ++i) {
+      const Vec2 e = (*p)[(i + 1) % p->size()] - (*p)[i];
+      const Vec2 n(e.y(), -e.x());
+      double amax = -1e300, amin = 1e300, bmax = -1e300, bmin = 1e300;
+      for (const Vec2& v : a) amax = std::max(amax, n.dot(v)), amin = std::min(amin, n.dot(v));
+      for (const Vec2& v : b) bmax = std::max(bmax, n.dot(v)), bmin = std::min(bmin, n.dot(v));
+      if (amax <= bmin + slack * n.norm() || bmax <= amin + slack * n.norm()) return false;
+    }
+  }
+  return true;
+}
+
+std::vector<Vec2> corners(double x0, double x1, double y0, double y1, double angle) {
+  const Eigen::Rotation2Dd r(angle);
+  return {r * Vec2(x0, y0), r * Vec2(x1, y0), r * Vec2(x1, y1), r * Vec2(x0, y1)};
+}
+
+/// Area of the intersection of two convex polygons (counter-clockwise), by clipping one with the other.
+double convex_intersection_area(std::vector<Vec2> poly, const std::vector<Vec2>& clip) {
+  for (std::size_t i = 0; i < clip.size() && !poly.empty(); ++i) {
+    const Vec2 a = clip[i], b = clip[(i + 1) % clip.size()];
+    auto side = [&](const Vec2& p) { return cross2(b - a, p - a); };
+    std::vector<Vec2> out;
+    for (std::size_t k = 0; k < poly.size(); ++k) {
+      const Vec2 p = poly[k], q = poly[(k + 1) % poly.size()];
+      const double sp = side(p), sq = side(q);
+      if (sp >= 0) out.push_back(p);
+      if ((sp >= 0) != (sq >= 0)) out.push_back(p + (q - p) * (sp / (sp - sq)));
+    }
+    poly = std::move(out);
+  }
+  double area = 0;
+  for (std::size_t k = 0; k < poly.size(); ++k) area += cross2(poly[k], poly[(k + 1) % poly.size()]);
+  return area / 2;
+}
+
+}  // namespace
+
+Mechanism hinge(Rng& rng, const Res& res) {
+  const double T = rng.uniform(6, 8);                       // a knuckle plate's thickness
+  const double t = T * rng.uniform(0.35, 0.6);              // a leaf's
+  const double w = T / 2 + rng.uniform(1, 2);               // a knuckle plate's end behind the axis
+  const double rho0 = std::hypot(w, T / 2) + rng.uniform(1.5, 3);  // a leaf's inner edge, clear of the other knuckle's swing
+  const double L = rho0 + rng.uniform(20, 30), shorter = rng.uniform(1, 2);
+  const double h = rng.uniform(5, 8);                       // each half's height
+  const double rpin = T / 2 * rng.uniform(0.45, 0.6), Rc = rpin + (T / 2 - rpin) * rng.uniform(0.4, 0.7);
+  const double head = rng.uniform(1.2, 2);
+  const double theta0 = rng.uniform(100, 260) * kPi / 180;  // the leaves' opening as given
+  const int n_pin = res.circle(48), n_bore = distinct(res.circle(60), n_pin), n_head = res.circle(40);
+  const auto [p_pin, p_bore] = phases(rng, n_pin, n_bore);
+
+  // leaf_a: its knuckle plate (thick, through the axis) below, its leaf (thin, from rho0) above, the pin
+  // standing on the plate through leaf_b's knuckle, and the pin's head.
+  Builder ba(res.step(2.5));
+  const Polygon a1 = box(-w, L, -T / 2, T / 2, res, 2.0), a2 = box(rho0, L - shorter, -t / 2, t / 2, res, 2.0);
+  const Loop a1_lo = ba.loop(a1, 0), a1_hi = ba.loop(a1, h), a2_lo = ba.loop(a2, h), a2_hi = ba.loop(a2, 2 * h);
+  const Polygon pin = circle(rpin, n_pin, p_pin), cap = circle(Rc, n_head, 0);
+  const Loop pin_lo = ba.loop(pin, h), pin_hi = ba.loop(pin, 2 * h);
+  const Loop head_lo = ba.loop(cap, 2 * h), head_hi = ba.loop(cap, 2 * h + head);
+  ba.face(a1_lo, {}, false);
+  ba.wall(a1_lo, a1_hi);
+  ba.face(a1_hi, {&a2_lo, &pin_lo}, true);
+  ba.wall(a2_lo, a2_hi);
+  ba.face(a2_hi, {}, true);
+  ba.wall(pin_lo, pin_hi);
+  ba.face(head_lo, {&pin_hi}, false);
+  ba.wall(head_lo, head_hi);
+  ba.face(head_hi, {}, true);
+
+  // leaf_b, turned by theta0: its leaf (thin) below, its knuckle plate (thick, bored for the pin) above.
+  Builder bb(res.step(2.5));
+  const Polygon b1 = turned(box(rho0, L - shorter, -t / 2, t / 2, res, 2.0), theta0), b2 = turned(box(-w, L, -T / 2, T / 2, res, 2.0), theta0);
+  const Polygon bore = circle(rpin, n_bore, p_bore);
+  const Loop b1_lo = bb.loop(b1, 0), b1_hi = bb.loop(b1, h), b2_lo = bb.loop(b2, h), b2_hi = bb.loop(b2, 2 * h);
+  const Loop bore_lo = bb.loop(bore, h), bore_hi = bb.loop(bore, 2 * h);
+  bb.face(b1_lo, {}, false);
+  bb.wall(b1_lo, b1_hi);
+  bb.face(b2_lo, {&b1_hi, &bore_lo}, false);
+  bb.wall(b2_lo, b2_hi);
+  bb.face(b2_hi, {&bore_hi}, true);
+  bb.wall(bore_hi, bore_lo);
+
+  // Where the leaves meet: in each half a thick plate and a thin leaf turn against each other (the two
+  // halves meet at the same angles, mirror images of each other). Found on the exact rectangles, by
+  // bisection between the closed pose (overlapping) and the given one (apart); the other side is the
+  // mirror image, 2 pi - theta_c.
+  const auto thick = corners(-w, L, -T / 2, T / 2, 0);
+  auto meet = [&](double a) { return convex_overlap(thick, corners(rho0, L - shorter, -t / 2, t / 2, a), 0); };
+  double lo = 0, hi = theta0 < kPi ? theta0 : 2 * kPi - theta0;
+  if (!meet(lo) || meet(hi)) throw RuntimeFailure("synth: hinge leaves do not meet as drawn");
+  for (int k = 0; k < 200 && hi - lo > 1e-15; ++k) (meet(0.5 * (lo + hi)) ? lo : hi) = 0.5 * (lo + hi);
+  const double theta_c = 0.5 * (lo + hi);
+
+  Mechanism m;
+  m.parts.push_back({"leaf_a", ba.take()});
+  m.parts.push_back({"leaf_b", bb.take()});
+  m.links = own_links(m.parts);
+  m.root = "leaf_a";
+  // The child's mating surfaces: its bore, its knuckle plate's underside where it lies on leaf_a's plate
+  // (the rectangles' overlap less the pin), its top under the pin's head.
+  const double lying = convex_intersection_area(corners(-w, L, -T / 2, T / 2, theta0), thick) - kPi * rpin * rpin;
+  m.joints.push_back(joint("leaf_a", "leaf_b", JointType::Revolute, rpin, "mixed", kTwoPi * rpin * h + kPi * (Rc * Rc - rpin * rpin) + lying));
+  m.joints.back().point = Vec3(0, 0, 1.5 * h);
+  set_limits(m.joints.back(), theta_c - theta0, 2 * kPi - theta_c - theta0, false, "blocked by leaf_a", "blocked by leaf_a");
+  return m;
+}
+
+
 }  // namespace kx::synth::detail

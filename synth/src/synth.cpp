@@ -46,6 +46,7 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "press") return press(rng, res);
   if (kind == "chain") return chain(rng, res);
   if (kind == "lever") return lever(rng, res);
+  if (kind == "hinge") return hinge(rng, res);
   if (kind == "pocket") return pocket(rng, res);
   if (kind == "endstop") return carriage(rng, res, false);
   if (kind == "endstops") return carriage(rng, res, true);
@@ -236,7 +237,7 @@ using namespace detail;
 
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
-          "servo", "stop", "rest", "press", "chain", "lever", "pocket", "endstop", "endstops",
+          "servo", "stop", "rest", "press", "chain", "lever", "hinge", "pocket", "endstop", "endstops",
           "loosepin", "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "arm", "scene"};
 }
 

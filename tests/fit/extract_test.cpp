@@ -74,6 +74,9 @@ constexpr double kGeneratedOffset = 1e-12;
 constexpr double kGeneratedLimit = 1e-10;
 // Turn limits at the lever's stop blocks (radians): measured 1.8e-5 degrees; MODEL.md promises 0.01.
 constexpr double kGeneratedTurnLimit = 1e-4 * std::numbers::pi / 180;
+// Turn limits where the hinge's leaves meet (a leaf's edge on the other's face, whose depth curves over the
+// tolerance's turn that the touching pose is extrapolated across): measured 1.5e-4 degrees.
+constexpr double kHingeTurnLimit = 5e-4 * std::numbers::pi / 180;
 // The real-CAD kinds, coarse ones included: measured worst 2.8e-13 degrees, 2.6e-14 mm, slide limits 1.1e-13 mm,
 // turn limits 1.7e-5 degrees; the bounds are those of the generated mechanisms above.
 constexpr double kRealCadDeg = kGeneratedDeg;
@@ -88,7 +91,7 @@ constexpr double kRealCadTurnLimit = kGeneratedTurnLimit;
 // offset printed at the end), so that a regression far inside the promise still fails.
 TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
   double worst_deg = 0, worst_offset = 0, worst_limit = 0, worst_turn = 0;
-  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "lever"})
+  for (const std::string kind : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "lever", "hinge"})
     for (std::uint64_t seed : {1, 2, 3}) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
       kx::synth::Options o;
@@ -108,7 +111,7 @@ TEST(Extract, GeneratedMechanismsMatchTheirTruth) {
         const double te = limit_error(j->turn_limits, tj.turn_limits, reversed, "turn limits");
         if (tj.type == kx::JointType::Revolute) {
           worst_turn = std::max(worst_turn, le);
-          EXPECT_LT(le, kGeneratedTurnLimit) << "limits";
+          EXPECT_LT(le, kind == "hinge" ? kHingeTurnLimit : kGeneratedTurnLimit) << "limits";
         } else {
           worst_limit = std::max(worst_limit, le);
           EXPECT_LT(le, kGeneratedLimit) << "limits";
