@@ -42,19 +42,53 @@ ExtractResult Extractor::run() {
 
   if (!opt_.keep_fasteners) fasten_stacks();
   // Merge fixed pairs and pins until nothing changes.
-  for (int round = 0; round < 64; ++round) {
-    bool changed = false;
-    for (auto& [key, r] : readings())
-      if (r.type == Outcome::Fixed && uf_.find(key.first) != uf_.find(key.second)) {
-        note_rigid(uf_.find(key.first), uf_.find(key.second), r.rigid_kind, r.reason);
-        changed |= uf_.unite(key.first, key.second);
-      }
-    if (changed) continue;
-    if (merge_pins(m)) continue;
-    if (fasten_floating(m)) continue;
-    break;
-  }
+  auto settle = [&] {
+    for (int round = 0; round < 64; ++round) {
+      bool changed = false;
+      for (auto& [key, r] : readings())
+        if (r.type == Outcome::Fixed && uf_.find(key.first) != uf_.find(key.second)) {
+          note_rigid(uf_.find(key.first), uf_.find(key.second), r.rigid_kind, r.reason);
+          changed |= uf_.unite(key.first, key.second);
+        }
+      if (changed) continue;
+      if (merge_pins(m)) continue;
+      if (fasten_floating(m)) continue;
+      break;
+    }
+  };
+  settle();
+  const bool meshes = !info_.empty() && info_.front().triangles >= 0;
+  if (meshes) enclose_isolated(m);
+  const std::vector<std::string> warnings_before = out.warnings;
   build_model(m, out.warnings);
+  const double reading = since(t0);
+  out.phases.push_back({"patches and fits", std::max(0.0, reading - trial_seconds_)});
+  out.phases.push_back({"trial motions", trial_seconds_});
+  // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
+  // which would make its sweeps many times slower than the rest of its extraction.
+  if (opt_.limits && meshes) {
+    t0 = Clock::now();
+    sweep_limits(m);
+    // A joint the sweeps find turning only a few degrees is play or a held part: the model again
+    // without it (sweeps whose parts and obstacles did not change are not swept again).
+    for (int round = 0; round < 8 && merge_play(m); ++round) {
+      Model again;
+      again.units = m.units;
+      again.source = m.source;
+      again.tolerance = m.tolerance;
+      again.parts = m.parts;
+      again.merged = m.merged;
+      m = std::move(again);
+      out.warnings = warnings_before;
+      sweeps_.clear();
+      sweep_log_.clear();
+      settle();
+      build_model(m, out.warnings);
+      sweep_limits(m);
+    }
+    out.phases.push_back({"limits", since(t0)});
+    out.sweeps = std::move(sweep_log_);
+  }
   for (const auto& [sig, r] : cache_) {
     ExtractResult::Reading e;
     for (int p : r.parts_a) e.parts_a.push_back(info_[static_cast<std::size_t>(p)].name);
@@ -67,17 +101,6 @@ ExtractResult Extractor::run() {
     e.cues = r.cues;
     e.trials = r.trials;
     out.readings.push_back(std::move(e));
-  }
-  // Limits are swept on meshes; a point cloud's penetration query has no conservative advancement yet,
-  // which would make its sweeps many times slower than the rest of its extraction.
-  const double reading = since(t0);
-  out.phases.push_back({"patches and fits", std::max(0.0, reading - trial_seconds_)});
-  out.phases.push_back({"trial motions", trial_seconds_});
-  if (opt_.limits && !info_.empty() && info_.front().triangles >= 0) {
-    t0 = Clock::now();
-    sweep_limits(m);
-    out.phases.push_back({"limits", since(t0)});
-    out.sweeps = std::move(sweep_log_);
   }
   return out;
 }

@@ -305,6 +305,12 @@ class Extractor {
   // what the next can reach. Links with a joint of their own keep their faces as stops.
   bool fasten_floating(Model& m);
 
+  // A part that touches nothing at the tolerance but cannot leave the link around it (every slide along its
+  // principal axes, both ways, blocked within ReadingRules::enclosed_reach of its largest extent, by parts
+  // of that one link) is in that link: a connector or a board floating in a servo's case. It stays
+  // listed as isolated; `merged` says where it went and why. Meshes only (it sweeps).
+  void enclose_isolated(Model& m);
+
   // ---- the model ---------------------------------------------------------------------------------
   void build_model(Model& m, std::vector<std::string>& warnings);
 
@@ -341,6 +347,12 @@ class Extractor {
   // every other part is an obstacle.
   void sweep_limits(Model& m);
 
+  // A revolute joint whose sweep turns less than ReadingRules::play_deg in all, blocked both ways by one
+  // link, is no joint: by its own parent, play in a seat (a servo case in its bracket's pocket: rigid,
+  // kind blocked); by a third link, for a leaf, a part held by that link (an idle horn in the next
+  // bracket: merged into it). Unites them; true when any was.
+  bool merge_play(Model& m);
+
   Geometry& g_;
   ExtractOptions opt_;
   std::vector<SweepInput> sweeps_;
@@ -348,6 +360,7 @@ class Extractor {
   std::map<int, double> thickness_;
   std::map<int, Eigen::AlignedBox3d> part_box_;
   std::vector<ExtractResult::Sweep> sweep_log_;
+  std::map<std::string, detail::SweepSide> sweep_memo_;  // a sweep's answer by its parts, obstacles and motion
   std::vector<PartInfo> info_;
   UnionFind uf_;
   double tol_ = 0;

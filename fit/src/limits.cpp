@@ -1,6 +1,8 @@
 // Limits: every joint swept both ways until the geometry stops it (MODEL.md, "limits").
 #include "extractor.h"
 
+#include <iomanip>
+
 namespace kx::fit::detail {
 
 std::shared_ptr<const OrientedPoints> Extractor::all_samples(int part) {
@@ -191,8 +193,18 @@ void Extractor::sweep_limits(Model& m) {
           so.range_is_contact_end = true;
         }
         so.step = std::max(h / so.rate, so.range / opt_.limit_max_steps);
+        // The same motion of the same parts among the same obstacles was swept before (a model built
+        // again after a merge elsewhere): its answer stands.
+        std::ostringstream key;
+        key << std::setprecision(17) << turn << ' ' << sign << ' ' << mo.point.transpose() << ' ' << mo.direction.transpose() << ' ' << so.range
+            << ' ' << so.step << ' ' << so.tolerance << " m";
+        for (int p : pl.moving) key << ' ' << p;
+        key << " o";
+        for (int p : pl.obstacles) key << ' ' << p;
         const auto ts = std::chrono::steady_clock::now();
-        const detail::SweepSide side = detail::sweep(g_, pl.moving, pl.obstacles, mo, sign, so, names);
+        auto memo = sweep_memo_.find(key.str());
+        if (memo == sweep_memo_.end()) memo = sweep_memo_.emplace(key.str(), detail::sweep(g_, pl.moving, pl.obstacles, mo, sign, so, names)).first;
+        const detail::SweepSide& side = memo->second;
         sweep_log_.push_back({j.name, turn, sign, side.queries, side.limit.has_value(),
                               std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count()});
         if (!side.limit) {
@@ -219,6 +231,131 @@ void Extractor::sweep_limits(Model& m) {
       run(true, j.turn_limits, j.turn_limit_reasons);
     }
   }
+}
+
+void Extractor::enclose_isolated(Model& m) {
+  std::set<int> touched;
+  for (const auto& [k, c] : contacts_) touched.insert(k.first), touched.insert(k.second);
+  std::vector<std::string> names;
+  for (const auto& p : info_) names.push_back(p.name);
+  const int n = static_cast<int>(info_.size());
+  for (int i = 0; i < n; ++i) {
+    if (touched.count(i) || parts_of(i).size() != 1) continue;  // touching nothing, and a link of its own
+    const auto held = all_samples(i);
+    const auto& xs = held->p;
+    if (xs.size() < 4) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& x : xs) c += x;
+    c /= static_cast<double>(xs.size());
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    for (const auto& x : xs) C += (x - c) * (x - c).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+    double extent = 0;
+    for (int k = 0; k < 3; ++k) {
+      double lo = INFINITY, hi = -INFINITY;
+      for (const auto& x : xs) lo = std::min(lo, x.dot(es.eigenvectors().col(k))), hi = std::max(hi, x.dot(es.eigenvectors().col(k)));
+      extent = std::max(extent, hi - lo);
+    }
+    const double range = opt_.rules.enclosed_reach * extent;
+    if (!(range > 0)) continue;
+    // What it can reach: parts whose boxes come within the range of its own.
+    Eigen::AlignedBox3d reach = part_box(i);
+    reach.min().array() -= range + 2 * tol_;
+    reach.max().array() += range + 2 * tol_;
+    std::vector<int> obstacles;
+    for (int q = 0; q < n; ++q)
+      if (q != i && part_box(q).intersects(reach)) obstacles.push_back(q);
+    if (obstacles.empty()) continue;
+    g_.set_reach(range + 4 * opt_.step_tolerances * tol_);
+    detail::SweepOptions so;
+    so.tolerance = tol_ + allowance(std::vector<int>{i}) + allowance(obstacles);
+    so.rate = 1;
+    so.range = range;
+    so.step = std::max(opt_.step_tolerances * tol_, 0.5 * thickness(i));
+    so.precision = so.step;  // blocked or not within the range is all that is asked
+    // Every direction must be blocked; the link that blocks the most of them holds it (ties: the nearer
+    // block, then the larger link).
+    std::map<int, std::pair<int, double>> by_link;  // link -> (directions it blocks, nearest block)
+    bool enclosed = true;
+    double farthest = 0;
+    for (int k = 0; k < 3 && enclosed; ++k)
+      for (int sign : {+1, -1}) {
+        detail::Motion mo;
+        mo.turn = false;
+        mo.direction = es.eigenvectors().col(k);
+        const detail::SweepSide side = detail::sweep(g_, {i}, obstacles, mo, sign, so, names);
+        const std::string prefix = "blocked by ";
+        const auto it = side.limit && side.reason.rfind(prefix, 0) == 0 ? by_name_.find(side.reason.substr(prefix.size())) : by_name_.end();
+        if (it == by_name_.end()) {
+          enclosed = false;
+          break;
+        }
+        auto& e = by_link.try_emplace(uf_.find(it->second), 0, INFINITY).first->second;
+        ++e.first;
+        e.second = std::min(e.second, *side.limit);
+        farthest = std::max(farthest, *side.limit);
+      }
+    int holder = -1;
+    for (const auto& [l, e] : by_link) {
+      if (holder < 0) {
+        holder = l;
+        continue;
+      }
+      const auto& h = by_link[holder];
+      if (e.first > h.first || (e.first == h.first && (e.second < h.second || (e.second == h.second && link_volume(l) > link_volume(holder)))))
+        holder = l;
+    }
+    if (!enclosed || holder < 0) continue;
+    // The holder is around it: its box holds the part's whole (a housing is not enclosed by the block
+    // inside it, nor a hinge leaf captured on its pin by the other leaf, which it reaches beyond).
+    Eigen::AlignedBox3d around;
+    for (int p : parts_of(holder)) around.extend(part_box(p));
+    around.min().array() -= 2 * tol_;
+    around.max().array() += 2 * tol_;
+    if (!around.contains(part_box(i))) continue;
+    std::ostringstream why;
+    why << "enclosed by " << link_name(holder) << ": touches nothing at the tolerance, but every slide along its principal axes, both ways, "
+        << "is blocked within " << std::setprecision(3) << std::max(farthest, so.step) << " " << g_.units() << ", " << by_link[holder].first
+        << " of the 6 by that link's parts";
+    m.merged.push_back({info_[static_cast<std::size_t>(i)].name, link_name(holder), why.str()});
+    uf_.unite(holder, i);
+  }
+}
+
+bool Extractor::merge_play(Model& m) {
+  std::set<std::string> parents;
+  for (const ModelJoint& j : m.joints) parents.insert(j.parent);
+  std::set<int> involved;
+  bool merged = false;
+  const std::string prefix = "blocked by ";
+  auto blocker_link = [&](const std::optional<std::string>& why) -> int {
+    if (!why || why->rfind(prefix, 0) != 0) return -1;
+    const auto it = by_name_.find(why->substr(prefix.size()));
+    return it == by_name_.end() ? -1 : uf_.find(it->second);
+  };
+  for (const SweepInput& in : sweeps_) {
+    const ModelJoint& j = m.joints[in.joint];
+    if (j.type != JointType::Revolute || !j.limits || !j.limits->lower || !j.limits->upper || !j.limit_reasons) continue;
+    const double travel = *j.limits->upper - *j.limits->lower;
+    if (travel >= opt_.rules.play_deg * kRadPerDeg) continue;
+    const int lo = blocker_link(j.limit_reasons->lower), hi = blocker_link(j.limit_reasons->upper);
+    if (lo < 0 || lo != hi || lo == in.child) continue;
+    // Blocked both ways by its own parent: play in a pocket. By a third link, for a leaf only: it is held
+    // by that link and turns with it.
+    if (lo != in.parent && parents.count(j.child)) continue;
+    if (involved.count(in.child) || involved.count(lo)) continue;
+    involved.insert(in.child);
+    involved.insert(lo);
+    std::ostringstream why;
+    why << std::setprecision(3) << "turns only " << travel * kDegPerRad << " degrees on " << j.parent << " (" << *j.limits->lower * kDegPerRad
+        << " to " << *j.limits->upper * kDegPerRad << "), blocked both ways by " << link_name(lo)
+        << (lo == in.parent ? ": play in its seat, not a joint" : ": held by it, it turns with it");
+    if (lo == in.parent) note_rigid(in.child, lo, "blocked", why.str());
+    else m.merged.push_back({link_name(in.child), link_name(lo), why.str()});
+    uf_.unite(lo, in.child);
+    merged = true;
+  }
+  return merged;
 }
 
 }  // namespace kx::fit::detail

@@ -408,7 +408,7 @@ Mechanism bolted(Rng& rng, const Res& res, bool neutral_names) {
     add_nut(z_bot - hn, st.ph_nut2, st.turn2);
   }
   if (neutral_names)
-    for (std::size_t k = 0; k < m.parts.size(); ++k) m.parts[k].name = "p" + std::to_string(k + 1);
+    for (std::size_t k = 0; k < m.parts.size(); ++k) m.parts[k].name = std::string(1, 'p').append(std::to_string(k + 1));
   ModelLink all{m.parts[0].name, {}};
   for (const LocalPart& p : m.parts) all.parts.push_back(p.name);
   m.links = {all};
@@ -904,6 +904,88 @@ Mechanism arm(Rng& rng, const Res& res) {
     m.joints.push_back(j);
   }
   m.stops.push_back({{"plate", "arm_1"}, "arm_1 rests on plate at its foot, which is not its joint partner"});
+  return m;
+}
+
+Mechanism play(Rng& rng, const Res& res) {
+  const double l = rng.uniform(12, 18), w = rng.uniform(7, 10), hc = rng.uniform(10, 16);  // the case's half length, half width, height
+  const double rb = rng.uniform(4, std::min(6.0, w - 1.5)), hb = rng.uniform(1, 2);        // its boss
+  const double c1 = rng.uniform(0.1, 0.3), c2 = rng.uniform(0.1, 0.3);                     // clearance to each wall
+  const double tw = rng.uniform(3, 5), hw = hb + hc * rng.uniform(0.5, 0.9);               // walls: thickness, height
+  const double tp = rng.uniform(3, 5), wp = l + rng.uniform(4, 8);                         // plate: thickness, half side
+  const double a = 0;  // the case square to its walls (the pose turns the whole)
+  const int n_boss = res.circle(48);
+
+  // The bracket: a plate and two walls along the case's long sides, at w + c1 and w + c2 from its axis.
+  Builder bb(res.step(2.5));
+  const Polygon plate = box(-wp, wp, -wp, wp, res, 2.5);
+  const Loop p_lo = bb.loop(plate, -tp), p_hi = bb.loop(plate, 0);
+  const Loop w1_lo = bb.loop(turned(box(-l - 2, l + 2, w + c1, w + c1 + tw, res, 1.5), a), 0), w1_hi = bb.loop(w1_lo.poly, hw);
+  const Loop w2_lo = bb.loop(turned(box(-l - 2, l + 2, -w - c2 - tw, -w - c2, res, 1.5), a), 0), w2_hi = bb.loop(w2_lo.poly, hw);
+  bb.wall(p_lo, p_hi);
+  bb.face(p_lo, {}, false);
+  bb.face(p_hi, {&w1_lo, &w2_lo}, true);
+  for (const auto* k : {&w1_lo, &w2_lo}) {
+    const Loop& hi = k == &w1_lo ? w1_hi : w2_hi;
+    bb.wall(*k, hi);
+    bb.face(hi, {}, true);
+  }
+
+  // The case: a box on a round boss, the boss standing on the plate (a flat ring: read as a bearing).
+  Builder cb(res.step(2.5));
+  const Loop b_lo = cb.loop(circle(rb, n_boss, rng.uniform(0, kTwoPi)), 0), b_hi = cb.loop(b_lo.poly, hb);
+  const Polygon body = turned(box(-l, l, -w, w, res, 1.5), a);
+  const Loop c_lo = cb.loop(body, hb), c_hi = cb.loop(body, hb + hc);
+  cb.face(b_lo, {}, false);
+  cb.wall(b_lo, b_hi);
+  cb.face(c_lo, {&b_hi}, false);
+  cb.wall(c_lo, c_hi);
+  cb.face(c_hi, {}, true);
+
+  Mechanism m;
+  m.parts.push_back({"bracket", bb.take()});
+  m.parts.push_back({"case", cb.take()});
+  m.links = {{"bracket", {"bracket", "case"}}};
+  m.root = "bracket";
+  return m;
+}
+
+Mechanism enclosed(Rng& rng, const Res& res) {
+  const double lx = rng.uniform(4, 8), ly = rng.uniform(3, 6), lz = rng.uniform(2, 4);  // the block's half sides
+  const double g = rng.uniform(0.1, 0.3);                                               // its clearance all round
+  const double t = rng.uniform(2, 3);                                                   // the housing's walls
+  const double lip = rng.uniform(1, std::min(lx, ly) - 0.5);                            // the lip's overhang
+  const double a = 0;
+  // The cavity: the block grown by the clearance; the housing: the cavity grown by the walls; the lip over
+  // the cavity leaves an opening smaller than the block.
+  const double cx = lx + g, cy = ly + g, z0 = -lz - g, z1 = lz + g;
+  Builder hb(res.step(1.0));
+  const Polygon outer = turned(box(-cx - t, cx + t, -cy - t, cy + t, res, 0.8), a);
+  const Polygon cavity = turned(box(-cx, cx, -cy, cy, res, 0.8), a);
+  const Polygon opening = turned(box(-cx + lip, cx - lip, -cy + lip, cy - lip, res, 0.8), a);
+  const Loop o_lo = hb.loop(outer, z0 - t), o_hi = hb.loop(outer, z1 + t);
+  const Loop cav_lo = hb.loop(cavity, z0), cav_hi = hb.loop(cavity, z1);
+  const Loop op_lo = hb.loop(opening, z1), op_hi = hb.loop(opening, z1 + t);
+  hb.wall(o_lo, o_hi);
+  hb.face(o_lo, {}, false);
+  hb.face(o_hi, {&op_hi}, true);
+  hb.face(cav_lo, {}, true);      // the cavity's floor, facing up into it
+  hb.wall(cav_hi, cav_lo);        // its walls, facing in
+  hb.face(cav_hi, {&op_lo}, false);  // the lip's underside
+  hb.wall(op_hi, op_lo);          // the opening's walls
+
+  Builder kb(res.step(1.0));
+  const Polygon block = turned(box(-lx, lx, -ly, ly, res, 0.8), a);
+  const Loop k_lo = kb.loop(block, -lz), k_hi = kb.loop(block, lz);
+  kb.wall(k_lo, k_hi);
+  kb.face(k_lo, {}, false);
+  kb.face(k_hi, {}, true);
+
+  Mechanism m;
+  m.parts.push_back({"housing", hb.take()});
+  m.parts.push_back({"block", kb.take()});
+  m.links = {{"housing", {"housing", "block"}}};
+  m.root = "housing";
   return m;
 }
 

@@ -2,7 +2,7 @@
 // rods and bars in bores, tubes and channels; servo.cpp: servo joints on flat rings, stops, rests, press
 // fits, the chain, the lever between stop blocks, the hinge whose leaves meet; cad.cpp: the cases of CAD exports, a servo seated in a
 // pocket, a carriage at its end stops, a link on a plain pin, a tube on a longer rod, bolted stacks, an arm
-// lying on its base).
+// lying on its base, a case with play in its seat, a block floating in a housing).
 #pragma once
 
 #include "mesher.h"
@@ -135,6 +135,12 @@ Mechanism tube_on_rod(Rng& rng, const Res& res);
 Mechanism bolted(Rng& rng, const Res& res, bool neutral_names);
 Mechanism horn(Rng& rng, const Res& res);
 Mechanism lying(Rng& rng, const Res& res);
+/// A case standing on its boss (a flat ring) between two walls of its bracket, clear of them by a few
+/// tenths of a millimetre: it turns a degree or two each way and is stopped: play in a seat, one link.
+Mechanism play(Rng& rng, const Res& res);
+/// A block floating in a housing's cavity under an inward lip, touching nothing: it cannot leave, so it is
+/// in the housing's link (isolated, merged).
+Mechanism enclosed(Rng& rng, const Res& res);
 Mechanism arm(Rng& rng, const Res& res);
 
 }  // namespace kx::synth::detail

@@ -56,6 +56,8 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "bolted_anon") return bolted(rng, res, true);
   if (kind == "horn") return horn(rng, res);
   if (kind == "lying") return lying(rng, res);
+  if (kind == "play") return play(rng, res);
+  if (kind == "enclosed") return enclosed(rng, res);
   if (kind == "arm") return arm(rng, res);
   throw UsageError("synth: unknown kind '" + kind + "'");
 }
@@ -238,7 +240,7 @@ using namespace detail;
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
           "servo", "stop", "rest", "press", "chain", "lever", "hinge", "pocket", "endstop", "endstops",
-          "loosepin", "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "arm", "scene"};
+          "loosepin", "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed", "arm", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {

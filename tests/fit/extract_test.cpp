@@ -165,7 +165,8 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
 // The cases of CAD exports with one file per part (MODEL.md, "Reading the geometry"): a servo body seated
 // in a five-sided pocket, a carriage at its end stops, a link on a pin without shoulders, a tube on a
 // longer rod, bolted brackets (named as fasteners, and not), coarse bores and bosses, an arm lying on its
-// base far from the axis, and an arm of four joints combining them. Every link as the truth, every joint's
+// base far from the axis, a case with play between its bracket's walls, a block floating in a housing, and an
+// arm of four joints combining them. Every link as the truth, every joint's
 // type, axis and (where the truth knows them) limits; every rigid pair with the kind that made it rigid.
 TEST(Extract, RealCadKindsMatchTheirTruth) {
   double worst_deg = 0, worst_offset = 0, worst_slide = 0, worst_turn = 0;
@@ -173,7 +174,8 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
   const std::vector<std::pair<std::string, std::vector<std::uint64_t>>> cases = {
       {"pocket", {1, 2}},  {"endstop", {1}},         {"endstops", {1, 2, 3}},     {"loosepin", {1, 2}},
       {"tube", {1}},       {"bolted", {1}},          {"bolted_anon", {2}},        {"coarse_revolute", {1, 2}},
-      {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}},                {"horn", {1, 2}}};
+      {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}},                {"horn", {1, 2}},
+      {"play", {1, 2}},    {"enclosed", {1, 2}}};
   for (const auto& [kind, seeds] : cases)
     for (std::uint64_t seed : seeds) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
@@ -221,6 +223,20 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
       }
       if (kind == "pocket") {
         EXPECT_TRUE(kinds_seen.count("seated")) << "the servo body in its pocket";
+      }
+      if (kind == "play") {
+        // Read as a bearing on its boss, swept, found turning a degree or two between the walls: rigid.
+        ASSERT_EQ(r.model.rigid.size(), 1u);
+        EXPECT_EQ(r.model.rigid[0].kind, "blocked");
+        EXPECT_NE(r.model.rigid[0].reason.find("play in its seat"), std::string::npos) << r.model.rigid[0].reason;
+      }
+      if (kind == "enclosed") {
+        // Touching nothing, yet unable to leave: isolated (both), and in the housing's link.
+        EXPECT_EQ(r.model.isolated, (std::vector<std::string>{"housing", "block"}));
+        ASSERT_EQ(r.model.merged.size(), 1u);
+        EXPECT_EQ(r.model.merged[0].part, "block");
+        EXPECT_EQ(r.model.merged[0].into, "housing");
+        EXPECT_NE(r.model.merged[0].reason.find("enclosed by housing"), std::string::npos) << r.model.merged[0].reason;
       }
       if (kind == "horn") {
         // The case's screws, and the horn's: screws into one part, held by a thread the geometry lacks.

@@ -356,8 +356,11 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
       touching.insert(j.contact_parts[0].empty() ? std::set<std::string>{j.parent, j.child}
                                                  : std::set<std::string>{j.contact_parts[0], j.contact_parts[1]});
     for (const auto& st : s.truth.stops) touching.insert({st.parts.begin(), st.parts.end()});
+    // The enclosed kind's block floats in its housing, touching nothing: one link of parts apart.
+    const bool apart = kind == "enclosed";
     std::size_t expected = touching.size();
-    for (const auto& l : s.truth.links) expected += l.parts.size() - 1;
+    if (!apart)
+      for (const auto& l : s.truth.links) expected += l.parts.size() - 1;
     // The kinds whose links hold parts touching more than one another in a chain (bolt stacks), or whose
     // child lies on a part of the parent besides its joint partner (a link on a plain pin lying on the
     // pin's bracket): the count is more; every touching pair is then within a link, a true joint's or
@@ -385,6 +388,7 @@ TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
     }
     for (const auto& t : touching) EXPECT_TRUE(found.count(t)) << *t.begin() << " and " << *t.rbegin() << " apart";
     for (const auto& l : s.truth.links) {  // connected within the link
+      if (apart) break;
       std::set<std::string> seen{l.parts[0]};
       std::vector<std::string> todo{l.parts[0]};
       while (!todo.empty()) {

@@ -196,7 +196,8 @@ long euler(const std::string& kind, const Scene& twin, std::size_t index) {
     return 0;  // washers, nuts, and the arms with their bores (the pin's bore in arm_2 is blind)
   }
   if (kind == "lying" || kind == "endstop" || kind == "endstops") return 2;
-  if (kind == "hinge") return name == "leaf_b" ? 0 : 2;  // leaf_b's knuckle is bored for leaf_a's pin
+  if (kind == "hinge") return name == "leaf_b" ? 0 : 2;
+  if (kind == "play" || kind == "enclosed") return 2;  // the bracket's walls stand on its plate; the housing is a cup  // leaf_b's knuckle is bored for leaf_a's pin
   return euler(name);
 }
 
@@ -216,7 +217,7 @@ TEST(Synth, KindsAndBadOptions) {
   const std::vector<std::string> k = kx::synth::kinds();
   for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "servo", "stop",
                            "rest", "press", "chain", "scene", "lever", "hinge", "pocket", "endstop", "endstops", "loosepin",
-                           "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying"})
+                           "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed"})
     EXPECT_NE(std::find(k.begin(), k.end(), name), k.end()) << name;
   EXPECT_THROW(make("gearbox", opts(1)), kx::UsageError);
   EXPECT_THROW(make("coarse_gearbox", opts(1)), kx::UsageError);

@@ -38,6 +38,13 @@ struct ReadingRules {
   double face_line_deg = 20;        ///< two face groups meet on a line where they face more than this apart
   double revolved_share = 0.9;      ///< a body of revolution has this share of its surface's normals in planes through its axis
   double revolved_deg = 31;         ///< ... within this angle (a hexagon's flats stray 30 degrees)
+  /// A part that touches nothing is enclosed by a link when every slide along its principal axes, both
+  /// ways, is blocked by that link's parts within this many of its own largest extents (a connector
+  /// floating in a servo's case): it cannot leave, so it is in that link.
+  double enclosed_reach = 1.0;
+  /// A revolute whose sweep turns less than this in all (degrees), blocked both ways by one link, is play
+  /// in a seat or a part held by that link, not a joint (a servo case with clearance in its bracket).
+  double play_deg = 5;
 };
 
 struct ExtractOptions {

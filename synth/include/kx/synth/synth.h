@@ -28,8 +28,8 @@ struct Scene {
 };
 
 /// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
-/// rest, press, chain, lever, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon,
-/// coarse_revolute, coarse_servo, lying, arm, scene.
+/// rest, press, chain, lever, hinge, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, horn,
+/// coarse_revolute, coarse_servo, lying, play, enclosed, arm, scene.
 /// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
 ///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
 ///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
@@ -44,6 +44,9 @@ struct Scene {
 ///   plate. Stops in truth's stops.
 /// - lever: a lever on a headed pin lying on a base plate between two stop blocks: revolute, both limits
 ///   blocked by the base.
+/// - hinge: two leaves on leaf_a's headed pin, each a thick knuckle plate through the axis in one half of
+///   the height and a thin leaf in the other, opened 100 to 260 degrees: revolute, both limits where a
+///   leaf's inner edge meets the other's face (blocked by leaf_a).
 /// The cases of CAD exports with one file per part (truth has no `rigid` list: parts that are rigid
 /// together share a link, and each kind below says why):
 /// - pocket: a box servo body seated in a five-sided pocket of its bracket (five faces on the body's,
@@ -69,6 +72,11 @@ struct Scene {
 /// - lying: an arm on a shaft in a blind bore of its base, its plate on the base's face and a foot at 50
 ///   to 100 mm from the axis lying on the base's floor: revolute, lower limit 0 and upper where the foot
 ///   swung round meets the base again (both blocked by base); the resting contact a stop.
+/// - play: a case standing on its round boss on a bracket's plate, between two walls of the bracket 0.1 to
+///   0.3 mm clear of its long sides: the boss reads as a bearing, the turn is blocked a degree or two each
+///   way by the walls: one link (rigid, blocked), no joint.
+/// - enclosed: a block floating in a housing's cavity (0.1 to 0.3 mm clear all round) under an inward lip
+///   whose opening is smaller than the block: both isolated, one link (the block merged into the housing).
 /// - arm: four revolute joints with parallel axes at random angles: a base (a plate, a flanged pocket
 ///   bracket bolted to it with bolts, washers and nuts, a box servo seated in it); arm_1 on the servo's
 ///   horn ring, carrying a second seated servo and resting on the plate with a foot 50 to 100 mm from its
