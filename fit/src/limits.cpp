@@ -179,7 +179,7 @@ void Extractor::sweep_limits(Model& m) {
       detail::SweepOptions so;
       so.tolerance = tol_ + allowance(pl.moving) + allowance(pl.obstacles);
       so.rate = turn ? std::max(pl.rmax, tol_) : 1.0;
-      so.precision = 0.01 * tol_ / so.rate;
+      so.precision = 0.5 * tol_ / so.rate;
       Limits l;
       LimitReasons why;
       for (int sign : {+1, -1}) {
