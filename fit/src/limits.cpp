@@ -315,7 +315,7 @@ void Extractor::enclose_isolated(Model& m) {
     if (!around.contains(part_box(i))) continue;
     std::ostringstream why;
     why << "enclosed by " << link_name(holder) << ": touches nothing at the tolerance, but every slide along its principal axes, both ways, "
-        << "is blocked within " << std::setprecision(3) << std::max(farthest, so.step) << " " << g_.units() << ", " << by_link[holder].first
+        << "is blocked within " << std::setprecision(3) << farthest << " " << g_.units() << ", " << by_link[holder].first
         << " of the 6 by that link's parts";
     m.merged.push_back({info_[static_cast<std::size_t>(i)].name, link_name(holder), why.str()});
     uf_.unite(holder, i);
