@@ -340,6 +340,15 @@ class Extractor {
   // A part's bounding box (cached).
   const Eigen::AlignedBox3d& part_box(int part);
 
+  // A part's principal box: the axes of its samples' covariance (columns) and its extent along each;
+  // not valid for fewer than four samples.
+  struct PrincipalBox {
+    Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d extent = Eigen::Vector3d::Zero();
+    bool valid = false;
+  };
+  PrincipalBox principal_box(int part);
+
   // The smallest extent of a part's principal box: how thin a wall of it can be at most.
   double thickness(int part);
 

@@ -64,28 +64,33 @@ const Eigen::AlignedBox3d& Extractor::part_box(int part) {
   return part_box_.emplace(part, b).first->second;
 }
 
+Extractor::PrincipalBox Extractor::principal_box(int part) {
+  PrincipalBox b;
+  const auto held = all_samples(part);
+  const auto& xs = held->p;
+  if (xs.size() < 4) return b;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : xs) c += x;
+  c /= static_cast<double>(xs.size());
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (const auto& x : xs) C += (x - c) * (x - c).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+  b.axes = es.eigenvectors();
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3d axis = b.axes.col(k);
+    double lo = INFINITY, hi = -INFINITY;
+    for (const auto& x : xs) lo = std::min(lo, x.dot(axis)), hi = std::max(hi, x.dot(axis));
+    b.extent[k] = hi - lo;
+  }
+  b.valid = true;
+  return b;
+}
+
 double Extractor::thickness(int part) {
   auto it = thickness_.find(part);
   if (it != thickness_.end()) return it->second;
-  const auto held = all_samples(part);
-  const auto& xs = held->p;
-  double t = 0;
-  if (xs.size() >= 4) {
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (const auto& x : xs) c += x;
-    c /= static_cast<double>(xs.size());
-    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-    for (const auto& x : xs) C += (x - c) * (x - c).transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-    t = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d axis = es.eigenvectors().col(k);
-      double lo = INFINITY, hi = -INFINITY;
-      for (const auto& x : xs) lo = std::min(lo, x.dot(axis)), hi = std::max(hi, x.dot(axis));
-      t = std::min(t, hi - lo);
-    }
-  }
-  return thickness_.emplace(part, t).first->second;
+  const PrincipalBox b = principal_box(part);
+  return thickness_.emplace(part, b.valid ? b.extent.minCoeff() : 0.0).first->second;
 }
 
 void Extractor::sweep_limits(Model& m) {
@@ -241,21 +246,9 @@ void Extractor::enclose_isolated(Model& m) {
   const int n = static_cast<int>(info_.size());
   for (int i = 0; i < n; ++i) {
     if (touched.count(i) || parts_of(i).size() != 1) continue;  // touching nothing, and a link of its own
-    const auto held = all_samples(i);
-    const auto& xs = held->p;
-    if (xs.size() < 4) continue;
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (const auto& x : xs) c += x;
-    c /= static_cast<double>(xs.size());
-    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-    for (const auto& x : xs) C += (x - c) * (x - c).transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
-    double extent = 0;
-    for (int k = 0; k < 3; ++k) {
-      double lo = INFINITY, hi = -INFINITY;
-      for (const auto& x : xs) lo = std::min(lo, x.dot(es.eigenvectors().col(k))), hi = std::max(hi, x.dot(es.eigenvectors().col(k)));
-      extent = std::max(extent, hi - lo);
-    }
+    const PrincipalBox pb = principal_box(i);
+    if (!pb.valid) continue;
+    const double extent = pb.extent.maxCoeff();
     const double range = opt_.rules.enclosed_reach * extent;
     if (!(range > 0)) continue;
     // What it can reach: parts whose boxes come within the range of its own.
@@ -282,7 +275,7 @@ void Extractor::enclose_isolated(Model& m) {
       for (int sign : {+1, -1}) {
         detail::Motion mo;
         mo.turn = false;
-        mo.direction = es.eigenvectors().col(k);
+        mo.direction = pb.axes.col(k);
         const detail::SweepSide side = detail::sweep(g_, {i}, obstacles, mo, sign, so, names);
         const std::string prefix = "blocked by ";
         const auto it = side.limit && side.reason.rfind(prefix, 0) == 0 ? by_name_.find(side.reason.substr(prefix.size())) : by_name_.end();
