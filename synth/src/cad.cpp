@@ -540,8 +540,6 @@ Mechanism horn(Rng& rng, const Res& res) {
 // the positive way blocked where the foot, swung round, first meets the floor again (found on the exact
 // outlines, to 1e-9 rad); the resting contact a stop.
 
-namespace {
-
 /// Corners of the axis-aligned rectangle [x0, x1] x [y0, y1].
 std::array<Vec2, 4> corners(double x0, double x1, double y0, double y1) {
   return {Vec2(x0, y0), Vec2(x1, y0), Vec2(x1, y1), Vec2(x0, y1)};
@@ -567,8 +565,6 @@ double overlap_depth(const std::array<Vec2, 4>& a, const std::array<Vec2, 4>& b)
     }
   return depth;
 }
-
-}  // namespace
 
 Mechanism lying(Rng& rng, const Res& res) {
   const double rs = rng.uniform(3, 4.5), ds = rng.uniform(8, 12);        // shaft radius, bore depth

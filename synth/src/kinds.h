@@ -107,6 +107,10 @@ Polygon turned(Polygon p, double angle);
 /// Closed polygon through the corners (counter-clockwise), each side cut into segments of about
 /// `spacing` mm at resolution 1.
 Polygon polyline(const std::vector<Vec2>& corners, const Res& res, double spacing);
+/// Corners of the axis-aligned rectangle [x0, x1] x [y0, y1], counter-clockwise.
+std::array<Vec2, 4> corners(double x0, double x1, double y0, double y1);
+/// Depth of overlap of two convex quadrilaterals (separating axes; <= 0: apart or touching).
+double overlap_depth(const std::array<Vec2, 4>& a, const std::array<Vec2, 4>& b);
 /// Rectangle [x0, x1] x [y0, y1], corners exact.
 Polygon box(double x0, double x1, double y0, double y1, const Res& res, double spacing);
 /// Half disc of radius rho about the origin on the -y side and the rectangle |x| <= rho, 0 <= y <= len

@@ -651,25 +651,11 @@ Mechanism lever(Rng& rng, const Res& res) {
 
 namespace {
 
-/// Whether two convex polygons (corners counter-clockwise) overlap with some area: no edge normal of
-/// either separates them by more than `slack` (separating axes).
-bool convex_overlap(const std::vector<Vec2>& a, const std::vector<Vec2>& b, double slack) {
-  for (const auto* p : {&a, &b}) {
-    for (std::size_t i = 0; i < p->size(); ++i) {
-      const Vec2 e = (*p)[(i + 1) % p->size()] - (*p)[i];
-      const Vec2 n(e.y(), -e.x());
-      double amax = -1e300, amin = 1e300, bmax = -1e300, bmin = 1e300;
-      for (const Vec2& v : a) amax = std::max(amax, n.dot(v)), amin = std::min(amin, n.dot(v));
-      for (const Vec2& v : b) bmax = std::max(bmax, n.dot(v)), bmin = std::min(bmin, n.dot(v));
-      if (amax <= bmin + slack * n.norm() || bmax <= amin + slack * n.norm()) return false;
-    }
-  }
-  return true;
-}
-
-std::vector<Vec2> corners(double x0, double x1, double y0, double y1, double angle) {
+/// The quadrilateral q turned by `angle` about the origin.
+std::array<Vec2, 4> turned(std::array<Vec2, 4> q, double angle) {
   const Eigen::Rotation2Dd r(angle);
-  return {r * Vec2(x0, y0), r * Vec2(x1, y0), r * Vec2(x1, y1), r * Vec2(x0, y1)};
+  for (Vec2& x : q) x = r * x;
+  return q;
 }
 
 /// Area of the intersection of two convex polygons (counter-clockwise), by clipping one with the other.
@@ -741,8 +727,8 @@ Mechanism hinge(Rng& rng, const Res& res) {
   // halves meet at the same angles, mirror images of each other). Found on the exact rectangles, by
   // bisection between the closed pose (overlapping) and the given one (apart); the other side is the
   // mirror image, 2 pi - theta_c.
-  const auto thick = corners(-w, L, -T / 2, T / 2, 0);
-  auto meet = [&](double a) { return convex_overlap(thick, corners(rho0, L - shorter, -t / 2, t / 2, a), 0); };
+  const auto thick = corners(-w, L, -T / 2, T / 2), leaf = corners(rho0, L - shorter, -t / 2, t / 2);
+  auto meet = [&](double a) { return overlap_depth(thick, turned(leaf, a)) > 0; };
   double lo = 0, hi = theta0 < kPi ? theta0 : 2 * kPi - theta0;
   if (!meet(lo) || meet(hi)) throw RuntimeFailure("synth: hinge leaves do not meet as drawn");
   for (int k = 0; k < 200 && hi - lo > 1e-15; ++k) (meet(0.5 * (lo + hi)) ? lo : hi) = 0.5 * (lo + hi);
@@ -755,7 +741,8 @@ Mechanism hinge(Rng& rng, const Res& res) {
   m.root = "leaf_a";
   // The child's mating surfaces: its bore, its knuckle plate's underside where it lies on leaf_a's plate
   // (the rectangles' overlap less the pin), its top under the pin's head.
-  const double lying = convex_intersection_area(corners(-w, L, -T / 2, T / 2, theta0), thick) - kPi * rpin * rpin;
+  const auto b2_corners = turned(thick, theta0);
+  const double lying = convex_intersection_area({b2_corners.begin(), b2_corners.end()}, {thick.begin(), thick.end()}) - kPi * rpin * rpin;
   m.joints.push_back(joint("leaf_a", "leaf_b", JointType::Revolute, rpin, "mixed", kTwoPi * rpin * h + kPi * (Rc * Rc - rpin * rpin) + lying));
   m.joints.back().point = Vec3(0, 0, 1.5 * h);
   set_limits(m.joints.back(), theta_c - theta0, 2 * kPi - theta_c - theta0, false, "blocked by leaf_a", "blocked by leaf_a");
