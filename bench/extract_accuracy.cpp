@@ -238,7 +238,13 @@ void run_generated(const std::string& kind, std::uint64_t seed, const Options& o
     for (const auto& p : partition(m)) got += " {" + join(p, ",") + "}";
     fail("links" + got);
   }
-  for (const auto& p : m.isolated) fail("isolated " + p);
+  // Touching nothing is a failure unless the truth says so (the enclosed kind's housing and block).
+  const PartSet isolated_truth(s.truth.isolated.begin(), s.truth.isolated.end());
+  const PartSet isolated_got(m.isolated.begin(), m.isolated.end());
+  for (const auto& p : isolated_got)
+    if (!isolated_truth.count(p)) fail("isolated " + p);
+  for (const auto& p : isolated_truth)
+    if (!isolated_got.count(p)) fail("not isolated " + p + " (the truth's isolated)");
   for (const auto& u : m.unresolved) {
     std::string parts;
     for (const auto& p : u.parts) parts += (parts.empty() ? "" : "/") + p;

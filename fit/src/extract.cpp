@@ -53,6 +53,7 @@ ExtractResult Extractor::run() {
       if (changed) continue;
       if (merge_pins(m)) continue;
       if (fasten_floating(m)) continue;
+      if (merge_spinners(m)) continue;
       break;
     }
   };
@@ -264,6 +265,40 @@ bool Extractor::fasten_floating(Model& m) {
   note_rigid(uf_.find(floating), uf_.find(onto), "fastened_face", why.str());
   uf_.unite(floating, onto);
   return true;
+}
+
+bool Extractor::merge_spinners(Model& m) {
+  auto& rs = readings();
+  std::map<int, std::vector<std::pair<int, const PairReading*>>> joints;
+  for (const auto& [k, r] : rs)
+    if (is_joint(r.type)) {
+      joints[k.first].push_back({k.second, &r});
+      joints[k.second].push_back({k.first, &r});
+    }
+  for (const auto& [link, js] : joints) {
+    if (js.size() != 2 || base_.count(link) || js[0].first == js[1].first) continue;
+    const PairReading& a = *js[0].second;
+    const PairReading& b = *js[1].second;
+    if (a.type != Outcome::Revolute || b.type != Outcome::Revolute) continue;
+    const double near = std::max(10 * tol_, 0.05 * std::max(a.radius.value_or(0), b.radius.value_or(0)));
+    if (angle_deg(a.direction, b.direction) > opt_.coaxial_deg || line_distance(a.point, a.direction, b.point) > near) continue;
+    // Held by the larger contact; equal areas go to the larger link, then by name.
+    const bool first = a.area > b.area || (a.area == b.area && (link_volume(js[0].first) > link_volume(js[1].first) ||
+                                                                (link_volume(js[0].first) == link_volume(js[1].first) &&
+                                                                 link_name(js[0].first) < link_name(js[1].first))));
+    const int onto = first ? js[0].first : js[1].first, other = first ? js[1].first : js[0].first;
+    const PairReading& held = first ? a : b;
+    const PairReading& free = first ? b : a;
+    std::ostringstream why;
+    why << "its only joints, to " << link_name(onto) << " and to " << link_name(other)
+        << ", turn about one line, so it adds no motion of its own: held by the larger contact (area " << held.area << " against "
+        << free.area << "), read as fastened there";
+    m.merged.push_back({link_name(link), link_name(onto), why.str()});
+    note_rigid(link, uf_.find(onto), "fastened_face", why.str());
+    uf_.unite(link, onto);
+    return true;
+  }
+  return false;
 }
 
 void Extractor::build_model(Model& m, std::vector<std::string>& warnings) {

@@ -305,6 +305,13 @@ class Extractor {
   // what the next can reach. Links with a joint of their own keep their faces as stops.
   bool fasten_floating(Model& m);
 
+  // A link whose only joints are two revolute joints about one line, to two other links, adds no motion
+  // of its own: the two turn against each other about that line whether it turns or not (a servo's case
+  // on its bracket's face round a boss ring, its horn under the next link). It is held where it touches
+  // most (the larger contact area: the face it is mounted by, not the horn), and the joint on the other
+  // side stays. One at a time, as each changes the links' readings.
+  bool merge_spinners(Model& m);
+
   // A part that touches nothing at the tolerance but cannot leave the link around it (every slide along its
   // principal axes, both ways, blocked within ReadingRules::enclosed_reach of its largest extent, by parts
   // of that one link) is in that link: a connector or a board floating in a servo's case. It stays

@@ -157,6 +157,97 @@ Mechanism pocket(Rng& rng, const Res& res) {
   return m;
 }
 
+// ---- a servo body mounted on a bracket by its back face ------------------------------------------
+//
+// As CAD exports a servo screwed to an angle connector, the screws left out. Frame as the pocket's: z the
+// horn axis, the horn ring's top face at z = 0, the body the box |x| <= bx, -yb <= y <= yf, zb <= z <= zt
+// with the horn ring and its boss on top. Its back face (z = zb) has, about the axis, a boss ring flush with
+// it (radii ri to ro) inside a groove (ro to rg, gd deep) and a recess inside the ring (ri, rd deep), and two
+// blind screw holes near the far end. The bracket is a plate under the whole back face with through holes
+// over the screw holes. The arm lies on the horn ring, the boss in its bore. The flush ring is a circle on a
+// face that lies on the bracket beside it, not a ring to turn on. Truth: bracket and body one link (held by
+// the back face: fastened), one revolute joint to the arm about the horn axis, turning all the way round.
+
+Mechanism backmount(Rng& rng, const Res& res) {
+  const double Rh = rng.uniform(6, 9), th = rng.uniform(3, 4.5);            // horn ring radius and height
+  const double rb = Rh * rng.uniform(0.3, 0.4), hb = rng.uniform(1.0, 1.8);  // boss
+  const double bx = Rh + rng.uniform(2.5, 4), yb = Rh + rng.uniform(2.5, 4), yf = rng.uniform(24, 32);
+  const double hgt = rng.uniform(20, 30), zt = -th, zb = zt - hgt;
+  const double ri = rng.uniform(2.5, 3.5), ro = ri + rng.uniform(1.2, 2.0), rg = ro + rng.uniform(1.5, 2.5);  // back: ring, groove
+  const double gd = rng.uniform(0.8, 1.5), rd = rng.uniform(1.0, 2.0);
+  const double rcs = rng.uniform(1.0, 1.4), dh = rng.uniform(5, 8), clear = rng.uniform(0.1, 0.3);  // screw holes
+  const double xs = bx - rcs - rng.uniform(1.0, 2.0), ys = yf - rcs - rng.uniform(1.5, 4);
+  const double tp = rng.uniform(2.5, 4);
+  const double mx0 = rng.uniform(1, 8), mx1 = rng.uniform(1, 8), my0 = rng.uniform(1, 8), my1 = rng.uniform(1, 8);  // plate margins
+  const double Ra = Rh + rng.uniform(1, 3), La = rng.uniform(30, 45), ta = hb + rng.uniform(1.5, 3);
+  const double arm_dir = rng.uniform(0, kTwoPi);
+  const int n_ring = res.circle(72), n_boss = res.circle(40), n_hole = distinct(res.circle(52), n_boss);
+  const auto [p_boss, p_hole] = phases(rng, n_boss, n_hole);
+  const double p_ring = rng.uniform(0, kTwoPi / n_ring);
+  const int n_ri = res.circle(36), n_ro = distinct(res.circle(44), n_ri), n_rg = distinct(res.circle(52), n_ro);
+  const int n_sh = res.circle(24), n_ph = distinct(res.circle(28), n_sh);
+
+  // The body: sides, top with the horn ring and boss, back with its ring, groove, recess and screw holes.
+  Builder sb(res.step(2.5));
+  const Polygon body = box(-bx, bx, -yb, yf, res, 2.0);
+  const Loop b_lo = sb.loop(body, zb), b_hi = sb.loop(body, zt);
+  sb.wall(b_lo, b_hi);
+  const Loop r_lo = sb.loop(circle(Rh, n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
+  sb.face(b_hi, {&r_lo}, true);
+  sb.wall(r_lo, r_hi);
+  const Loop k_lo = sb.loop(circle(rb, n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, hb);
+  sb.face(r_hi, {&k_lo}, true);
+  sb.wall(k_lo, k_hi);
+  sb.face(k_hi, {}, true);
+  const Loop g_lo = sb.loop(circle(rg, n_rg, rng.uniform(0, 1)), zb), g_hi = sb.loop(g_lo.poly, zb + gd);
+  const Loop o_lo = sb.loop(circle(ro, n_ro, rng.uniform(0, 1)), zb), o_hi = sb.loop(o_lo.poly, zb + gd);
+  const Loop i_lo = sb.loop(circle(ri, n_ri, rng.uniform(0, 1)), zb), i_hi = sb.loop(i_lo.poly, zb + rd);
+  sb.wall(g_hi, g_lo);                 // the groove's outer wall (a hole's)
+  sb.face(g_hi, {&o_hi}, false);       // its floor
+  sb.wall(o_lo, o_hi);                 // the ring's outside
+  sb.face(o_lo, {&i_lo}, false);       // the ring, flush with the back face
+  sb.wall(i_hi, i_lo);                 // the recess
+  sb.face(i_hi, {}, false);
+  const std::array<Vec2, 2> at{Vec2(-xs, ys), Vec2(xs, ys)};
+  std::vector<Loop> h_lo, h_hi;
+  for (std::size_t k = 0; k < 2; ++k) {
+    h_lo.push_back(sb.loop(shifted(circle(rcs, n_sh, rng.uniform(0, 1)), at[k]), zb));
+    h_hi.push_back(sb.loop(h_lo.back().poly, zb + dh));
+    sb.wall(h_hi.back(), h_lo.back());
+    sb.face(h_hi.back(), {}, false);
+  }
+  sb.face(b_lo, {&g_lo, &h_lo[0], &h_lo[1]}, false);
+
+  // The bracket: a plate under the back face, through holes under the screw holes.
+  Builder kb(res.step(2.5));
+  const Polygon plate = box(-bx - mx0, bx + mx1, -yb - my0, yf + my1, res, 4.0);
+  const Loop p_lo = kb.loop(plate, zb - tp), p_hi = kb.loop(plate, zb);
+  kb.wall(p_lo, p_hi);
+  std::vector<Loop> t_lo, t_hi;
+  for (std::size_t k = 0; k < 2; ++k) {
+    t_lo.push_back(kb.loop(shifted(circle(rcs + clear, n_ph, rng.uniform(0, 1)), at[k]), zb - tp));
+    t_hi.push_back(kb.loop(t_lo.back().poly, zb));
+    kb.wall(t_hi.back(), t_lo.back());
+  }
+  kb.face(p_hi, {&t_hi[0], &t_hi[1]}, true);
+  kb.face(p_lo, {&t_lo[0], &t_lo[1]}, false);
+
+  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
+  Mesh arm = bored_plate(arm_outline, circle(rb, n_hole, p_hole), 0, ta, res);
+
+  Mechanism m;
+  m.parts.push_back({"bracket", kb.take()});
+  m.parts.push_back({"servo", sb.take()});
+  m.parts.push_back({"arm", std::move(arm)});
+  m.links = {{"bracket", {"bracket", "servo"}}, {"arm", {"arm"}}};
+  m.root = "bracket";
+  ModelJoint j = joint("bracket", "arm", JointType::Revolute, Rh, "mixed", kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb);
+  j.contact_parts = {"servo", "arm"};
+  set_limits(j, std::nullopt, std::nullopt, false, "", "");
+  m.joints.push_back(j);
+  return m;
+}
+
 // ---- a carriage on a rail at its end stops ------------------------------------------------------
 //
 // Frame: z along the rail. The rail's cross-section is |x| <= W/2, -H <= y <= 0, from z = 0 to Lr, with an
@@ -981,6 +1072,7 @@ Mechanism enclosed(Rng& rng, const Res& res) {
   m.parts.push_back({"housing", hb.take()});
   m.parts.push_back({"block", kb.take()});
   m.links = {{"housing", {"housing", "block"}}};
+  m.isolated = {"housing", "block"};
   m.root = "housing";
   return m;
 }

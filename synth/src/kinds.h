@@ -32,6 +32,7 @@ struct Mechanism {
   std::string root;
   std::vector<ModelJoint> joints;
   std::vector<Model::PartsReason> stops;
+  std::vector<std::string> isolated;  // parts touching nothing by design (MODEL.md `isolated`)
 };
 
 /// Each part its own link.
@@ -133,6 +134,7 @@ Mechanism lever(Rng& rng, const Res& res);
 /// a thin leaf in the other: turning either way, the leaves meet (revolute, both limits).
 Mechanism hinge(Rng& rng, const Res& res);
 Mechanism pocket(Rng& rng, const Res& res);
+Mechanism backmount(Rng& rng, const Res& res);
 Mechanism carriage(Rng& rng, const Res& res, bool both_ends);
 Mechanism loose_pin(Rng& rng, const Res& res);
 Mechanism tube_on_rod(Rng& rng, const Res& res);

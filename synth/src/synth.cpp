@@ -48,6 +48,7 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "lever") return lever(rng, res);
   if (kind == "hinge") return hinge(rng, res);
   if (kind == "pocket") return pocket(rng, res);
+  if (kind == "backmount") return backmount(rng, res);
   if (kind == "endstop") return carriage(rng, res, false);
   if (kind == "endstops") return carriage(rng, res, true);
   if (kind == "loosepin") return loose_pin(rng, res);
@@ -101,6 +102,7 @@ void prefix(const std::string& pre, Mechanism& m) {
   }
   for (Model::PartsReason& st : m.stops)
     for (std::string& s : st.parts) s = pre + s;
+  for (std::string& s : m.isolated) s = pre + s;
 }
 
 Part to_part(const LocalPart& lp) {
@@ -139,6 +141,7 @@ double add(const Mechanism& m, Scene& s) {
   s.truth.links.insert(s.truth.links.end(), m.links.begin(), m.links.end());
   s.truth.joints.insert(s.truth.joints.end(), m.joints.begin(), m.joints.end());
   s.truth.stops.insert(s.truth.stops.end(), m.stops.begin(), m.stops.end());
+  s.truth.isolated.insert(s.truth.isolated.end(), m.isolated.begin(), m.isolated.end());
   return root_volume;
 }
 
@@ -240,7 +243,7 @@ using namespace detail;
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
           "servo", "stop", "rest", "press", "chain", "lever", "hinge", "pocket", "endstop", "endstops",
-          "loosepin", "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed", "arm", "scene"};
+          "loosepin", "tube", "bolted", "bolted_anon", "horn", "backmount", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed", "arm", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {

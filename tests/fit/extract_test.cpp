@@ -165,7 +165,8 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
 // The cases of CAD exports with one file per part (MODEL.md, "Reading the geometry"): a servo body seated
 // in a five-sided pocket, a carriage at its end stops, a link on a pin without shoulders, a tube on a
 // longer rod, bolted brackets (named as fasteners, and not), coarse bores and bosses, an arm lying on its
-// base far from the axis, a case with play between its bracket's walls, a block floating in a housing, and an
+// base far from the axis, a case with play between its bracket's walls, a block floating in a housing, a
+// servo mounted by its back face round a boss ring, and an
 // arm of four joints combining them. Every link as the truth, every joint's
 // type, axis and (where the truth knows them) limits; every rigid pair with the kind that made it rigid.
 TEST(Extract, RealCadKindsMatchTheirTruth) {
@@ -175,7 +176,7 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
       {"pocket", {1, 2}},  {"endstop", {1}},         {"endstops", {1, 2, 3}},     {"loosepin", {1, 2}},
       {"tube", {1}},       {"bolted", {1}},          {"bolted_anon", {2}},        {"coarse_revolute", {1, 2}},
       {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}},                {"horn", {1, 2}},
-      {"play", {1, 2}},    {"enclosed", {1, 2}}};
+      {"play", {1, 2}},    {"enclosed", {1, 2}},     {"backmount", {1, 2}}};
   for (const auto& [kind, seeds] : cases)
     for (std::uint64_t seed : seeds) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));
@@ -229,6 +230,16 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
         ASSERT_EQ(r.model.rigid.size(), 1u);
         EXPECT_EQ(r.model.rigid[0].kind, "blocked");
         EXPECT_NE(r.model.rigid[0].reason.find("play in its seat"), std::string::npos) << r.model.rigid[0].reason;
+      }
+      if (kind == "backmount") {
+        // Its back face lies on the bracket round a flush boss ring (read as a bearing), its horn under the
+        // arm: two joints about one line through the servo. The servo is held by its back face.
+        ASSERT_EQ(r.model.rigid.size(), 1u);
+        EXPECT_EQ(r.model.rigid[0].kind, "fastened_face");
+        EXPECT_NE(r.model.rigid[0].reason.find("turn about one line"), std::string::npos) << r.model.rigid[0].reason;
+        ASSERT_EQ(r.model.merged.size(), 1u);
+        EXPECT_EQ(r.model.merged[0].part, "servo");
+        EXPECT_EQ(r.model.merged[0].into, "bracket");
       }
       if (kind == "enclosed") {
         // Touching nothing, yet unable to leave: isolated (both), and in the housing's link.
@@ -539,8 +550,7 @@ TEST(ExtractReal, KochLinkMeshesMatchTheUrdf) {
 TEST(ExtractReal, KochStepReadsEverySolidNamedAndPlaced) {
   // The same arm as one STEP assembly of 117 solids (servo cases, horns, screws, spacers, brackets). Read:
   // every solid a part in the file's own unit, named by its instance path, and the truth's instances found
-  // among them for every link. Its extraction takes minutes and its joints are not yet the truth's six:
-  // kx_bench_real runs it and says how far off (bench/README.md).
+  // among them for every link.
   const std::string file = real("koch_low_cost_arm/step/arm.step");
   if (file.empty() || !std::filesystem::exists(file)) GTEST_SKIP() << "../shared absent";
   const kx::Assembly a = kx::read_assembly(file);
@@ -558,6 +568,24 @@ TEST(ExtractReal, KochStepReadsEverySolidNamedAndPlaced) {
   EXPECT_EQ(t.joints.size(), 6u);
   EXPECT_EQ(t.links.size(), 7u);
   for (const auto& [link, parts] : t.links) EXPECT_FALSE(parts.empty()) << link;
+}
+
+TEST(ExtractReal, KochStepAssemblyMatchesItsTruth) {
+  // The 117 solids read as MODEL.md says: servo cases, covers and connector sockets in their brackets'
+  // links (seated, fastened, enclosed), screws with what they hold, the second XL-430's play in its
+  // connector rigid, the wrist XL-330 (on its angle connector round a boss ring, its horn under the
+  // gripper) held by its back face; six revolute joints on their axes. About 100 s in a Release build
+  // on 2 cores (the sweeps); a sanitized build would take most of an hour, and runs the same code on the
+  // generator's kinds.
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "left to the Release build (minutes under the sanitizers)";
+#endif
+  std::string absent;
+  const auto o = real_outcome("koch_low_cost_arm/step/arm.step", absent);
+  if (!o) GTEST_SKIP() << absent;
+  ASSERT_EQ(o->score.joints.size(), 6u);
+  expect_truth(*o);
+  EXPECT_EQ(o->result.model.joints.size(), 6u) << kx::joint_table(o->result.model);
 }
 
 // The STEP layout's truth read for solids named as CLI.md names them (instance paths made file-safe): a

@@ -190,6 +190,7 @@ long euler(const std::string& kind, const Scene& twin, std::size_t index) {
   }
   if (kind == "loosepin") return name == "link" ? 0 : 2;
   if (kind == "horn") return name == "horn" || name == "arm" || name == "plate" ? 0 : 2;  // the case's holes are blind
+  if (kind == "backmount") return name == "bracket" ? -2 : name == "arm" ? 0 : 2;  // two screw holes through the plate
   if (kind == "arm") {
     if (name == "plate" || name == "bracket_0") return -2;  // two bolt holes (the pocket is blind)
     if (starts("servo_") || starts("bolt_") || name == "pin") return 2;
@@ -217,7 +218,7 @@ TEST(Synth, KindsAndBadOptions) {
   const std::vector<std::string> k = kx::synth::kinds();
   for (const char* name : {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance", "servo", "stop",
                            "rest", "press", "chain", "scene", "lever", "hinge", "pocket", "endstop", "endstops", "loosepin",
-                           "tube", "bolted", "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed"})
+                           "tube", "bolted", "bolted_anon", "horn", "backmount", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed"})
     EXPECT_NE(std::find(k.begin(), k.end(), name), k.end()) << name;
   EXPECT_THROW(make("gearbox", opts(1)), kx::UsageError);
   EXPECT_THROW(make("coarse_gearbox", opts(1)), kx::UsageError);
@@ -1416,7 +1417,7 @@ TEST(Synth, WriteSceneWritesStlsAndTruth) {
 
 const std::vector<std::string>& cad_kinds() {
   static const std::vector<std::string> k{"pocket", "endstop", "endstops", "loosepin", "tube", "bolted",
-                                          "bolted_anon", "horn", "coarse_revolute", "coarse_servo", "lying", "arm"};
+                                          "bolted_anon", "horn", "backmount", "coarse_revolute", "coarse_servo", "lying", "arm"};
   return k;
 }
 
@@ -1561,7 +1562,7 @@ std::map<std::string, Solid> solids_of(const Scene& s) {
 /// other pair is apart by more than the tolerance. nullopt: not listed (bolted: checked by stacks).
 std::optional<std::set<std::set<std::string>>> touching_pairs(const std::string& kind) {
   using P = std::set<std::set<std::string>>;
-  if (kind == "pocket") return P{{"bracket", "servo"}, {"servo", "arm"}};
+  if (kind == "pocket" || kind == "backmount") return P{{"bracket", "servo"}, {"servo", "arm"}};
   if (kind == "endstop" || kind == "endstops") return P{{"rail", "carriage"}};
   if (kind == "loosepin") return P{{"bracket", "pin"}, {"pin", "link"}, {"bracket", "link"}};
   if (kind == "tube") return P{{"rod", "tube"}};
@@ -1665,7 +1666,7 @@ TEST(Synth, TrueMotionsOfTheCadKinds) {
   // blocked means deeper than the pose as given by more than 0.05 mm. Then the analytic limits: moved to a
   // limit it still fits, and 0.1 mm (0.01 rad) beyond it is blocked or out of contact as its reason says.
   constexpr double kSlide = 0.1, kTurn = 0.05, kBlocked = 0.05;
-  for (const std::string kind : {"pocket", "endstop", "endstops", "loosepin", "tube", "lying", "arm"})
+  for (const std::string kind : {"pocket", "backmount", "endstop", "endstops", "loosepin", "tube", "lying", "arm"})
     for (const std::uint64_t seed : {1u, 2u, 3u}) {
      const Scene s = make(kind, opts(seed));
      const std::map<std::string, Solid> solids = solids_of(s);

@@ -29,7 +29,7 @@ struct Scene {
 
 /// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
 /// rest, press, chain, lever, hinge, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, horn,
-/// coarse_revolute, coarse_servo, lying, play, enclosed, arm, scene.
+/// backmount, coarse_revolute, coarse_servo, lying, play, enclosed, arm, scene.
 /// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
 ///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
 ///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
@@ -53,6 +53,10 @@ struct Scene {
 ///   open on the horn side, the opposite side or the horn end, drawn), its horn ring (a flat ring with
 ///   a boss) under an arm whose bore holds the boss: bracket and servo one link (seated), one revolute
 ///   joint to the arm about the horn axis, servo and arm its contact.
+/// - backmount: the pocket's servo body with its back face on a bracket plate (screw holes in both, the
+///   screws left out) round a boss ring flush with that face inside a groove, its horn ring under an arm:
+///   the ring on the bracket and the horn turn about one line, so bracket and servo are one link (held by
+///   the back face), one revolute joint to the arm about the horn axis, servo and arm its contact.
 /// - endstop: a carriage wrapping a rail (top and both sides), its end face on the rail's end flange:
 ///   prismatic, limits 0 (blocked by rail) and the rail's length (contact ends); the flange a stop.
 /// - endstops: the rail with a flange at each end, the carriage at the low end, the high end or between:
