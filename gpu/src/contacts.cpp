@@ -489,8 +489,13 @@ double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const
   const Eigen::Matrix3d Ri = R.transpose();
   const Eigen::Vector3d ti = -(Ri * t);
   double worst = 0;
+  const Rigid motion{R, t};
+  const Obb moved = trees[static_cast<std::size_t>(moving)]->root();
   for (int q : obstacles) {
     if (q == moving || q < 0 || q >= n) continue;
+    // Apart in this pose (the moving part's box, moved, clear of the obstacle's): no point of either is
+    // inside the other, so neither goes deeper than it was.
+    if (!obb_overlap(trees[static_cast<std::size_t>(q)]->root(), moved, motion, 0.0)) continue;
     Eigen::Vector3d at;
     const double a = deepen(moving, q, R, t, stop_above, only_whether, where ? &at : nullptr);
     if (a > worst) {

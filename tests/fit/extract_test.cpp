@@ -574,9 +574,8 @@ TEST(ExtractReal, KochStepAssemblyMatchesItsTruth) {
   // The 117 solids read as MODEL.md says: servo cases, covers and connector sockets in their brackets'
   // links (seated, fastened, enclosed), screws with what they hold, the second XL-430's play in its
   // connector rigid, the wrist XL-330 (on its angle connector round a boss ring, its horn under the
-  // gripper) held by its back face; six revolute joints on their axes. About 100 s in a Release build
-  // on 2 cores (the sweeps); a sanitized build would take most of an hour, and runs the same code on the
-  // generator's kinds.
+  // gripper) held by its back face; six revolute joints on their axes. About 25 s in a Release build on
+  // 2 cores; a sanitized build would take ten times that, and runs the same code on the generator's kinds.
 #if defined(__SANITIZE_ADDRESS__)
   GTEST_SKIP() << "left to the Release build (minutes under the sanitizers)";
 #endif
