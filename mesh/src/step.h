@@ -20,7 +20,8 @@ inline constexpr double kMaxStepSeconds = 300;                        ///< trans
 /// file's frame, in the file's own length unit, tessellated by BRepMesh at a chordal deviation of a
 /// quarter of the tolerance (opt.tolerance, else 2e-4 times the B-rep's bounding-box diagonal), with the
 /// B-rep face of every triangle and each face's exact surface (Part::face_of_triangle, brep_faces).
-/// OpenCASCADE runs in a forked child from the module libkx_step.so (step.cpp), loaded on first use.
+/// OpenCASCADE runs in a child process (the program kx_step_reader, which loads the module libkx_step.so:
+/// step.cpp).
 /// Parts are unchecked (read_assembly checks them). `tree` (may be null) receives the assembly tree, its
 /// solids indexing the parts. Throws InputError naming the file and the problem.
 Assembly read_step(const std::string& path, const ReadOptions& opt, StepTree* tree = nullptr);

@@ -1,10 +1,10 @@
-// The parent's side of the STEP reader: the file's envelope, the child process, the module's loading,
-// the answer read back. No OpenCASCADE here: it is mapped into the process only for a STEP input.
+// The parent's side of the STEP reader: the file's envelope, the child process, the answer read back. No
+// OpenCASCADE here, and none mapped into this process: the child program (kx_step_reader) loads it.
 //
 // OpenCASCADE's transfer trusts the file's references: a hostile or damaged file can make it dereference
 // null or recurse without end (fuzz_step found both). The transfer and tessellation therefore run in a
-// forked child (stdout to /dev/null, killed with its parent, a time limit), which sends the assembly back
-// through a pipe; a child that dies is a file OpenCASCADE could not read.
+// child (fork and exec; stdout to /dev/null, killed with its parent, a time limit), which sends the
+// assembly back through a pipe; a child that dies is a file OpenCASCADE could not read.
 #include "step.h"
 
 #include "kx/core/reading.h"
@@ -17,10 +17,8 @@
 #include <cstdio>
 #include <cstring>
 #include <cctype>
-#include <dlfcn.h>
 #include <fcntl.h>
 #include <filesystem>
-#include <mutex>
 #include <poll.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -28,6 +26,9 @@
 
 #ifndef KINEX_STEP_MODULE
 #define KINEX_STEP_MODULE ""
+#endif
+#ifndef KINEX_STEP_READER
+#define KINEX_STEP_READER ""
 #endif
 
 namespace fs = std::filesystem;
@@ -162,27 +163,20 @@ Assembly deserialise(const std::string& b, const std::string& path, StepTree* tr
   return a;
 }
 
-// The module, loaded once (RTLD_NOW: every symbol bound here, before any fork).
-StepChildFn module_entry() {
-  static std::mutex m;
-  static StepChildFn fn = nullptr;
-  std::lock_guard<std::mutex> lock(m);
-  if (fn) return fn;
+// The first of the candidates that exists: an environment variable's, the build's, then beside the running
+// executable.
+std::string locate(const char* env_name, const char* built, const char* file_name, const char* what) {
   std::vector<std::string> tried;
-  if (const char* env = std::getenv("KINEX_STEP_MODULE"); env && *env) tried.emplace_back(env);
-  if (*KINEX_STEP_MODULE) tried.emplace_back(KINEX_STEP_MODULE);
+  if (const char* env = std::getenv(env_name); env && *env) tried.emplace_back(env);
+  if (*built) tried.emplace_back(built);
   std::error_code ec;
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) tried.push_back((self.parent_path() / "libkx_step.so").string());
-  std::string why;
-  for (const auto& p : tried) {
-    if (void* h = ::dlopen(p.c_str(), RTLD_NOW | RTLD_LOCAL)) {
-      if (void* f = ::dlsym(h, "kx_step_child_read")) return fn = reinterpret_cast<StepChildFn>(f);
-    }
-    const char* e = ::dlerror();
-    why = e ? e : p + ": no kx_step_child_read";
-  }
-  throw RuntimeFailure("cannot load the STEP reader (libkx_step.so): " + why);
+  if (!ec) tried.push_back((self.parent_path() / file_name).string());
+  for (const auto& p : tried)
+    if (fs::is_regular_file(p, ec)) return p;
+  std::string list;
+  for (const auto& p : tried) list += (list.empty() ? "" : ", ") + p;
+  throw RuntimeFailure(std::string("cannot find the STEP reader's ") + what + " (" + file_name + "; looked for " + list + ")");
 }
 
 }  // namespace
@@ -192,9 +186,24 @@ Assembly read_step(const std::string& path, const ReadOptions& opt, StepTree* tr
 Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChildFn fn, StepTree* tree) {
   require_regular_file(path, "a STEP file");
   check_envelope(path);
-  if (!fn) fn = module_entry();  // only now, for a file that looks like STEP
+  // The child: `fn` run in a fork (the fuzz target's, single-threaded), else the reader program, which
+  // loads the module in a fresh image (a fork of this threaded process could inherit a lock that another
+  // thread held, and hang on it). Everything the exec needs is made before the fork.
+  std::vector<std::string> args;
+  if (!fn) {
+    args = {locate("KINEX_STEP_READER", KINEX_STEP_READER, "kx_step_reader", "program"),
+            locate("KINEX_STEP_MODULE", KINEX_STEP_MODULE, "libkx_step.so", "module"), "", path, opt.units, "", ""};
+    char tol[64];
+    std::snprintf(tol, sizeof tol, "%.17g", opt.tolerance);
+    args[5] = tol;
+    args[6] = std::to_string(std::min<std::size_t>(opt.threads, 1024));
+  }
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) throw RuntimeFailure(std::string("cannot open a pipe for the STEP reader (") + std::strerror(errno) + ")");
+  if (!fn) args[2] = std::to_string(fds[1]);
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
   const pid_t pid = ::fork();
   if (pid < 0) {
     const int err = errno;
@@ -202,12 +211,15 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
     ::close(fds[1]);
     throw RuntimeFailure(std::string("cannot start the STEP reader's process (") + std::strerror(err) + ")");
   }
-  if (pid == 0) {  // the child: OpenCASCADE's work, the answer into the pipe, then _exit (no destructors, no exit handlers)
+  if (pid == 0) {  // the child: only async-signal-safe calls until the exec (or fn, then _exit)
     ::close(fds[0]);
     ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     const int null = ::open("/dev/null", O_WRONLY);
     if (null >= 0) ::dup2(null, STDOUT_FILENO);  // whatever OpenCASCADE prints, it is not kinex's output
-    ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance, static_cast<unsigned>(std::min<std::size_t>(opt.threads, 1024))));
+    if (fn) ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance, static_cast<unsigned>(std::min<std::size_t>(opt.threads, 1024))));
+    ::fcntl(fds[1], F_SETFD, 0);  // the pipe's write end is the program's, across the exec
+    ::execv(argv[0], argv.data());
+    ::_exit(127);  // no answer: the parent reports a reader that stopped without one
   }
   ::close(fds[1]);
   // Read everything the child sends, within the time limit (a margin beyond the child's own).
@@ -236,6 +248,8 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
   }
   if (timed_out)
     throw InputError(path + ": reading the STEP file took more than " + std::to_string(static_cast<int>(kMaxStepSeconds)) + " s (stopped)");
+  if (!fn && got.empty() && WIFEXITED(status) && WEXITSTATUS(status) == 127)
+    throw RuntimeFailure("cannot start the STEP reader (" + args[0] + ")");
   std::uint64_t n = 0;
   if (got.size() < 9 || (std::memcpy(&n, got.data() + 1, 8), got.size() - 9 != n)) {
     if (WIFSIGNALED(status))

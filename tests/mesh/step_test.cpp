@@ -20,7 +20,13 @@
 
 #include <Eigen/Geometry>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <future>
+#include <thread>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -349,6 +355,29 @@ TEST(Step, ReaderThatDiesIsBadInputNotACrash) {
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_TRUE(r.out.empty()) << r.out;
   EXPECT_FALSE(fs::exists(d.file("m.json")));
+}
+
+// The reader's child while another thread of the reading process is in the C library's exit-handler list
+// (as the OpenCL driver is while it loads, which kinex starts beside the reading): a child forked from this
+// process would inherit that lock and hang on OpenCASCADE's first exit handler; the reader's runs in a
+// fresh program. Twenty reads, each well within a minute (a hang lasts until the 330 s guard).
+TEST(Step, ReadsWhileAnotherThreadRegistersExitHandlers) {
+  const std::string f = std::string(KINEX_SOURCE_DIR) + "/tests/corpus/step_two_parts.step";
+  std::atomic<bool> stop{false};
+  std::thread busy([&] {
+    for (int k = 0; k < 1000000 && !stop.load(); ++k) std::atexit(+[] {});
+  });
+  for (int k = 0; k < 20; ++k) {
+    auto got = std::async(std::launch::async, [&] { return read(f).parts.size(); });
+    if (got.wait_for(std::chrono::seconds(60)) != std::future_status::ready) {
+      // The hung read would hold the test (the future's destructor waits for it) until the guard.
+      std::fprintf(stderr, "read %d of %s did not end within 60 s\n", k + 1, f.c_str());
+      std::_Exit(1);
+    }
+    EXPECT_EQ(got.get(), 2u);
+  }
+  stop = true;
+  busy.join();
 }
 
 // The assembly tree `kinex info` prints: a sub-assembly placed twice, holding a box, a cylinder, a cone, a
