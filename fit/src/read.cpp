@@ -729,7 +729,13 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         if (joint) joint_lines.push_back(li);
       }
       std::ostringstream why;
-      why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
+      // The other directions' patches may all be slivers (read_pair's one_plane counts patches, these groups
+      // their areas): then one face is left, and no line.
+      if (groups.size() == 1)
+        why << "one face (the patches facing other ways are slivers, each direction under " << 100 * opt_.rules.min_face_share
+            << " % of the plane area); no candidate line";
+      else
+        why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
       if (joint_lines.size() == 1) {
         const std::size_t li = joint_lines.front();
         r.direction = lines[li];
@@ -754,7 +760,10 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         }
         r.type = all_blocked ? Outcome::Fixed : Outcome::Unresolved;
         if (all_blocked) r.rigid_kind = "blocked";
-        why << (all_blocked ? ": faces facing every way hold every motion" : ": parallel faces with no common line; a motion along them is free");
+        if (groups.size() == 1)
+          why << (all_blocked ? ": every slide and turn along its principal directions is blocked" : ": a motion along it is free");
+        else
+          why << (all_blocked ? ": faces facing every way hold every motion" : ": parallel faces with no common line; a motion along them is free");
       } else {
         r.type = Outcome::Fixed;
         r.rigid_kind = pulled ? "seated" : "blocked";
