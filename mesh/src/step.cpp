@@ -2,6 +2,7 @@
 // exact surface of every face. Everything OpenCASCADE stays in this file, which is built as a module of
 // its own (libkx_step.so), loaded only for a STEP input and run in the reader's child (step_reader.cpp).
 #include "step.h"
+#include "step_answer.h"
 
 #include "kx/core/files.h"
 #include "kx/core/parallel.h"
@@ -637,15 +638,6 @@ std::string serialise(const Assembly& a, const StepTree& tree) {
   return std::move(w.b);
 }
 
-void write_all(int fd, const std::string& s) {
-  for (std::size_t at = 0; at < s.size();) {
-    const ssize_t n = ::write(fd, s.data() + at, s.size() - at);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return;
-    at += static_cast<std::size_t>(n);
-  }
-}
-
 }  // namespace
 
 }  // namespace kx::detail
@@ -678,10 +670,7 @@ extern "C" int kx_step_child_read(int fd, const char* path_c, const char* units,
     tag = 'X', body = "unknown exception";
   }
   try {
-    std::string msg(1, tag);
-    const std::uint64_t n = body.size();
-    msg.append(reinterpret_cast<const char*>(&n), 8).append(body);
-    write_all(fd, msg);
+    write_answer(fd, tag, body);
   } catch (...) {
     return 1;
   }

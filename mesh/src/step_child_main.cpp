@@ -7,31 +7,17 @@
 // answer to the inherited pipe, then ends without running OpenCASCADE's exit handlers.
 //
 // Usage (internal): kx_step_reader MODULE FD PATH UNITS TOLERANCE THREADS
+#include "step_answer.h"
+
 #include <dlfcn.h>
 #include <unistd.h>
 
-#include <cerrno>
-#include <cstdint>
 #include <cstdlib>
-#include <cstring>
 #include <string>
 
 namespace {
 
 using StepChildFn = int (*)(int fd, const char* path, const char* units, double tolerance, unsigned threads);
-
-// The answer's framing (step.cpp): a tag, the body's length (8 bytes), the body.
-void answer(int fd, char tag, const std::string& body) {
-  std::string msg(1, tag);
-  const std::uint64_t n = body.size();
-  msg.append(reinterpret_cast<const char*>(&n), 8).append(body);
-  for (std::size_t at = 0; at < msg.size();) {
-    const ssize_t w = ::write(fd, msg.data() + at, msg.size() - at);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) return;
-    at += static_cast<std::size_t>(w);
-  }
-}
 
 }  // namespace
 
@@ -44,7 +30,7 @@ int main(int argc, char** argv) {
   const auto fn = h ? reinterpret_cast<StepChildFn>(::dlsym(h, "kx_step_child_read")) : nullptr;
   if (!fn) {
     const char* e = ::dlerror();
-    answer(static_cast<int>(fd), 'X', std::string("cannot load the STEP reader (") + argv[1] + "): " + (e ? e : "no kx_step_child_read"));
+    kx::detail::write_answer(static_cast<int>(fd), 'X', std::string("cannot load the STEP reader (") + argv[1] + "): " + (e ? e : "no kx_step_child_read"));
     ::_exit(0);
   }
   const double tolerance = std::strtod(argv[5], nullptr);

@@ -65,6 +65,50 @@ Pose axes(const Vec3& ex, const Vec3& ey, const Vec3& ez, const Vec3& t) {
 
 }  // namespace
 
+// ---- a servo body and the arm on its horn ring, for the pocket and the back mount --------------------
+
+namespace {
+
+// The body's box from zb to zt, with the horn ring (radius Rh, from its top face up to z = 0) and its boss
+// (radius rb, height hb) on top; returns the bottom loop, closed by a plain face with `flat_bottom`, else
+// left for the caller to close.
+Loop servo_top(Builder& sb, const Polygon& body, double zb, double zt, double Rh, int n_ring, double p_ring, double rb, int n_boss,
+               double p_boss, double hb, bool flat_bottom) {
+  Loop b_lo = sb.loop(body, zb);
+  const Loop b_hi = sb.loop(body, zt);
+  sb.wall(b_lo, b_hi);
+  if (flat_bottom) sb.face(b_lo, {}, false);
+  const Loop r_lo = sb.loop(circle(Rh, n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
+  sb.face(b_hi, {&r_lo}, true);
+  sb.wall(r_lo, r_hi);
+  const Loop k_lo = sb.loop(circle(rb, n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, hb);
+  sb.face(r_hi, {&k_lo}, true);
+  sb.wall(k_lo, k_hi);
+  sb.face(k_hi, {}, true);
+  return b_lo;
+}
+
+// Bracket and servo one link; the arm (a rounded plate about the axis, Ra wide and La long towards
+// arm_dir, ta thick) lying on the horn ring with the boss in its bore: one revolute joint, turning all the
+// way round.
+Mechanism servo_arm(Mesh bracket, Mesh servo, const Res& res, double Rh, double rb, double hb, double Ra, double La, double arm_dir,
+                    double ta, int n_hole, double p_hole) {
+  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
+  Mechanism m;
+  m.parts.push_back({"bracket", std::move(bracket)});
+  m.parts.push_back({"servo", std::move(servo)});
+  m.parts.push_back({"arm", bored_plate(arm_outline, circle(rb, n_hole, p_hole), 0, ta, res)});
+  m.links = {{"bracket", {"bracket", "servo"}}, {"arm", {"arm"}}};
+  m.root = "bracket";
+  ModelJoint j = joint("bracket", "arm", JointType::Revolute, Rh, "mixed", kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb);
+  j.contact_parts = {"servo", "arm"};
+  set_limits(j, std::nullopt, std::nullopt, false, "", "");
+  m.joints.push_back(j);
+  return m;
+}
+
+}  // namespace
+
 // ---- a servo body seated in a pocket ----------------------------------------------------------------
 //
 // Frame: z the horn axis, the horn ring's top face at z = 0. The body is the box |x| <= bx, -yb <= y <= yf,
@@ -94,17 +138,7 @@ Mechanism pocket(Rng& rng, const Res& res) {
 
   // The body.
   Builder sb(res.step(2.5));
-  const Polygon body = box(-bx, bx, -yb, yf, res, 2.0);
-  const Loop b_lo = sb.loop(body, zb), b_hi = sb.loop(body, zt);
-  sb.wall(b_lo, b_hi);
-  sb.face(b_lo, {}, false);
-  const Loop r_lo = sb.loop(circle(Rh, n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
-  sb.face(b_hi, {&r_lo}, true);
-  sb.wall(r_lo, r_hi);
-  const Loop k_lo = sb.loop(circle(rb, n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, hb);
-  sb.face(r_hi, {&k_lo}, true);
-  sb.wall(k_lo, k_hi);
-  sb.face(k_hi, {}, true);
+  servo_top(sb, box(-bx, bx, -yb, yf, res, 2.0), zb, zt, Rh, n_ring, p_ring, rb, n_boss, p_boss, hb, true);
 
   // The bracket, built in its own frame with the pocket open towards +z': the body's cross-section
   // [x0, x1] x [y0, y1] (walls t around it), floor at z' = 0, rim at z' = depth, the outside from z' = -t.
@@ -140,21 +174,7 @@ Mechanism pocket(Rng& rng, const Res& res) {
   Mesh bracket = kb.take();
   move(bracket, to_local);
 
-  // The arm: a rounded plate about the axis, lying on the ring, the boss in its bore.
-  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
-  Mesh arm = bored_plate(arm_outline, circle(rb, n_hole, p_hole), 0, ta, res);
-
-  Mechanism m;
-  m.parts.push_back({"bracket", std::move(bracket)});
-  m.parts.push_back({"servo", sb.take()});
-  m.parts.push_back({"arm", std::move(arm)});
-  m.links = {{"bracket", {"bracket", "servo"}}, {"arm", {"arm"}}};
-  m.root = "bracket";
-  ModelJoint j = joint("bracket", "arm", JointType::Revolute, Rh, "mixed", kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb);
-  j.contact_parts = {"servo", "arm"};
-  set_limits(j, std::nullopt, std::nullopt, false, "", "");
-  m.joints.push_back(j);
-  return m;
+  return servo_arm(std::move(bracket), sb.take(), res, Rh, rb, hb, Ra, La, arm_dir, ta, n_hole, p_hole);
 }
 
 // ---- a servo body mounted on a bracket by its back face ------------------------------------------
@@ -189,16 +209,7 @@ Mechanism backmount(Rng& rng, const Res& res) {
 
   // The body: sides, top with the horn ring and boss, back with its ring, groove, recess and screw holes.
   Builder sb(res.step(2.5));
-  const Polygon body = box(-bx, bx, -yb, yf, res, 2.0);
-  const Loop b_lo = sb.loop(body, zb), b_hi = sb.loop(body, zt);
-  sb.wall(b_lo, b_hi);
-  const Loop r_lo = sb.loop(circle(Rh, n_ring, p_ring), zt), r_hi = sb.loop(r_lo.poly, 0);
-  sb.face(b_hi, {&r_lo}, true);
-  sb.wall(r_lo, r_hi);
-  const Loop k_lo = sb.loop(circle(rb, n_boss, p_boss), 0), k_hi = sb.loop(k_lo.poly, hb);
-  sb.face(r_hi, {&k_lo}, true);
-  sb.wall(k_lo, k_hi);
-  sb.face(k_hi, {}, true);
+  const Loop b_lo = servo_top(sb, box(-bx, bx, -yb, yf, res, 2.0), zb, zt, Rh, n_ring, p_ring, rb, n_boss, p_boss, hb, false);
   const Loop g_lo = sb.loop(circle(rg, n_rg, rng.uniform(0, 1)), zb), g_hi = sb.loop(g_lo.poly, zb + gd);
   const Loop o_lo = sb.loop(circle(ro, n_ro, rng.uniform(0, 1)), zb), o_hi = sb.loop(o_lo.poly, zb + gd);
   const Loop i_lo = sb.loop(circle(ri, n_ri, rng.uniform(0, 1)), zb), i_hi = sb.loop(i_lo.poly, zb + rd);
@@ -232,20 +243,7 @@ Mechanism backmount(Rng& rng, const Res& res) {
   kb.face(p_hi, {&t_hi[0], &t_hi[1]}, true);
   kb.face(p_lo, {&t_lo[0], &t_lo[1]}, false);
 
-  const Polygon arm_outline = turned(rounded_outline(Ra, La, res.circle(64) / 2, res), arm_dir);
-  Mesh arm = bored_plate(arm_outline, circle(rb, n_hole, p_hole), 0, ta, res);
-
-  Mechanism m;
-  m.parts.push_back({"bracket", kb.take()});
-  m.parts.push_back({"servo", sb.take()});
-  m.parts.push_back({"arm", std::move(arm)});
-  m.links = {{"bracket", {"bracket", "servo"}}, {"arm", {"arm"}}};
-  m.root = "bracket";
-  ModelJoint j = joint("bracket", "arm", JointType::Revolute, Rh, "mixed", kPi * (Rh * Rh - rb * rb) + kTwoPi * rb * hb);
-  j.contact_parts = {"servo", "arm"};
-  set_limits(j, std::nullopt, std::nullopt, false, "", "");
-  m.joints.push_back(j);
-  return m;
+  return servo_arm(kb.take(), sb.take(), res, Rh, rb, hb, Ra, La, arm_dir, ta, n_hole, p_hole);
 }
 
 // ---- a carriage on a rail at its end stops ------------------------------------------------------

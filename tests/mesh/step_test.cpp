@@ -338,6 +338,11 @@ TEST(Step, CommandLineReadsStepEverywhere) {
   const kx::Model bm = kx::model_from_json(kxt::read_text(d.file("out/hinge/model.json")), "model.json");
   ASSERT_EQ(bm.joints.size(), 1u);
   EXPECT_EQ(bm.joints[0].axis_cue, "brep_cylinder");
+
+  const kxt::Run x = kxt::run_kinex({"explain", hinge, "bracket_1", "shaft_1", "--backend", "cpu"});
+  ASSERT_EQ(x.code, 0) << x.err;
+  EXPECT_NE(x.out.find("verdict: revolute joint bracket_1__shaft_1"), std::string::npos) << x.out;
+  EXPECT_NE(x.out.find("cue brep_cylinder"), std::string::npos) << x.out;
 }
 
 // A file on which OpenCASCADE's transfer itself dies (found by fuzz_step: an oriented edge whose edge is
