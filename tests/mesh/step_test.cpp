@@ -385,6 +385,33 @@ TEST(Step, ReadsWhileAnotherThreadRegistersExitHandlers) {
   busy.join();
 }
 
+// The reader program or the module it loads not usable (a file that is neither, named by the environment):
+// a clear failure naming it, not a hang and not "malformed STEP data".
+TEST(Step, ReaderProgramOrModuleThatCannotRunIsAClearFailure) {
+  const std::string f = std::string(KINEX_SOURCE_DIR) + "/tests/corpus/step_two_parts.step";
+  kxt::TempDir d;
+  const std::string junk = d.file("not_a_program");
+  kxt::write_text(junk, "neither a program nor a module\n");
+  auto failure = [&](const char* var) {
+    ::setenv(var, junk.c_str(), 1);
+    std::string what;
+    try {
+      (void)read(f);
+    } catch (const kx::RuntimeFailure& e) {
+      what = e.what();
+    } catch (const std::exception& e) {
+      what = std::string("another exception: ") + e.what();
+    }
+    ::unsetenv(var);
+    return what;
+  };
+  const std::string program = failure("KINEX_STEP_READER");
+  EXPECT_NE(program.find("cannot start the STEP reader (" + junk + ")"), std::string::npos) << program;
+  const std::string module = failure("KINEX_STEP_MODULE");
+  EXPECT_NE(module.find("cannot load the STEP reader (" + junk + ")"), std::string::npos) << module;
+  EXPECT_EQ(read(f).parts.size(), 2u);  // and with neither set, the built ones
+}
+
 // The assembly tree `kinex info` prints: a sub-assembly placed twice, holding a box, a cylinder, a cone, a
 // sphere, a torus and one product of two solids (a compound). Products, instances, solids and faces by
 // surface type are those OpenCASCADE's primitives have; every solid is the part it became.
