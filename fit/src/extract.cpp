@@ -182,8 +182,7 @@ bool Extractor::merge_pins(Model& m) {
       // A shaft's cylinder or a flat ring (a horn between its servo and the next link, a thrust washer).
       coaxial &= (r->kind == PairReading::Axis || r->kind == PairReading::Ring) && is_joint(r->type);
       if (!coaxial) break;
-      coaxial &= angle_deg(r->direction, first->direction) <= opt_.coaxial_deg &&
-                 line_distance(first->point, first->direction, r->point) <= std::max(10 * tol_, 0.05 * first->radius.value_or(0));
+      coaxial &= on_one_line(*first, *r, first->radius.value_or(0));
     }
     if (!coaxial) continue;
     // On a flat ring, only a body of revolution about the line is a pin (a horn, a washer): a hinge's leaf
@@ -198,8 +197,7 @@ bool Extractor::merge_pins(Model& m) {
     const auto tight = [&](const PairReading* r) { return r->gap <= 1.5 * min_gap + 0.02 * tol_; };
     const std::pair<int, const PairReading*>* best = nullptr;
     for (const auto& e : nb)
-      if (tight(e.second) && (!best || link_volume(e.first) > link_volume(best->first) ||
-                              (link_volume(e.first) == link_volume(best->first) && link_name(e.first) < link_name(best->first))))
+      if (tight(e.second) && (!best || larger_link(e.first, best->first)))
         best = &e;
     const std::string pin = info_[static_cast<std::size_t>(link)].name;
     const std::string into = link_name(best->first);
@@ -280,12 +278,9 @@ bool Extractor::merge_spinners(Model& m) {
     const PairReading& a = *js[0].second;
     const PairReading& b = *js[1].second;
     if (a.type != Outcome::Revolute || b.type != Outcome::Revolute) continue;
-    const double near = std::max(10 * tol_, 0.05 * std::max(a.radius.value_or(0), b.radius.value_or(0)));
-    if (angle_deg(a.direction, b.direction) > opt_.coaxial_deg || line_distance(a.point, a.direction, b.point) > near) continue;
+    if (!on_one_line(a, b, std::max(a.radius.value_or(0), b.radius.value_or(0)))) continue;
     // Held by the larger contact; equal areas go to the larger link, then by name.
-    const bool first = a.area > b.area || (a.area == b.area && (link_volume(js[0].first) > link_volume(js[1].first) ||
-                                                                (link_volume(js[0].first) == link_volume(js[1].first) &&
-                                                                 link_name(js[0].first) < link_name(js[1].first))));
+    const bool first = a.area > b.area || (a.area == b.area && larger_link(js[0].first, js[1].first));
     const int onto = first ? js[0].first : js[1].first, other = first ? js[1].first : js[0].first;
     const PairReading& held = first ? a : b;
     const PairReading& free = first ? b : a;

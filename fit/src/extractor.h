@@ -166,6 +166,8 @@ class Extractor {
   std::vector<int> parts_of(int link);
   double link_volume(int link);
   std::string link_name(int link);
+  // Link a before link b: the larger by volume, ties by name (where a rule prefers the larger link).
+  bool larger_link(int a, int b) { return link_volume(a) > link_volume(b) || (link_volume(a) == link_volume(b) && link_name(a) < link_name(b)); }
 
   // Readings for every pair of links in contact, keyed by (link a, link b), a < b (representatives).
   std::map<std::pair<int, int>, PairReading>& readings();
@@ -293,6 +295,12 @@ class Extractor {
 
   // ---- pins --------------------------------------------------------------------------------------
   bool merge_pins(Model& m);
+  // Two readings' axes on one line: directions within coaxial_deg, and b's point within 10 tolerances (or
+  // 5 % of `radius`) of a's line.
+  bool on_one_line(const PairReading& a, const PairReading& b, double radius) const {
+    return angle_deg(a.direction, b.direction) <= opt_.coaxial_deg &&
+           line_distance(a.point, a.direction, b.point) <= std::max(10 * tol_, 0.05 * radius);
+  }
 
   // ---- links held by a face only ----------------------------------------------------------------
 

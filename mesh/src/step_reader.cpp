@@ -189,6 +189,7 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
   // The child: `fn` run in a fork (the fuzz target's, single-threaded), else the reader program, which
   // loads the module in a fresh image (a fork of this threaded process could inherit a lock that another
   // thread held, and hang on it). Everything the exec needs is made before the fork.
+  const auto threads = static_cast<unsigned>(std::min<std::size_t>(opt.threads, 1024));
   std::vector<std::string> args;
   if (!fn) {
     args = {locate("KINEX_STEP_READER", KINEX_STEP_READER, "kx_step_reader", "program"),
@@ -196,7 +197,7 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
     char tol[64];
     std::snprintf(tol, sizeof tol, "%.17g", opt.tolerance);
     args[5] = tol;
-    args[6] = std::to_string(std::min<std::size_t>(opt.threads, 1024));
+    args[6] = std::to_string(threads);
   }
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) throw RuntimeFailure(std::string("cannot open a pipe for the STEP reader (") + std::strerror(errno) + ")");
@@ -216,7 +217,7 @@ Assembly read_step_with(const std::string& path, const ReadOptions& opt, StepChi
     ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     const int null = ::open("/dev/null", O_WRONLY);
     if (null >= 0) ::dup2(null, STDOUT_FILENO);  // whatever OpenCASCADE prints, it is not kinex's output
-    if (fn) ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance, static_cast<unsigned>(std::min<std::size_t>(opt.threads, 1024))));
+    if (fn) ::_exit(fn(fds[1], path.c_str(), opt.units.c_str(), opt.tolerance, threads));
     ::fcntl(fds[1], F_SETFD, 0);  // the pipe's write end is the program's, across the exec
     ::execv(argv[0], argv.data());
     ::_exit(127);  // no answer: the parent reports a reader that stopped without one
