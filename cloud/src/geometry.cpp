@@ -102,7 +102,7 @@ class CloudGeometry final : public fit::Geometry {
       const std::size_t n = static_cast<std::size_t>(p.P.rows());
       d.area.assign(n, 0);
       d.variation.assign(n, 0);
-      std::vector<double> nn(n, 0), resid(n, 0);
+      std::vector<double> nn(n, 0), resid(n, 0), turn(n, -1);
       parallel_points(n, [&](std::size_t j) {
         std::size_t idx[kDensity + 1];
         double d2[kDensity + 1];
@@ -120,6 +120,17 @@ class CloudGeometry final : public fit::Geometry {
           nrm += p.N.row(static_cast<long>(idx[k])).transpose();
         }
         cen /= (m - 1);
+        // How far the neighbours' normals on its face turn from its own: mean squared sine.
+        const Eigen::Vector3d nj = p.N.row(static_cast<long>(j)).transpose();
+        double s2 = 0;
+        int same = 0;
+        for (int k = 1; k < m; ++k) {
+          const Eigen::Vector3d nk = p.N.row(static_cast<long>(idx[k])).transpose();
+          if (nk.dot(nj) < kSameFaceCos) continue;
+          s2 += nj.cross(nk).squaredNorm();
+          ++same;
+        }
+        if (same > 0) turn[j] = s2 / same;
         if (nrm.norm() > 0) resid[j] = std::abs((q - cen).dot(nrm.normalized()));
         // Surface variation of the neighbourhood (itself included): the smallest eigenvalue's share.
         Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -138,6 +149,10 @@ class CloudGeometry final : public fit::Geometry {
       d.rough_above = std::max(kRoughFactor * median(d.variation), kRoughFloor);
       d.spacing = median(nn);
       d.noise = 1.4826 * median(resid) / std::sqrt(1.0 + 1.0 / kPlane);
+      // Two normals each off the surface's by variance v along both tangent directions differ by 4 v in
+      // squared sine on average; the median point, so that edges and flipped normals do not count.
+      turn.erase(std::remove(turn.begin(), turn.end(), -1.0), turn.end());
+      d.normal_noise = median(turn) / 4;
       noise = std::max(noise, d.noise);
       all_nn.insert(all_nn.end(), nn.begin(), nn.end());
       d.box = Eigen::AlignedBox3d();
@@ -199,6 +214,7 @@ class CloudGeometry final : public fit::Geometry {
   }
 
   Eigen::Vector3d normal(int part, std::int32_t e) const override { return cp(part).N.row(e).transpose(); }
+  double normal_noise(int part) const override { return pd(part).normal_noise; }
 
   std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const override {
     const CloudPart& p = cp(part);
@@ -425,7 +441,7 @@ class CloudGeometry final : public fit::Geometry {
     std::vector<double> area;
     std::vector<double> variation;  // smallest PCA eigenvalue's share over the point's neighbourhood
     double rough_above = 1;         // variation above which a point is on an edge
-    double spacing = 0, noise = 0, volume = 0;
+    double spacing = 0, noise = 0, volume = 0, normal_noise = 0;
     Eigen::AlignedBox3d box;
   };
   struct Tracked {

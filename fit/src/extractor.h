@@ -184,7 +184,8 @@ class Extractor {
   // then again without the samples more than a tolerance off it: a fillet's or chamfer's edge), oriented as
   // its mean normal. Triangles that lean a little (within the patch angle) tilt the mean normal; they lie
   // off the plane and do not tilt this one.
-  Eigen::Vector3d flat_normal(const Patch& p) const;
+  // With sd, its standard deviation (radians; infinite where the plane was not fitted).
+  Eigen::Vector3d flat_normal(const Patch& p, double* sd = nullptr) const;
 
   struct RingFit {
     Eigen::Vector3d centre, normal;
@@ -192,6 +193,8 @@ class Extractor {
     // It bounds its face from outside (a horn's rim), or from inside with the face all round it (a
     // washer's bore): not a hole's edge beside which the face lies.
     bool outer = false;
+    // Standard deviations: of the normal's direction (radians, flat_normal's) and of the centre (model units).
+    double normal_sd = INFINITY, centre_sd = INFINITY;
   };
   // The rings of a flat contact, as one axis: circles on the outlines of its plane patches (either side),
   // grouped by the axis they share (concentric rims, holes and a second ring along the normal agree);

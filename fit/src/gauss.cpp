@@ -113,12 +113,13 @@ GaussMap gauss_map(const OrientedPoints& s, const GaussMapOptions& opt) {
   g.mean_normal_length = mean.norm();
   const double l0 = g.eigenvalues[0], l1 = g.eigenvalues[1], l2 = g.eigenvalues[2];
 
-  if (l2 >= 1.0 - opt.plane_spread && mean.squaredNorm() >= 1.0 - 2.0 * opt.plane_spread) {
+  const double plane_spread = opt.plane_spread + 2.0 * opt.normal_noise;
+  if (l2 >= 1.0 - plane_spread && mean.squaredNorm() >= 1.0 - 2.0 * plane_spread) {
     g.kind = SurfaceKind::Plane;
     g.direction = mean.normalized();
     return g;
   }
-  if (l0 <= opt.circle_flatness && l1 >= opt.plane_spread) {
+  if (l0 <= opt.circle_flatness + opt.normal_noise && l1 >= plane_spread) {
     g.kind = SurfaceKind::Cylinder;
     g.direction = detail::canonical_sign(g.eigenvectors.col(0));
     Eigen::Vector3d u, v;

@@ -9,35 +9,178 @@
 
 namespace kx::fit::detail {
 
+namespace {
+
+// The connected pieces of `set` (positions into nb) over nb's edges among them.
+std::vector<std::vector<std::size_t>> components(const std::vector<std::size_t>& set, const std::vector<std::vector<std::size_t>>& nb,
+                                                 std::vector<std::uint8_t>& mark) {
+  for (std::size_t i : set) mark[i] = 1;
+  std::vector<std::vector<std::size_t>> out;
+  for (std::size_t s : set) {
+    if (mark[s] != 1) continue;
+    std::vector<std::size_t> piece, stack{s};
+    mark[s] = 2;
+    while (!stack.empty()) {
+      const std::size_t i = stack.back();
+      stack.pop_back();
+      piece.push_back(i);
+      for (std::size_t j : nb[i])
+        if (mark[j] == 1) mark[j] = 2, stack.push_back(j);
+    }
+    out.push_back(std::move(piece));
+  }
+  for (std::size_t i : set) mark[i] = 0;
+  return out;
+}
+
+// A region of noisy normals that reads as no one surface (the normals of a cloud's edges blend its faces
+// gradually, so region growing walks across the edge) taken apart on the Gauss map: planes first, each a peak
+// of the normals (within a cone of three times the normals' noise, three times the weight of the ring of
+// the same width around it), then great circles (the normals of a cylinder or cone: the axis the cross
+// product of two of them), as long as each holds a twentieth of the region. Each surface's connected pieces
+// are the new regions, and so are those of what is left. The candidates are drawn from evenly spaced
+// points, so the answer does not depend on a random seed.
+std::vector<std::vector<std::size_t>> split_by_gauss_map(const std::vector<std::size_t>& region, const std::vector<Eigen::Vector3d>& nrm,
+                                                         const std::vector<double>& w, const std::vector<std::vector<std::size_t>>& nb,
+                                                         double noise, std::vector<std::uint8_t>& mark) {
+  const double cone = std::max(3 * std::sqrt(noise), 3 * kRadPerDeg);
+  const double cos1 = std::cos(cone), cos2 = std::cos(2 * cone), sin1 = std::sin(cone);
+  const double cos_take = std::cos(1.5 * cone), sin_take = std::sin(1.5 * cone);
+  double total = 0;
+  for (std::size_t i : region) total += w[i];
+  std::vector<std::size_t> rest = region;
+  std::vector<std::vector<std::size_t>> out;
+  for (int model = 0; model < 6 && rest.size() >= 20; ++model) {
+    const std::size_t stride = std::max<std::size_t>(1, rest.size() / 4096);
+    const std::size_t nseed = std::min<std::size_t>(64, rest.size());
+    auto seed = [&](std::size_t k) { return rest[k * rest.size() / nseed]; };
+    // Planes: the seed normal whose cone holds the most, refined to its members' mean.
+    double best_cap = 0;
+    Eigen::Vector3d plane = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < nseed; ++k) {
+      Eigen::Vector3d u = nrm[seed(k)];
+      double cap = 0, ring = 0;
+      for (int round = 0; round < 3; ++round) {
+        Eigen::Vector3d m = Eigen::Vector3d::Zero();
+        cap = ring = 0;
+        for (std::size_t j = 0; j < rest.size(); j += stride) {
+          const double c = nrm[rest[j]].dot(u);
+          if (c >= cos1) cap += w[rest[j]], m += w[rest[j]] * nrm[rest[j]];
+          else if (c >= cos2) ring += w[rest[j]];
+        }
+        if (m.norm() == 0) break;
+        u = m.normalized();
+      }
+      if (cap >= 3 * ring && cap > best_cap) best_cap = cap, plane = u;
+    }
+    std::vector<std::size_t> take;
+    if (best_cap > 0)
+      for (std::size_t i : rest)
+        if (nrm[i].dot(plane) >= cos_take) take.push_back(i);
+    double took = 0;
+    for (std::size_t i : take) took += w[i];
+    if (took < total / 20) {
+      // Great circles: the axis square to two seed normals well apart whose band holds the most, refined to
+      // the least-squares normal of its members' normals.
+      double best_band = 0;
+      Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+      const std::size_t nc = std::min<std::size_t>(24, nseed);
+      for (std::size_t a = 0; a < nc; ++a)
+        for (std::size_t b = a + 1; b < nc; ++b) {
+          Eigen::Vector3d e = nrm[seed(a * nseed / nc)].cross(nrm[seed(b * nseed / nc)]);
+          if (e.norm() < std::sin(20 * kRadPerDeg)) continue;
+          e.normalize();
+          double band = 0;
+          for (int round = 0; round < 2; ++round) {
+            Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+            band = 0;
+            for (std::size_t j = 0; j < rest.size(); j += stride)
+              if (std::abs(nrm[rest[j]].dot(e)) <= sin1) band += w[rest[j]], M += w[rest[j]] * nrm[rest[j]] * nrm[rest[j]].transpose();
+            if (round == 0) e = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(M).eigenvectors().col(0);
+          }
+          if (band > best_band) best_band = band, axis = e;
+        }
+      take.clear();
+      took = 0;
+      if (best_band > 0)
+        for (std::size_t i : rest)
+          if (std::abs(nrm[i].dot(axis)) <= sin_take) take.push_back(i), took += w[i];
+      if (took < total / 20) break;
+    }
+    for (auto& piece : components(take, nb, mark)) out.push_back(std::move(piece));
+    for (std::size_t i : take) mark[i] = 3;
+    std::vector<std::size_t> left;
+    for (std::size_t i : rest)
+      if (mark[i] != 3) left.push_back(i);
+    for (std::size_t i : take) mark[i] = 0;
+    rest = std::move(left);
+  }
+  for (auto& piece : components(rest, nb, mark)) out.push_back(std::move(piece));
+  return out;
+}
+
+}  // namespace
+
 std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>& elems) {
   // Region growing over neighbouring elements, while their normals stay within patch_angle.
   const double cos_limit = std::cos(opt_.patch_angle_deg * kRadPerDeg);
   const auto nb = g_.adjacency(part, elems);
   std::vector<Eigen::Vector3d> nrm(elems.size());
   for (std::size_t i = 0; i < elems.size(); ++i) nrm[i] = g_.normal(part, elems[i]);
+  GaussMapOptions go;
+  go.normal_noise = g_.normal_noise(part);
   std::vector<int> label(elems.size(), -1);
-  std::vector<Patch> out;
+  std::vector<std::vector<std::size_t>> regions;
   for (std::size_t s = 0; s < elems.size(); ++s) {
     if (label[s] >= 0) continue;
-    Patch pt;
-    pt.part = part;
-    std::vector<std::size_t> stack{s};
-    label[s] = static_cast<int>(out.size());
+    std::vector<std::size_t> region, stack{s};
+    label[s] = static_cast<int>(regions.size());
     while (!stack.empty()) {
       const std::size_t i = stack.back();
       stack.pop_back();
-      pt.elems.push_back(elems[i]);
+      region.push_back(i);
       for (std::size_t j : nb[i])
         if (label[j] < 0 && nrm[i].dot(nrm[j]) >= cos_limit) {
           label[j] = label[s];
           stack.push_back(j);
         }
     }
+    regions.push_back(std::move(region));
+  }
+  auto make = [&](const std::vector<std::size_t>& region) {
+    Patch pt;
+    pt.part = part;
+    for (std::size_t i : region) pt.elems.push_back(elems[i]);
     std::sort(pt.elems.begin(), pt.elems.end());
     pt.samples = g_.samples(part, pt.elems);
     pt.area = g_.area(part, pt.elems);
-    pt.gauss = gauss_map(pt.samples);
-    out.push_back(std::move(pt));
+    pt.gauss = gauss_map(pt.samples, go);
+    return pt;
+  };
+  std::vector<Patch> out;
+  std::vector<double> w;
+  std::vector<std::uint8_t> mark;
+  for (const auto& region : regions) {
+    Patch pt = make(region);
+    // Noisy normals (a cloud's) only: a mesh's region stops at its edges, and one that reads as no surface is
+    // one. A cloud's region may read as a cylinder and be faces in several directions round one line (a
+    // channel's floor and walls): their normals lie on a great circle too, as peaks of it.
+    const bool one = pt.gauss.kind == SurfaceKind::Plane || pt.gauss.kind == SurfaceKind::Sphere;
+    if (one || go.normal_noise <= 0 || region.size() < 40) {
+      out.push_back(std::move(pt));
+      continue;
+    }
+    if (w.empty()) {
+      w.resize(elems.size());
+      mark.assign(elems.size(), 0);
+      for (std::size_t i = 0; i < elems.size(); ++i) w[i] = g_.area(part, {elems[i]});
+    }
+    const auto pieces = split_by_gauss_map(region, nrm, w, nb, go.normal_noise, mark);
+    if (pieces.size() <= 1) {
+      out.push_back(std::move(pt));
+      continue;
+    }
+    for (const auto& piece : pieces) out.push_back(make(piece));
   }
   return out;
 }
@@ -56,7 +199,8 @@ double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
   return d[d.size() / 2];
 }
 
-Eigen::Vector3d Extractor::flat_normal(const Patch& p) const {
+Eigen::Vector3d Extractor::flat_normal(const Patch& p, double* sd) const {
+  if (sd) *sd = INFINITY;
   const OrientedPoints& s = p.samples;
   Eigen::Vector3d n = p.gauss.direction;
   std::vector<char> keep(s.size(), 1);
@@ -78,7 +222,13 @@ Eigen::Vector3d Extractor::flat_normal(const Patch& p) const {
     if (es.eigenvalues()[1] <= 1e-6 * es.eigenvalues()[2]) return p.gauss.direction;
     n = es.eigenvectors().col(0);
     if (n.dot(p.gauss.direction) < 0) n = -n;
-    if (angle_deg(n, p.gauss.direction) > 10) return p.gauss.direction;
+    if (angle_deg(n, p.gauss.direction) > 10) {
+      if (sd) *sd = INFINITY;
+      return p.gauss.direction;
+    }
+    // Its standard deviation (radians, the worse tilt): the rms distance off the plane over the spread
+    // across it, over the square root of the samples.
+    if (sd) *sd = std::sqrt(std::max(0.0, es.eigenvalues()[0]) / (es.eigenvalues()[1] * static_cast<double>(used)));
     bool changed = false;
     for (std::size_t k = 0; k < s.size(); ++k) {
       const bool on = (s.on_surface.empty() || s.on_surface[k]) && std::abs((s.p[k] - c).dot(n)) <= tol_;
@@ -93,7 +243,8 @@ Eigen::Vector3d Extractor::flat_normal(const Patch& p) const {
 std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>& planes) {
   std::vector<RingFit> found;
   for (const Patch* p : planes) {
-    const Eigen::Vector3d normal = flat_normal(*p);
+    double normal_sd = INFINITY;
+    const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
     for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
       if (pts.size() < 12) continue;
       for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
@@ -118,7 +269,8 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
         }
         const bool outer = w > 0 && in >= opt_.rules.rim_inside_share * w;
         const bool around = w > 0 && (mid / w).norm() <= opt_.rules.ring_centring * reach;
-        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around});
+        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around, normal_sd,
+                         c.inliers > 0 ? c.rms * std::sqrt(2.0 / c.inliers) : INFINITY});
       }
     }
   }
@@ -461,6 +613,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   }
   // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
   // beside it gives the axis as the line through both centres.
+  // Measured points (a cloud's): every cue's direction has an uncertainty to weigh it by.
+  const bool noisy = g_.normal_noise(r.part_a) > 0 || g_.normal_noise(r.part_b) > 0;
   auto read_rings = [&](const std::vector<RingFit>& rs) {
     r.kind = PairReading::Ring;
     r.surface = "plane";
@@ -484,10 +638,28 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       if (d.norm() > 2 * rs[0].radius && agree < 2.0) {
         r.cue = "two_rings";
         r.direction = canonical(d.normalized());
+        // Measured points (a cloud's) place each centre only so well, and the line through two of them
+        // tilts by their errors over the distance; the rings' planes give the direction too. Each counts
+        // by its inverse variance. (A mesh's rims are polygons on the circle, their centres exact.)
+        if (noisy) {
+          const double line_sd = std::hypot(rs[ilo].centre_sd, rs[ihi].centre_sd) / d.norm();
+          Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+          double weight = 0;
+          if (line_sd > 0 && std::isfinite(line_sd)) sum += r.direction / (line_sd * line_sd), weight += 1 / (line_sd * line_sd);
+          for (std::size_t k : {ilo, ihi})
+            if (rs[k].normal_sd > 0 && std::isfinite(rs[k].normal_sd)) {
+              const Eigen::Vector3d nk = rs[k].normal.dot(r.direction) < 0 ? Eigen::Vector3d(-rs[k].normal) : rs[k].normal;
+              sum += nk / (rs[k].normal_sd * rs[k].normal_sd);
+              weight += 1 / (rs[k].normal_sd * rs[k].normal_sd);
+            }
+          if (sum.norm() > 0) r.direction = canonical(sum.normalized());
+          if (weight > 0) r.sigma_deg = kDegPerRad / std::sqrt(weight);
+        }
         r.cue_agreement_deg = agree;
         r.needs_check = false;
       }
     }
+    if (noisy && !r.sigma_deg && rs[0].normal_sd > 0 && std::isfinite(rs[0].normal_sd)) r.sigma_deg = rs[0].normal_sd * kDegPerRad;
     r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
   };
   // Mostly flat (a servo horn with short walls beside it, or a stop face): the rims of the main plane
@@ -504,9 +676,13 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
   // collars); short walls over part of the arc (bosses in non-round holes) do not.
   const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [&](const Patch* p) { return p->gauss.arc_deg >= opt_.rules.rim_arc_deg; });
-  if (!main_planes.empty() && !full_wall && (!cyl.empty() || !one_plane) && main_area >= opt_.rules.flat_share * all_area) {
+  // A cloud's wall may be a short strip of noisy points whose axis is worse than the ring's: there both are
+  // read and the more certain one wins (below).
+  std::vector<RingFit> wall_rings;
+  if (!main_planes.empty() && (!full_wall || noisy) && (!cyl.empty() || !one_plane) && main_area >= opt_.rules.flat_share * all_area) {
     const auto rs = rings(main_planes);
-    if (!rs.empty()) {
+    if (full_wall) wall_rings = rs;
+    else if (!rs.empty()) {
       read_rings(rs);
       if (!cyl.empty()) {
         const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
@@ -514,6 +690,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       }
     }
   }
+  const PairReading before_wall = r;
   if (r.kind == PairReading::Unclear && !cyl.empty()) {
     // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
     const Patch* ref = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
@@ -547,7 +724,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
           if (g.ok) f = g;
         }
       }
-      if (f.ok && (!best || f.rms < best->rms)) best = f;
+      // Of the two sides' fits, the closer; for measured points, the more certain.
+      if (f.ok && (!best || (noisy ? f.direction_sigma_deg < best->direction_sigma_deg : f.rms < best->rms))) best = f;
     }
     if (best) {
       r.kind = PairReading::Axis;
@@ -558,6 +736,18 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.rms = best->rms;
       r.gap = surface_gap(cs);
       if (std::isfinite(best->direction_sigma_deg)) r.sigma_deg = best->direction_sigma_deg;
+    }
+  }
+  if (!wall_rings.empty()) {
+    const PairReading by_wall = r;
+    r = before_wall;
+    read_rings(wall_rings);
+    const bool ring_better = by_wall.kind == PairReading::Unclear || (r.sigma_deg && (!by_wall.sigma_deg || *r.sigma_deg < *by_wall.sigma_deg));
+    if (ring_better) {
+      const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+      r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(by_wall.kind == PairReading::Unclear ? wall->gauss.direction : by_wall.direction, r.direction));
+    } else {
+      r = by_wall;
     }
   }
   if (r.kind == PairReading::Unclear && !planes.empty()) {

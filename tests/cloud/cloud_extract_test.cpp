@@ -63,6 +63,26 @@ TEST(CloudExtract, GeneratedMechanismsAtHalfAPercentNoise) {
   }
 }
 
+// At 1 % noise the estimated normals are about 6 degrees off the surface's (k = 16): region growing walks
+// across the edges between a shaft and its collar, or a channel's floor and walls, and the Gauss map's
+// tests need that spread allowed for. Each case here was missed before (no joint: the shaft's contact one
+// mixed patch; the channel's walls one cylinder), measured with the benchmark's 50 000 points a part.
+TEST(CloudExtract, RoundJointsAndChannelAtOnePercentNoise) {
+  for (const auto& [kind, seed] : {std::pair{"revolute", 2}, std::pair{"clearance", 4}, std::pair{"channel", 1}}) {
+    SCOPED_TRACE(std::string(kind) + " seed " + std::to_string(seed));
+    kx::synth::Options o;
+    o.seed = static_cast<std::uint64_t>(seed);
+    const auto s = kx::synth::make(kind, o);
+    const auto r = from_cloud(s, 50000, 0.01, nullptr);
+    ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+    const auto c = kx::compare(s.truth, r.model, 0.1, 1e9);
+    ASSERT_EQ(c.joints.size(), 1u);
+    EXPECT_TRUE(c.joints[0].types_agree);
+    ASSERT_TRUE(c.joints[0].angle_deg.has_value());
+    EXPECT_LT(*c.joints[0].angle_deg, 0.1);
+  }
+}
+
 // MODEL.md's flat-ring and stop rules from clouds: a yoke held on a servo's flat horn ring and resting
 // on a stop block (synth kind `stop`) reads as a revolute joint at 0.5 % noise with normals estimated.
 // Measured at 30 000 points a part: 0.166 degrees from the true axis (the ring's plane normal and centres

@@ -174,6 +174,39 @@ TEST(GaussMap, CylinderShaftHoleAndArc) {
   EXPECT_EQ(kx::fit::gauss_map(samples(strip)).kind, SurfaceKind::Plane);
 }
 
+// A scan's estimated normals scatter about the surface's by several degrees (about 6 at 1 % noise, k = 16):
+// a cylinder's then lie too far off their great circle, a plane's off their mean, for the facet thresholds.
+// Told the normals' noise (variance along each tangent direction), the tests widen by what it alone spreads.
+TEST(GaussMap, NoisyNormalsReadAsTheirSurfaceWhenTheNoiseIsGiven) {
+  Rng rng(31);
+  const Eigen::Isometry3d T = rng.pose();
+  const double sigma = 6 / kDeg;  // radians, along each tangent direction
+  auto noisy = [&](const Eigen::Vector3d& n) {
+    const Eigen::Vector3d a = n.unitOrthogonal(), b = n.cross(a);
+    return Eigen::Vector3d(n + sigma * rng.normal() * a + sigma * rng.normal() * b).normalized();
+  };
+  kx::fit::OrientedPoints cyl, flat;
+  for (int i = 0; i < 4000; ++i) {
+    const double t = 2 * M_PI * rng.u01();
+    cyl.p.push_back(T * Eigen::Vector3d(5 * std::cos(t), 5 * std::sin(t), rng.uniform(0, 20)));
+    cyl.n.push_back(noisy(T.linear() * Eigen::Vector3d(std::cos(t), std::sin(t), 0)));
+    cyl.w.push_back(1);
+    flat.p.push_back(T * Eigen::Vector3d(rng.uniform(0, 20), rng.uniform(0, 20), 0));
+    flat.n.push_back(noisy(T.linear().col(2)));
+    flat.w.push_back(1);
+  }
+  EXPECT_EQ(kx::fit::gauss_map(cyl).kind, SurfaceKind::Mixed);
+  EXPECT_EQ(kx::fit::gauss_map(flat).kind, SurfaceKind::Mixed);
+  kx::fit::GaussMapOptions go;
+  go.normal_noise = sigma * sigma;
+  const auto gc = kx::fit::gauss_map(cyl, go), gp = kx::fit::gauss_map(flat, go);
+  ASSERT_EQ(gc.kind, SurfaceKind::Cylinder) << kx::fit::to_string(gc.kind);
+  EXPECT_LT(line_angle_deg(gc.direction, T.linear().col(2)), 1.0);
+  EXPECT_NEAR(gc.arc_deg, 360, 5);
+  ASSERT_EQ(gp.kind, SurfaceKind::Plane) << kx::fit::to_string(gp.kind);
+  EXPECT_LT(line_angle_deg(gp.direction, T.linear().col(2)), 1.0);
+}
+
 TEST(GaussMap, Sphere) {
   Rng rng(21);
   const Eigen::Isometry3d T = rng.pose();

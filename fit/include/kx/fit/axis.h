@@ -67,6 +67,11 @@ struct GaussMapOptions {
   /// the rms of (|p - centre| - radius) to be at most sphere_tolerance * radius. A cylinder with an end face,
   /// a cone, a box corner or a torus spreads its normals as widely but fails this.
   double sphere_tolerance = 0.02;
+  /// The normals' own noise: the variance (radians squared, along each tangent direction) of a normal
+  /// about the surface's. It widens the plane and cylinder tests by what that noise alone spreads: 2 x
+  /// normal_noise off the mean axis for a plane, normal_noise off the great circle for a cylinder.
+  /// 0 for a mesh's facet normals.
+  double normal_noise = 0;
 };
 
 /// The Gauss map of the normals (area-weighted): M = sum w n n^T / sum w.

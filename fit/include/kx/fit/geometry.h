@@ -66,6 +66,13 @@ class Geometry {
 
   /// Unit outward normal of one element.
   virtual Eigen::Vector3d normal(int part, std::int32_t e) const = 0;
+  /// The variance (radians squared, along each tangent direction) of the part's normals about the surface's
+  /// own: 0 for facet normals; a cloud's from how much neighbouring normals on one face differ. The Gauss
+  /// map's tests widen by it (GaussMapOptions::normal_noise).
+  virtual double normal_noise(int part) const {
+    (void)part;
+    return 0;
+  }
   /// For each of `elems`, the positions in `elems` of its neighbours among them (triangles sharing a
   /// vertex; points among each other's nearest neighbours).
   virtual std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const = 0;
