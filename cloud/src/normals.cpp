@@ -139,14 +139,21 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
       }
   }
   auto valid = [&](std::size_t i) { return N.row(static_cast<Eigen::Index>(i)).squaredNorm() > 0.5; };
+  // Hoppe's weight (normals near parallel, either way, join first), plus how far the step between the two
+  // points leaves their tangent planes: across a thin wall the normals are opposite, parallel as lines,
+  // and the step runs along them; along one surface it stays in it.
   auto weight = [&](std::size_t i, std::size_t j) -> float {
-    if (!valid(i) || !valid(j)) return 1.0f;
-    return static_cast<float>(1.0 - std::abs(N.row(static_cast<Eigen::Index>(i)).dot(N.row(static_cast<Eigen::Index>(j)))));
+    if (!valid(i) || !valid(j)) return 2.0f;
+    const Eigen::RowVector3d ni = N.row(static_cast<Eigen::Index>(i)), nj = N.row(static_cast<Eigen::Index>(j));
+    const Eigen::RowVector3d d = P.row(static_cast<Eigen::Index>(j)) - P.row(static_cast<Eigen::Index>(i));
+    const double len = d.norm();
+    const double off = len > 0 ? 0.5 * (std::abs(d.dot(ni)) + std::abs(d.dot(nj))) / len : 0;
+    return static_cast<float>(1.0 - std::abs(ni.dot(nj)) + 4 * off * off);
   };
 
   std::vector<int> comp(n, -1);
   std::vector<char> done(n, 0);
-  std::vector<float> key(n, 2.0f);
+  std::vector<float> key(n, 4.0f);
   std::vector<int> parent(n, -1);
   std::vector<std::size_t> members;
   for (std::size_t s0 = 0; s0 < n; ++s0) {
