@@ -642,6 +642,26 @@ TEST(CloudNormals, NoisyCubeStillAgrees) {
   EXPECT_LT(a.p99_deg, 15.0);
 }
 
+TEST(CloudNormals, ThinPlateFacesPointAwayFromEachOther) {
+  // A plate 40 x 40 x 0.6 at 50000 points: the 16 nearest neighbours reach about 0.6, so near the rim and
+  // beyond the neighbour graph joins the two faces. Their normals are opposite, parallel as lines: a
+  // spanning tree that weighs only the normals' angle steps across the plate as readily as round its rim,
+  // and a step across turns one whole face into the plate (half the points wrong, measured at thickness
+  // 0.45, 0.6 and 0.8). A step across leaves both points' tangent planes; weighed by that, the tree goes
+  // round the rim (over 99 % right at 0.6 to 1.2; at 0.45, 93 %).
+  const long n = 50000;
+  kx::cloud::SampleOptions o;
+  o.points = n;
+  auto c = kx::cloud::sample(one_part(box(40, 40, 0.6)), o).parts[0];
+  std::vector<char> away(static_cast<std::size_t>(n), 0);
+  for (Eigen::Index i = 0; i < n; ++i)
+    away[static_cast<std::size_t>(i)] = std::abs(c.N(i, 2)) > 0.9 && std::min({c.P(i, 0), 40 - c.P(i, 0), c.P(i, 1), 40 - c.P(i, 1)}) > 1;
+  transform(c, some_pose());
+  const Agreement a = estimate_and_compare(c, away);
+  EXPECT_GE(a.same_side, 0.99);
+  RecordProperty("same_side", std::to_string(a.same_side));
+}
+
 TEST(CloudNormals, TubeWallsPointOutAndTheBoreTowardTheAxis) {
   // Outer radius 10, bore 5, length 30, 128 facets around: a facet's normal is up to 180/128 = 1.4
   // degrees from the smooth surface's, which the estimate follows. The estimate is the surface normal at
