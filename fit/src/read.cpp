@@ -7,6 +7,9 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
+#include <array>
+#include <numbers>
+
 namespace kx::fit::detail {
 
 namespace {
@@ -240,9 +243,29 @@ Eigen::Vector3d Extractor::flat_normal(const Patch& p, double* sd) const {
   return n;
 }
 
+namespace {
+
+// How many of the 18 sectors of 20 degrees about a circle's centre hold one of its inliers (points within
+// the fit's loss scale of it).
+int sectors_filled(const std::vector<Eigen::Vector3d>& pts, const CircleFit& c) {
+  const Eigen::Vector3d n = c.normal.normalized(), u = n.unitOrthogonal(), v = n.cross(u);
+  std::array<bool, 18> hit{};
+  for (const auto& q : pts) {
+    const Eigen::Vector3d d = q - c.centre;
+    const double x = d.dot(u), y = d.dot(v);
+    if (std::abs(std::hypot(x, y) - c.radius) > c.loss_scale) continue;
+    const double a = std::atan2(y, x) + std::numbers::pi;
+    hit[static_cast<std::size_t>(std::min(17.0, a / (2 * std::numbers::pi) * 18))] = true;
+  }
+  return static_cast<int>(std::count(hit.begin(), hit.end(), true));
+}
+
+}  // namespace
+
 std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>& planes) {
-  std::vector<RingFit> found;
+  std::vector<RingFit> found, by_sectors;
   for (const Patch* p : planes) {
+    const bool noisy = g_.normal_noise(p->part) > 0;
     double normal_sd = INFINITY;
     const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
     for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
@@ -251,8 +274,13 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
         // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
         // bar, half a circle, is not a rim), on a good part of its loop.
         // Circles over less (down to half) only corroborate a rim on the same axis.
-        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < opt_.rules.circle_arc_deg || c.inliers < 0.3 * static_cast<double>(pts.size()))
-          continue;
+        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < opt_.rules.circle_arc_deg) continue;
+        // On a good part of its loop; or, for measured points, whose outline loops run together where a
+        // screw hole or a gap lies near the rim, along most of the circle itself: its inliers in at least
+        // 13 of its 18 sectors of 20 degrees (a rounded rectangle's corners fill a few of them). Circles
+        // admitted that way count only where no loop gives a rim by its share.
+        const bool by_share = c.inliers >= 0.3 * static_cast<double>(pts.size());
+        if (!by_share && !(noisy && sectors_filled(pts, c) >= 13)) continue;
         // Which side of it the face lies on: inside, it is the face's rim; outside, a hole in it, which
         // bears like a rim only where the face lies all round it (a washer, a two-armed horn about its
         // hub: the face's centroid on the axis), not beside it (a servo case on its bracket around the
@@ -269,11 +297,15 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
         }
         const bool outer = w > 0 && in >= opt_.rules.rim_inside_share * w;
         const bool around = w > 0 && (mid / w).norm() <= opt_.rules.ring_centring * reach;
-        found.push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around, normal_sd,
-                         c.inliers > 0 ? c.rms * std::sqrt(2.0 / c.inliers) : INFINITY});
+        (by_share ? found : by_sectors)
+            .push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around, normal_sd,
+                        c.inliers > 0 ? c.rms * std::sqrt(2.0 / c.inliers) : INFINITY});
       }
     }
   }
+  const double rim_arc = opt_.rules.rim_arc_deg;
+  auto bearing_rim = [&](const RingFit& f) { return f.arc_deg >= rim_arc && f.outer; };
+  if (std::none_of(found.begin(), found.end(), bearing_rim)) found.insert(found.end(), by_sectors.begin(), by_sectors.end());
   // Group by axis: parallel normals, centres on one line along them.
   std::vector<std::vector<RingFit>> groups;
   for (const auto& f : found) {
@@ -297,8 +329,7 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   // the face all round it. Rims of holes beside which a face lies only (a screw hole, the opening for a
   // servo's horn in the bracket its case lies on) make no ring; once there is one, every rim competes
   // for the axis (the best-supported one may be the edge of the hole that the ring turns in).
-  const double rim_arc = opt_.rules.rim_arc_deg;
-  const bool bears = std::any_of(found.begin(), found.end(), [&](const RingFit& f) { return f.arc_deg >= rim_arc && f.outer; });
+  const bool bears = std::any_of(found.begin(), found.end(), bearing_rim);
   std::vector<RingFit> best;
   if (!bears) return best;
   for (auto& g : groups) {

@@ -103,6 +103,33 @@ TEST(CloudExtract, FlatRingAtItsStopAtHalfAPercentNoise) {
   EXPECT_LT(*c.joints[0].offset, 0.4);
 }
 
+// A servo horn's ring whose outline loop runs into the screw holes beside its rim: the rim's circle (radius
+// 6.07, 333 degrees of arc) holds 54 of the loop's 194 points, under the 30 % a loop share needs, but lies
+// along 14 of its 18 sectors of 20 degrees. Before the sector count the yoke was read as fastened by its
+// face. As `bench/cloud_kinds.sh` samples it: 50 000 points a part, noise 0.5 % of the horn's radius,
+// the generator's seed (11) for the sampler too.
+TEST(CloudExtract, FlatRingWhoseOutlineRunsIntoItsScrewHoles) {
+  kx::synth::Options o;
+  o.seed = 11;
+  const auto s = kx::synth::make("servo", o);
+  ASSERT_EQ(s.truth.joints.size(), 1u);
+  ASSERT_TRUE(s.truth.joints[0].radius.has_value());
+  kx::cloud::SampleOptions so;
+  so.points = 50000;
+  so.noise = 0.005 * *s.truth.joints[0].radius;
+  so.seed = 11;
+  kx::cloud::CloudAssembly c = kx::cloud::sample(s.assembly, so);
+  for (auto& p : c.parts) kx::cloud::estimate_normals(p);
+  const auto g = kx::cloud::cloud_geometry(c, nullptr);
+  const auto r = kx::fit::extract(*g, {});
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+  const auto cmp = kx::compare(s.truth, r.model, 0.1, 1e9);
+  ASSERT_EQ(cmp.joints.size(), 1u);
+  EXPECT_TRUE(cmp.joints[0].types_agree);
+  ASSERT_TRUE(cmp.joints[0].angle_deg.has_value());
+  EXPECT_LT(*cmp.joints[0].angle_deg, 0.1);
+}
+
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
 // distance from the local plane, one coordinate's worth), and sets the tolerance. Without noise what is
 // left is the surfaces' sag over a neighbourhood (about 0.01 mm at this spacing on a 5.6 mm tube).
