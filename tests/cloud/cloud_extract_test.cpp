@@ -18,18 +18,29 @@ namespace {
 
 // Samples a mechanism at `points` a part with noise `rel` times its joint radius, estimates the normals
 // again (a scan has none) and extracts.
-kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double rel, kx::cloud::CloudStats* stats) {
+kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double rel, kx::cloud::CloudStats* stats,
+                                  std::uint64_t sample_seed = 7) {
   double radius = 5;
   for (const auto& j : s.truth.joints)
     if (j.radius) radius = *j.radius;
   kx::cloud::SampleOptions so;
   so.points = points;
   so.noise = rel * radius;
-  so.seed = 7;
+  so.seed = sample_seed;
   kx::cloud::CloudAssembly c = kx::cloud::sample(s.assembly, so);
   for (auto& p : c.parts) kx::cloud::estimate_normals(p);
   const auto g = kx::cloud::cloud_geometry(c, stats);
   return kx::fit::extract(*g, {});
+}
+
+// The one true joint read with its type, the axis within deg.
+void expect_the_one_joint(const kx::synth::Scene& s, const kx::fit::ExtractResult& r, double deg) {
+  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+  const auto c = kx::compare(s.truth, r.model, deg, 1e9);
+  ASSERT_EQ(c.joints.size(), 1u);
+  EXPECT_TRUE(c.joints[0].types_agree);
+  ASSERT_TRUE(c.joints[0].angle_deg.has_value());
+  EXPECT_LT(*c.joints[0].angle_deg, deg);
 }
 
 // The bounds at noise 0.5 % of the radius: type right, axis within 0.1 degrees and 0.05 of the
@@ -73,13 +84,7 @@ TEST(CloudExtract, RoundJointsAndChannelAtOnePercentNoise) {
     kx::synth::Options o;
     o.seed = static_cast<std::uint64_t>(seed);
     const auto s = kx::synth::make(kind, o);
-    const auto r = from_cloud(s, 50000, 0.01, nullptr);
-    ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
-    const auto c = kx::compare(s.truth, r.model, 0.1, 1e9);
-    ASSERT_EQ(c.joints.size(), 1u);
-    EXPECT_TRUE(c.joints[0].types_agree);
-    ASSERT_TRUE(c.joints[0].angle_deg.has_value());
-    EXPECT_LT(*c.joints[0].angle_deg, 0.1);
+    expect_the_one_joint(s, from_cloud(s, 50000, 0.01, nullptr), 0.1);
   }
 }
 
@@ -93,12 +98,9 @@ TEST(CloudExtract, FlatRingAtItsStopAtHalfAPercentNoise) {
   o.seed = 1;
   const auto s = kx::synth::make("stop", o);
   const auto r = from_cloud(s, 30000, 0.005, nullptr);
-  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+  expect_the_one_joint(s, r, 0.3);
   const auto c = kx::compare(s.truth, r.model, 0.3, 1e9);
   ASSERT_EQ(c.joints.size(), 1u);
-  EXPECT_TRUE(c.joints[0].types_agree);
-  ASSERT_TRUE(c.joints[0].angle_deg.has_value());
-  EXPECT_LT(*c.joints[0].angle_deg, 0.3);
   ASSERT_TRUE(c.joints[0].offset.has_value());
   EXPECT_LT(*c.joints[0].offset, 0.4);
 }
@@ -112,22 +114,7 @@ TEST(CloudExtract, FlatRingWhoseOutlineRunsIntoItsScrewHoles) {
   kx::synth::Options o;
   o.seed = 11;
   const auto s = kx::synth::make("servo", o);
-  ASSERT_EQ(s.truth.joints.size(), 1u);
-  ASSERT_TRUE(s.truth.joints[0].radius.has_value());
-  kx::cloud::SampleOptions so;
-  so.points = 50000;
-  so.noise = 0.005 * *s.truth.joints[0].radius;
-  so.seed = 11;
-  kx::cloud::CloudAssembly c = kx::cloud::sample(s.assembly, so);
-  for (auto& p : c.parts) kx::cloud::estimate_normals(p);
-  const auto g = kx::cloud::cloud_geometry(c, nullptr);
-  const auto r = kx::fit::extract(*g, {});
-  ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
-  const auto cmp = kx::compare(s.truth, r.model, 0.1, 1e9);
-  ASSERT_EQ(cmp.joints.size(), 1u);
-  EXPECT_TRUE(cmp.joints[0].types_agree);
-  ASSERT_TRUE(cmp.joints[0].angle_deg.has_value());
-  EXPECT_LT(*cmp.joints[0].angle_deg, 0.1);
+  expect_the_one_joint(s, from_cloud(s, 50000, 0.005, nullptr, 11), 0.1);
 }
 
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
