@@ -139,9 +139,10 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
       }
   }
   auto valid = [&](std::size_t i) { return N.row(static_cast<Eigen::Index>(i)).squaredNorm() > 0.5; };
-  // Hoppe's weight (normals near parallel, either way, join first), plus how far the step between the two
-  // points leaves their tangent planes: across a thin wall the normals are opposite, parallel as lines,
-  // and the step runs along them; along one surface it stays in it.
+  // Hoppe's weight (normals near parallel, either way, join first), plus four times the square of how far
+  // the step between the two points leaves their tangent planes (the mean sine of its angle out of them):
+  // across a thin wall the normals are opposite, parallel as lines, and the step runs along them; along
+  // one surface it stays in it.
   auto weight = [&](std::size_t i, std::size_t j) -> float {
     if (!valid(i) || !valid(j)) return 2.0f;
     const Eigen::RowVector3d ni = N.row(static_cast<Eigen::Index>(i)), nj = N.row(static_cast<Eigen::Index>(j));
@@ -153,7 +154,7 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
 
   std::vector<int> comp(n, -1);
   std::vector<char> done(n, 0);
-  std::vector<float> key(n, 4.0f);
+  std::vector<float> key(n, std::numeric_limits<float>::infinity());
   std::vector<int> parent(n, -1);
   std::vector<std::size_t> members;
   for (std::size_t s0 = 0; s0 < n; ++s0) {
