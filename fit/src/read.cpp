@@ -707,6 +707,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
   // collars); short walls over part of the arc (bosses in non-round holes) do not.
   const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [&](const Patch* p) { return p->gauss.arc_deg >= opt_.rules.rim_arc_deg; });
+  const Patch* wall = cyl.empty() ? nullptr : *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
   // A cloud's wall may be a short strip of noisy points whose axis is worse than the ring's: there both are
   // read and the more certain one wins (below).
   std::vector<RingFit> wall_rings;
@@ -715,16 +716,14 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     if (full_wall) wall_rings = rs;
     else if (!rs.empty()) {
       read_rings(rs);
-      if (!cyl.empty()) {
-        const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
-        r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(wall->gauss.direction, r.direction));
-      }
+      if (wall) r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(wall->gauss.direction, r.direction));
     }
   }
-  const PairReading before_wall = r;
-  if (r.kind == PairReading::Unclear && !cyl.empty()) {
+  // The reading before the wall's, for the ring to start from.
+  const std::optional<PairReading> before_wall = wall_rings.empty() ? std::nullopt : std::optional<PairReading>(r);
+  if (r.kind == PairReading::Unclear && wall) {
     // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
-    const Patch* ref = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
+    const Patch* ref = wall;
     std::optional<CylinderFit> best;
     for (int side = 0; side < 2; ++side) {
       OrientedPoints s;
@@ -769,13 +768,12 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       if (std::isfinite(best->direction_sigma_deg)) r.sigma_deg = best->direction_sigma_deg;
     }
   }
-  if (!wall_rings.empty()) {
+  if (before_wall) {
     const PairReading by_wall = r;
-    r = before_wall;
+    r = *before_wall;
     read_rings(wall_rings);
     const bool ring_better = by_wall.kind == PairReading::Unclear || (r.sigma_deg && (!by_wall.sigma_deg || *r.sigma_deg < *by_wall.sigma_deg));
     if (ring_better) {
-      const Patch* wall = *std::max_element(cyl.begin(), cyl.end(), [](auto x, auto y) { return x->area < y->area; });
       r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(by_wall.kind == PairReading::Unclear ? wall->gauss.direction : by_wall.direction, r.direction));
     } else {
       r = by_wall;
