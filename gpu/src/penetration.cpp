@@ -24,6 +24,12 @@ double point_obb_d2(const ObbF& b, const Eigen::Vector3d& p) {
   return s;
 }
 
+// How far x lies outside the interval spanned by a, b and c (0 within it).
+double box_gap(double x, double a, double b, double c) {
+  const double lo = std::min(a, std::min(b, c)), hi = std::max(a, std::max(b, c));
+  return x < lo ? lo - x : x > hi ? x - hi : 0.0;
+}
+
 kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
 
 }  // namespace
@@ -48,9 +54,16 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   auto consider = [&](std::uint32_t f) {
     kx_v3 T[3];
     for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
+    // Nothing farther than the best so far (and its ties) can change the answer: the triangle's bounding
+    // box, nearer than the triangle, rules most of a leaf out before the exact distance is worked out.
+    const double reach = best + 2 * tie_eps, reach2 = reach * reach;
+    const double gx = box_gap(P.x, T[0].x, T[1].x, T[2].x), gy = box_gap(P.y, T[0].y, T[1].y, T[2].y),
+                 gz = box_gap(P.z, T[0].z, T[1].z, T[2].z);
+    if (gx * gx + gy * gy + gz * gz > reach2) return false;
     const kx_v3 c = kx_closest_on_tri(P, T[0], T[1], T[2]);
     const kx_v3 d = kx_sub(P, c);
     const double d2 = kx_dot(d, d);
+    if (d2 > reach2) return false;
     const kx_v3 nrm = kx_tri_normal(T);
     const double len = std::sqrt(d2);
     const double side = len > 0 ? kx_dot(d, nrm) / len : 0.0;
