@@ -2,6 +2,7 @@
 #include "extractor.h"
 
 #include <iomanip>
+#include <unordered_set>
 
 namespace kx::fit::detail {
 
@@ -29,11 +30,23 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
   const double cos_facing = std::cos(25 * kRadPerDeg);
   const double cell = tol_;
   auto across = [&](const Eigen::Vector3d& x) { return Eigen::Vector3d(x - x.dot(d) * d); };
-  std::set<std::array<long, 3>> grid;
   auto key = [&](const Eigen::Vector3d& x) {
     return std::array<long, 3>{std::lround(x.x() / cell), std::lround(x.y() / cell), std::lround(x.z() / cell)};
   };
-  for (const auto& x : contact) grid.insert(key(across(x)));
+  struct CellHash {
+    std::size_t operator()(const std::array<long, 3>& k) const {
+      return static_cast<std::size_t>(k[0]) * 73856093u ^ static_cast<std::size_t>(k[1]) * 19349663u ^ static_cast<std::size_t>(k[2]) * 83492791u;
+    }
+  };
+  // The cells within one of a contact point's (across the motion): a sample is near the contact where its
+  // own cell is one of them.
+  std::unordered_set<std::array<long, 3>, CellHash> near_cells;
+  for (const auto& x : contact) {
+    const std::array<long, 3> k = key(across(x));
+    for (long dx = -1; dx <= 1; ++dx)
+      for (long dy = -1; dy <= 1; ++dy)
+        for (long dz = -1; dz <= 1; ++dz) near_cells.insert({k[0] + dx, k[1] + dy, k[2] + dz});
+  }
   double lo = INFINITY, hi = -INFINITY;
   for (const auto& x : contact) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
   for (int p : parts) {
@@ -42,12 +55,7 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
     for (std::size_t i = 0; i < s.size(); ++i) {
       if (std::abs(s.n[i].dot(d)) > 0.1) continue;
       if (facing && s.n[i].dot(*facing) < cos_facing) continue;
-      const std::array<long, 3> k = key(across(s.p[i]));
-      bool near = false;
-      for (long dx = -1; dx <= 1 && !near; ++dx)
-        for (long dy = -1; dy <= 1 && !near; ++dy)
-          for (long dz = -1; dz <= 1 && !near; ++dz) near = grid.count({k[0] + dx, k[1] + dy, k[2] + dz}) > 0;
-      if (!near) continue;
+      if (!near_cells.count(key(across(s.p[i])))) continue;
       lo = std::min(lo, s.p[i].dot(d));
       hi = std::max(hi, s.p[i].dot(d));
     }
