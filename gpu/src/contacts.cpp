@@ -112,6 +112,7 @@ struct ContactEngine::Impl {
     std::vector<Run> runs;
     float dist0_min = INFINITY;  // over all samples
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
+    double probe = 0;  // the radius its distances were looked up to
   };
   std::vector<std::optional<SurfaceSamples>> samples;
   std::map<std::pair<int, int>, Baseline> baselines;
@@ -130,7 +131,11 @@ struct ContactEngine::Impl {
   Baseline& baseline(int p, int q) {
     auto it = baselines.find({p, q});
     if (it != baselines.end() && it->second.reach >= reach) return it->second;
-    if (it != baselines.end()) baselines.erase(it);
+    std::optional<Baseline> before;  // built for a shorter reach
+    if (it != baselines.end()) {
+      before = std::move(it->second);
+      baselines.erase(it);
+    }
     auto& sp = samples[static_cast<std::size_t>(p)];
     if (!sp) sp.emplace(a.parts[static_cast<std::size_t>(p)]);
     Eigen::AlignedBox3d box = boxes[static_cast<std::size_t>(q)];
@@ -145,9 +150,20 @@ struct ContactEngine::Impl {
     enum : std::uint8_t { kAway, kOutside, kInside, kBeyondProbe };
     std::vector<std::uint8_t> state(ns, kAway);
     std::vector<double> dist(ns, 0.0);
+    // A baseline for a shorter reach, looked up to the same probe radius, tracked every sample within its
+    // box (none was beyond its reach): those samples keep what was found for them, and only the ones the
+    // longer reach adds are looked up. What is kept is what a lookup would find again.
+    if (before && before->probe == probe && before->probe < before->reach)
+      for (std::size_t k = 0; k < before->idx.size(); ++k) {
+        const std::uint32_t i = before->idx[k];
+        const bool inside = before->depth0[k] > 0;
+        state[i] = inside ? kInside : kOutside;
+        dist[i] = inside ? before->depth0[k] : static_cast<double>(before->dist0[k]);
+      }
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
     parallel_ranges(ns, [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) {
+        if (state[i] != kAway) continue;
         const Eigen::Vector3d x = sp->at(i);
         if (!box.contains(x)) continue;
         const Nearest n = closest(pq.V, pq.F, tq, x, probe);
@@ -201,6 +217,7 @@ struct ContactEngine::Impl {
       b.runs.push_back(run);
     }
     b.reach = reach;
+    b.probe = probe;
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
 
@@ -224,7 +241,10 @@ struct ContactEngine::Impl {
     }
     const Part& pq = a.parts[static_cast<std::size_t>(q)];
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
-    const double extra = only_whether ? stop_above : 0.0;
+    // A sample matters only where it could go deeper than its baseline by more than `extra`: the depth in
+    // question (a whether-question), or the largest increase found so far in this chunk (the largest
+    // increase: a sample that cannot pass it cannot change the answer, and any face within that much of it
+    // shows that it does not; the answer stays the exact largest increase).
     Eigen::Matrix<double, 3, 4> pose;
     pose << R, t;
     const auto cur = static_cast<std::uint32_t>(b.poses.size());
@@ -249,6 +269,7 @@ struct ContactEngine::Impl {
     parallel_for(chunks, [&](std::size_t k) {
       const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
+      auto extra = [&] { return only_whether ? stop_above : worst; };
       std::int64_t hint = -1;  // the face the last sample looked at found
       bool stop = false;
       for (std::size_t ri = rlo; ri < rhi && !stop && !done.load(std::memory_order_relaxed); ++ri) {
@@ -256,12 +277,36 @@ struct ContactEngine::Impl {
         if (run.dist0_min > disp) continue;
         const auto& rl = b.poses[run.pose];
         // No sample of the run can be deeper than its bound plus how far its ball has moved since.
-        if (static_cast<double>(run.u) + ball_moved(R, t, rl.leftCols<3>(), rl.col(3), run.c, run.r) <= run.depth0_min + extra)
-          continue;
+        const double since_last = ball_moved(R, t, rl.leftCols<3>(), rl.col(3), run.c, run.r);
+        if (static_cast<double>(run.u) + since_last <= run.depth0_min + extra()) continue;
         if (static_cast<double>(run.dist0_min) > ball_moved(R, t, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), run.c, run.r))
           continue;
         double u_run = -INFINITY;  // the run's new bound, at this pose
         const std::size_t lo = ri * kClusterSamples, hi = std::min(n, lo + kClusterSamples);
+        // A run clear of q in the pose as given (its ball farther from q than its radius) is looked at as a
+        // whole first: where its ball, moved, lies in space free of q's surface and its centre is outside,
+        // every sample in it is outside, by at least its distance from the ball's edge. One search then
+        // stands for all of the run's, which is most of them for samples near q but not touching it.
+        if (static_cast<double>(run.dist0_min) > run.r) {
+          const Eigen::Vector3d centre = R * run.c + t;
+          // The centre is within r of every sample, so no deeper than their bound plus r: a search that
+          // finds no face within that shows it outside.
+          const double reach_c = std::max(static_cast<double>(run.u) + since_last + run.r, run.r) + 1e-12;
+          const Nearest nc = closest(pq.V, pq.F, tq, centre, reach_c, -1.0, hint);
+          const double free_r = !nc.found ? nc.beyond : nc.inside ? 0.0 : nc.dist;
+          if (nc.found) hint = nc.face;
+          if (free_r > run.r) {
+            for (std::size_t i = lo; i < hi; ++i) {
+              const Eigen::Vector3d x = R * sp.at(b.idx[i]) + t;
+              b.last_u[i] = round_up(-(free_r - (x - centre).norm()));
+              b.last_pose[i] = cur;
+              u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
+            }
+            run.pose = cur;
+            run.u = round_up(u_run);
+            continue;
+          }
+        }
         for (std::size_t i = lo; i < hi; ++i) {
           if (b.dist0[i] > disp) {  // farther from q than any point of p moves
             u_run = std::max(u_run, disp - b.dist0[i]);
@@ -276,7 +321,7 @@ struct ContactEngine::Impl {
           }
           // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
           // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
-          const double matters = b.depth0[i] + extra;
+          const double matters = b.depth0[i] + extra();
           const auto& last = b.poses[b.last_pose[i]];
           const Eigen::Vector3d x_last = last.leftCols<3>() * x0 + last.col(3);
           const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), b.depth0[i] + moved);
@@ -287,7 +332,7 @@ struct ContactEngine::Impl {
           // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
           // within it shows the sample outside by at least that much.
           const double radius = bound + 1e-12;
-          const Nearest nq = closest(pq.V, pq.F, tq, x, radius, only_whether ? matters : -1.0, hint);
+          const Nearest nq = closest(pq.V, pq.F, tq, x, radius, matters, hint);
           if (nq.found) hint = nq.face;
           b.last_pose[i] = cur;
           if (nq.early) {
