@@ -49,7 +49,7 @@ constexpr std::size_t kBatchPairs = 1 << 16;
 // Penetration samples are looked at on every core from this many on (fewer: the threads cost more).
 constexpr std::size_t kParallelSamples = 4096;
 // and in this many chunks, handed out to the cores as they come free.
-constexpr std::size_t kSampleChunks = 8;
+constexpr std::size_t kSampleChunks = 64;
 // Samples per run of neighbours that a penetration query can skip in one test.
 constexpr std::size_t kClusterSamples = 32;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
