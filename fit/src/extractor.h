@@ -342,10 +342,22 @@ class Extractor {
     const std::vector<Eigen::Vector3d>* parent_contact;
   };
 
-  // Samples of every element of a part, for lever arms, extents and thicknesses. The last few parts' are
-  // kept (not every part's at once: on a large assembly that would be the largest allocation of the
-  // run); hold the pointer while using them.
-  std::shared_ptr<const OrientedPoints> all_samples(int part);
+  // Samples of every element of a part, for lever arms, extents and thicknesses: fn(block, k) for each
+  // sample k of each block of elements, in element order (the samples of every element at once would be
+  // the largest allocation of the run on a large assembly: four points, normals and weights a triangle).
+  template <class Fn>
+  void each_sample(int part, Fn&& fn) {
+    constexpr long kBlock = 4096;  // elements a block
+    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
+    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
+    std::vector<std::int32_t> elems;
+    for (long lo = 0; lo < n; lo += kBlock) {
+      elems.resize(static_cast<std::size_t>(std::min(n, lo + kBlock) - lo));
+      std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(lo));
+      const OrientedPoints s = g_.samples(part, elems);
+      for (std::size_t k = 0; k < s.size(); ++k) fn(s, k);
+    }
+  }
 
   // How far along d the surface that slides on the contact reaches on one side: the samples of the side's
   // parts that lie on the contact's cross-section (within the tolerance of a contact sample's position
@@ -383,7 +395,6 @@ class Extractor {
   Geometry& g_;
   ExtractOptions opt_;
   std::vector<SweepInput> sweeps_;
-  std::vector<std::pair<int, std::shared_ptr<const OrientedPoints>>> all_samples_;  // most recent last
   std::map<int, double> thickness_;
   std::map<int, Eigen::AlignedBox3d> part_box_;
   std::vector<ExtractResult::Sweep> sweep_log_;

@@ -8,21 +8,21 @@ const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
   auto it = revolved_.find(part);
   if (it != revolved_.end()) return it->second;
   std::vector<Revolved> rv;
-  const auto held = all_samples(part);
-  const OrientedPoints& s = *held;
   double W = 0;
+  std::size_t count = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-  for (std::size_t k = 0; k < s.size(); ++k) {
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
     W += s.w[k];
     c += s.w[k] * s.p[k];
     M += s.w[k] * s.n[k] * s.n[k].transpose();
-  }
-  if (W > 0 && s.size() >= 12) {
+    ++count;
+  });
+  if (W > 0 && count >= 12) {
     c /= W;
     M /= W;
     Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
-    for (std::size_t k = 0; k < s.size(); ++k) P += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose();
+    each_sample(part, [&](const OrientedPoints& s, std::size_t k) { P += s.w[k] * (s.p[k] - c) * (s.p[k] - c).transpose(); });
     // The axis: a principal direction of the normals (the one whose eigenvalue stands apart where the
     // axial faces' share differs from a third: equal by symmetry for the other two) or of the surface
     // itself (where that share is near a third, as on a short screw, and the normals leave it open).
@@ -43,13 +43,11 @@ const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
 
 Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir) {
   Revolved rv;
-  const auto held = all_samples(part);
-  const OrientedPoints& s = *held;
   const Eigen::Vector3d d = dir.normalized();
   const double cos_rev = std::cos(opt_.rules.revolved_deg * kRadPerDeg), sin_rev = std::sin(opt_.rules.revolved_deg * kRadPerDeg);
   double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (std::size_t k = 0; k < s.size(); ++k) {
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
     const Eigen::Vector3d v = s.p[k] - point;
     const double along = v.dot(d);
     const Eigen::Vector3d radial = v - along * d;
@@ -63,7 +61,7 @@ Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& p
     W += s.w[k];
     c += s.w[k] * s.p[k];
     if (axial || meridian) ok += s.w[k];
-  }
+  });
   if (!(W > 0)) return rv;
   c /= W;
   rv.point = point;

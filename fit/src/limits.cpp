@@ -6,25 +6,6 @@
 
 namespace kx::fit::detail {
 
-std::shared_ptr<const OrientedPoints> Extractor::all_samples(int part) {
-  constexpr std::size_t kKept = 3;
-  for (std::size_t i = 0; i < all_samples_.size(); ++i)
-    if (all_samples_[i].first == part) {
-      auto hit = all_samples_[i];
-      all_samples_.erase(all_samples_.begin() + static_cast<std::ptrdiff_t>(i));
-      all_samples_.push_back(hit);
-      return hit.second;
-    }
-  const PartInfo& pi = info_[static_cast<std::size_t>(part)];
-  const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
-  std::vector<std::int32_t> elems(static_cast<std::size_t>(std::max(0L, n)));
-  std::iota(elems.begin(), elems.end(), 0);
-  auto made = std::make_shared<const OrientedPoints>(g_.samples(part, elems));
-  if (all_samples_.size() >= kKept) all_samples_.erase(all_samples_.begin());
-  all_samples_.emplace_back(part, made);
-  return made;
-}
-
 std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& parts, const std::vector<Eigen::Vector3d>& contact,
                                          const Eigen::Vector3d& d, const Eigen::Vector3d* facing) {
   const double cos_facing = std::cos(25 * kRadPerDeg);
@@ -49,17 +30,14 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
   }
   double lo = INFINITY, hi = -INFINITY;
   for (const auto& x : contact) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
-  for (int p : parts) {
-    const auto held = all_samples(p);
-    const OrientedPoints& s = *held;
-    for (std::size_t i = 0; i < s.size(); ++i) {
-      if (std::abs(s.n[i].dot(d)) > 0.1) continue;
-      if (facing && s.n[i].dot(*facing) < cos_facing) continue;
-      if (!near_cells.count(key(across(s.p[i])))) continue;
+  for (int p : parts)
+    each_sample(p, [&](const OrientedPoints& s, std::size_t i) {
+      if (std::abs(s.n[i].dot(d)) > 0.1) return;
+      if (facing && s.n[i].dot(*facing) < cos_facing) return;
+      if (!near_cells.count(key(across(s.p[i])))) return;
       lo = std::min(lo, s.p[i].dot(d));
       hi = std::max(hi, s.p[i].dot(d));
-    }
-  }
+    });
   return {lo, hi};
 }
 
@@ -67,29 +45,33 @@ const Eigen::AlignedBox3d& Extractor::part_box(int part) {
   auto it = part_box_.find(part);
   if (it != part_box_.end()) return it->second;
   Eigen::AlignedBox3d b;
-  const auto held = all_samples(part);
-  for (const auto& x : held->p) b.extend(x);
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) { b.extend(s.p[k]); });
   return part_box_.emplace(part, b).first->second;
 }
 
 Extractor::PrincipalBox Extractor::principal_box(int part) {
   PrincipalBox b;
-  const auto held = all_samples(part);
-  const auto& xs = held->p;
-  if (xs.size() < 4) return b;
+  std::size_t count = 0;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& x : xs) c += x;
-  c /= static_cast<double>(xs.size());
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
+    c += s.p[k];
+    ++count;
+  });
+  if (count < 4) return b;
+  c /= static_cast<double>(count);
   Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-  for (const auto& x : xs) C += (x - c) * (x - c).transpose();
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) { C += (s.p[k] - c) * (s.p[k] - c).transpose(); });
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
   b.axes = es.eigenvectors();
-  for (int k = 0; k < 3; ++k) {
-    const Eigen::Vector3d axis = b.axes.col(k);
-    double lo = INFINITY, hi = -INFINITY;
-    for (const auto& x : xs) lo = std::min(lo, x.dot(axis)), hi = std::max(hi, x.dot(axis));
-    b.extent[k] = hi - lo;
-  }
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = Eigen::Vector3d::Constant(-INFINITY);
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
+    for (int a = 0; a < 3; ++a) {
+      const double u = s.p[k].dot(b.axes.col(a));
+      lo[a] = std::min(lo[a], u);
+      hi[a] = std::max(hi[a], u);
+    }
+  });
+  for (int a = 0; a < 3; ++a) b.extent[a] = hi[a] - lo[a];
   b.valid = true;
   return b;
 }
@@ -128,15 +110,19 @@ void Extractor::sweep_limits(Model& m) {
     }
     for (int i = 0; i < static_cast<int>(info_.size()); ++i) (moving_links.count(uf_.find(i)) ? pl.moving : pl.obstacles).push_back(i);
     const ModelJoint& j = m.joints[in.joint];
-    for (int p : pl.moving) {
-      const auto held = all_samples(p);
-      for (const auto& x : held->p) pl.rmax = std::max(pl.rmax, line_distance(j.point, j.direction, x));
-    }
+    // The farthest moving point from the axis, and the moving points' span along it.
+    const Eigen::Vector3d d = j.direction.normalized();
+    double u_lo = INFINITY, u_hi = -INFINITY;
+    for (int p : pl.moving)
+      each_sample(p, [&](const OrientedPoints& s, std::size_t k) {
+        pl.rmax = std::max(pl.rmax, line_distance(j.point, j.direction, s.p[k]));
+        u_lo = std::min(u_lo, (s.p[k] - j.point).dot(d));
+        u_hi = std::max(u_hi, (s.p[k] - j.point).dot(d));
+      });
     // The farthest any moving point goes: round a full turn, or along the slide to its contact's end.
     double travel = 0;
     if (j.type != JointType::Prismatic) travel = 2 * pl.rmax;
     if (j.type != JointType::Revolute) {
-      const Eigen::Vector3d d = j.direction.normalized();
       std::tie(pl.child_lo, pl.child_hi) = sliding_extent(parts_of(in.child), *in.child_contact, d);
       std::tie(pl.parent_lo, pl.parent_hi) = sliding_extent(parts_of(in.parent), *in.parent_contact, d);
       travel = std::max(travel, std::max(pl.parent_hi - pl.child_lo, pl.child_hi - pl.parent_lo));
@@ -147,13 +133,7 @@ void Extractor::sweep_limits(Model& m) {
     Eigen::AlignedBox3d moving_box;
     for (int p : pl.moving) moving_box.extend(part_box(p));
     Eigen::AlignedBox3d swept = moving_box;
-    const Eigen::Vector3d d = j.direction.normalized();
     if (j.type != JointType::Prismatic) {
-      double u_lo = INFINITY, u_hi = -INFINITY;
-      for (int p : pl.moving) {
-        const auto held = all_samples(p);
-        for (const auto& x : held->p) u_lo = std::min(u_lo, (x - j.point).dot(d)), u_hi = std::max(u_hi, (x - j.point).dot(d));
-      }
       for (double u : {u_lo, u_hi}) {
         const Eigen::Vector3d c = j.point + u * d;
         swept.extend(c + Eigen::Vector3d::Constant(pl.rmax));

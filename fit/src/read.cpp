@@ -517,8 +517,10 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
 
 std::pair<double, double> Extractor::part_range(int part, const Eigen::Vector3d& d) {
   double lo = INFINITY, hi = -INFINITY;
-  const auto held = all_samples(part);
-  for (const auto& x : held->p) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
+    lo = std::min(lo, s.p[k].dot(d));
+    hi = std::max(hi, s.p[k].dot(d));
+  });
   return {lo, hi};
 }
 
@@ -594,10 +596,9 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       }
       for (const auto& [i, j] : {std::pair{c->a, c->b}, std::pair{c->b, c->a}}) {
         double area = 0;
-        const auto held = all_samples(i);
-        const OrientedPoints& s = *held;
-        for (std::size_t k = 0; k < s.size(); ++k)
+        each_sample(i, [&](const OrientedPoints& s, std::size_t k) {
           if (s.on_surface.empty() || !s.on_surface[k]) area += s.w[k];
+        });
         deep = std::max(deep, g_.inside_share(i, j, tol_ + allow) * area);
       }
     }
