@@ -367,7 +367,7 @@ void Extractor::build_model(Model& m, std::vector<std::string>& warnings) {
         queue.push_back(other);
         m.joints.push_back(joint_of(here, other, r, k.first == here, names));
         const bool child_is_a = k.first == other;
-        sweeps_.push_back({m.joints.size() - 1, other, here, child_is_a ? &r.contact_a : &r.contact_b, child_is_a ? &r.contact_b : &r.contact_a});
+        sweeps_.push_back({m.joints.size() - 1, other, here, child_is_a ? &r.contact->a : &r.contact->b, child_is_a ? &r.contact->b : &r.contact->a});
       }
     }
     // Joint edges not in the tree close loops.

@@ -53,6 +53,9 @@ struct Patch {
   double area = 0;
 };
 
+// Patches held elsewhere (the patch cache), looked at together.
+using PatchRefs = std::vector<std::reference_wrapper<const Patch>>;
+
 // What one pair of links' contact says, before and after trial motion.
 // What the reading of a pair of links decided: a joint of one of three types, or none.
 enum class Outcome { Revolute, Prismatic, Cylindrical, Fixed, Stop, Unresolved };
@@ -97,8 +100,12 @@ struct PairReading {
   // trial motion: does the motion of link a (in +/- direction) penetrate link b?
   bool slide_pos = false, slide_neg = false, turn_pos = false, turn_neg = false;
   Outcome type = Outcome::Unresolved;
-  // The contact's sample positions on each side: where a slide's contact ends follows from them.
-  std::vector<Eigen::Vector3d> contact_a, contact_b;
+  // The contact's sample positions on each side, each position once: where a slide's contact ends
+  // follows from them. Shared, not copied, with every copy of the reading.
+  struct ContactPoints {
+    std::vector<Eigen::Vector3d> a, b;
+  };
+  std::shared_ptr<const ContactPoints> contact = std::make_shared<const ContactPoints>();
   std::string reason;
   std::string rigid_kind;               // for Fixed: blocked | seated | press
   std::vector<int> parts_a, parts_b;    // the two links' parts when read
@@ -220,7 +227,7 @@ class Extractor {
   // (a face group, or the cylinder patches) ends where its two sides' sliding surfaces stop overlapping;
   // the contact ends when faces holding half of the sliding area have ended (a carriage lifted off its
   // rail still grazes a tall end flange, but its walls have left the rail).
-  double contact_travel(const std::vector<Patch>& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+  double contact_travel(const PatchRefs& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
                         const Eigen::Vector3d& d, int sign);
 
   // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
@@ -228,9 +235,9 @@ class Extractor {
   std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la);
 
   // Share of the significant patches' area whose surface slides on itself in a slide along d.
-  double keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d);
+  double keep_share_slide(const PatchRefs& all, double significant, const Eigen::Vector3d& d);
   // The same for a turn about the line (point, d): each sample's velocity against its normal.
-  double keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
+  double keep_share_turn(const PatchRefs& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
 
   // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
   // part of b the deepest went (or which part of b went deepest into a).

@@ -395,7 +395,7 @@ double Extractor::allowance(const std::vector<int>& parts) const {
   return e;
 }
 
-double Extractor::contact_travel(const std::vector<Patch>& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+double Extractor::contact_travel(const PatchRefs& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
                       const Eigen::Vector3d& d, int sign) {
   struct Face { Eigen::Vector3d n; bool cylinder; std::vector<Eigen::Vector3d> a, b; double area = 0; };
   std::vector<Face> faces;
@@ -463,7 +463,7 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
   return gs;
 }
 
-double Extractor::keep_share_slide(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& d) {
+double Extractor::keep_share_slide(const PatchRefs& all, double significant, const Eigen::Vector3d& d) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
   for (const Patch& p : all) {
@@ -476,7 +476,7 @@ double Extractor::keep_share_slide(const std::vector<Patch>& all, double signifi
   return total > 0 ? keep / total : 0;
 }
 
-double Extractor::keep_share_turn(const std::vector<Patch>& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+double Extractor::keep_share_turn(const PatchRefs& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
   for (const Patch& p : all) {
@@ -553,7 +553,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   const std::vector<int> A = parts_of(la), B = parts_of(lb);
   r.parts_a = A;
   r.parts_b = B;
-  std::vector<Patch> all;
+  PatchRefs all;  // the contact's patches on both sides (held by the patch cache)
   double best_area = -1;
   Eigen::Vector3d wc = Eigen::Vector3d::Zero();
   for (const Contact* c : cs) {
@@ -572,8 +572,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.part_b = pb;
     }
     const auto& pc = contact_patches(*c);
-    for (const auto& p : pc[a_in_la ? 0 : 1]) all.push_back(p);
-    for (const auto& p : pc[a_in_la ? 1 : 0]) all.push_back(p);
+    for (const auto& p : pc[a_in_la ? 0 : 1]) all.emplace_back(p);
+    for (const auto& p : pc[a_in_la ? 1 : 0]) all.emplace_back(p);
   }
   r.centroid = r.area > 0 ? Eigen::Vector3d(wc / r.area) : wc;
   // Pressed together: where a good share of the contact is interference (faces passed each other by more than
@@ -618,7 +618,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   const double significant = opt_.rules.significant_share * r.area;
   std::set<std::string> kinds;
   std::vector<const Patch*> cyl, planes;
-  for (const auto& p : all) {
+  for (const Patch& p : all) {
     if (p.area < significant) continue;
     kinds.insert(to_string(p.gauss.kind));
     if (p.gauss.kind == SurfaceKind::Cylinder) cyl.push_back(&p);
@@ -703,7 +703,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     for (const Patch* p : planes)
       if (angle_deg(p->gauss.direction, big->gauss.direction) < opt_.rules.face_group_deg) main_planes.push_back(p), main_area += p->area;
   }
-  for (const auto& p : all)
+  for (const Patch& p : all)
     if (p.area >= significant) all_area += p.area;
   // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
   // collars); short walls over part of the arc (bosses in non-round holes) do not.
@@ -798,10 +798,19 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     apply_brep_cue(g_, cs, r.centroid, tol_, opt_.coaxial_deg, {r.cue, r.point, r.direction, r.radius, r.cue_agreement_deg});
   {
     const std::set<int> side_a(A.begin(), A.end());
+    PairReading::ContactPoints cp;
     for (const Patch& p : all) {
-      auto& to = side_a.count(p.part) ? r.contact_a : r.contact_b;
+      auto& to = side_a.count(p.part) ? cp.a : cp.b;
       to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
     }
+    // A vertex is a sample of every triangle round it.
+    for (auto* v : {&cp.a, &cp.b}) {
+      auto less = [](const Eigen::Vector3d& x, const Eigen::Vector3d& y) { return std::tie(x.x(), x.y(), x.z()) < std::tie(y.x(), y.y(), y.z()); };
+      std::sort(v->begin(), v->end(), less);
+      v->erase(std::unique(v->begin(), v->end()), v->end());
+      v->shrink_to_fit();
+    }
+    r.contact = std::make_shared<const PairReading::ContactPoints>(std::move(cp));
   }
   // The cues, for `explain`.
   if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
@@ -872,7 +881,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // Turns both ways about the axis, by the angle that moves the farthest contact point one step.
   auto try_turn = [&] {
     double rmax = 0;
-    for (const auto& p : all)
+    for (const Patch& p : all)
       for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
     const double angle = step / std::max(rmax, step);
     r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
