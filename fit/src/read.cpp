@@ -3,6 +3,7 @@
 #include "extractor.h"
 
 #include "brep_cues.h"
+#include "kx/core/parallel.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -194,8 +195,22 @@ double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
     for (int side = 0; side < 2; ++side) {
       const int from = side ? c->b : c->a, to = side ? c->a : c->b;
       const OrientedPoints s = g_.samples(from, side ? c->elems_b : c->elems_a);
+      std::vector<Eigen::Vector3d> at;
       for (std::size_t i = 0; i < s.size(); ++i)
-        if (s.on_surface.empty() || s.on_surface[i]) d.push_back(g_.distance(to, s.p[i], 2 * tol_));
+        if (s.on_surface.empty() || s.on_surface[i]) at.push_back(s.p[i]);
+      // A vertex is a sample of every triangle round it: its distance is looked up once and counted as often.
+      std::sort(at.begin(), at.end(), [](const Eigen::Vector3d& x, const Eigen::Vector3d& y) {
+        return std::tie(x.x(), x.y(), x.z()) < std::tie(y.x(), y.y(), y.z());
+      });
+      std::vector<std::size_t> first;  // where each run of equal positions begins
+      for (std::size_t i = 0; i < at.size(); ++i)
+        if (i == 0 || at[i] != at[i - 1]) first.push_back(i);
+      std::vector<double> dist(first.size());
+      parallel_ranges(first.size(), [&](std::size_t lo, std::size_t hi) {
+        for (std::size_t k = lo; k < hi; ++k) dist[k] = g_.distance(to, at[first[k]], 2 * tol_);
+      }, first.size() < 4096 ? 1 : 0);
+      for (std::size_t k = 0; k < first.size(); ++k)
+        d.insert(d.end(), (k + 1 < first.size() ? first[k + 1] : at.size()) - first[k], dist[k]);
     }
   if (d.empty()) return 0;
   std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());

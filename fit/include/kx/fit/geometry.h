@@ -102,7 +102,8 @@ class Geometry {
   /// The share (0..1, by area) of part i's surface that lies inside part j deeper than min_depth: a part
   /// sunk into another rather than touching it.
   virtual double inside_share(int i, int j, double min_depth) const = 0;
-  /// Distance from p to the part's surface, or `cap` where none of it is nearer.
+  /// Distance from p to the part's surface, or `cap` where none of it is nearer. Called from several
+  /// threads at once.
   virtual double distance(int part, const Eigen::Vector3d& p, double cap) const = 0;
   /// The part's B-rep faces, where it has them.
   virtual BrepView brep(int part) const {
