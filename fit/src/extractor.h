@@ -280,6 +280,7 @@ class Extractor {
   // way, which leaves its own axis undetermined): its surface centroid on the line, and 90 % of its
   // surface facing along the line or straight away from it.
   Revolved revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir);
+  std::vector<Revolved> revolved_about(int part, const Eigen::Vector3d& point, const std::vector<Eigen::Vector3d>& dirs);
 
   static bool named_as_fastener(const std::string& name);
 

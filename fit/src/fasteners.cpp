@@ -29,48 +29,62 @@ const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
     // Each is tried; those about which the surface is one of revolution are kept, most nearly first (a
     // dome or a ball passes about several).
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> en(M), ep(P);
+    std::vector<Eigen::Vector3d> axes;
     for (const auto* es : {&en, &ep})
-      for (int k = 0; k < 3; ++k) {
-        const Revolved r = revolved_about(part, c, es->eigenvectors().col(k));
-        bool seen = false;
-        for (const Revolved& q : rv) seen |= std::abs(q.direction.dot(r.direction)) > std::cos(kRadPerDeg);
-        if (r.ok && !seen) rv.push_back(r);
-      }
+      for (int k = 0; k < 3; ++k) axes.push_back(es->eigenvectors().col(k));
+    for (const Revolved& r : revolved_about(part, c, axes)) {
+      bool seen = false;
+      for (const Revolved& q : rv) seen |= std::abs(q.direction.dot(r.direction)) > std::cos(kRadPerDeg);
+      if (r.ok && !seen) rv.push_back(r);
+    }
     std::stable_sort(rv.begin(), rv.end(), [](const Revolved& a, const Revolved& b) { return a.share > b.share; });
   }
   return revolved_.emplace(part, rv).first->second;
 }
 
 Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir) {
-  Revolved rv;
-  const Eigen::Vector3d d = dir.normalized();
+  return revolved_about(part, point, std::vector<Eigen::Vector3d>{dir}).front();
+}
+
+std::vector<Extractor::Revolved> Extractor::revolved_about(int part, const Eigen::Vector3d& point, const std::vector<Eigen::Vector3d>& dirs) {
+  const std::size_t m = dirs.size();
+  std::vector<Revolved> out(m);
+  std::vector<Eigen::Vector3d> d(m);
+  for (std::size_t a = 0; a < m; ++a) d[a] = dirs[a].normalized();
   const double cos_rev = std::cos(opt_.rules.revolved_deg * kRadPerDeg), sin_rev = std::sin(opt_.rules.revolved_deg * kRadPerDeg);
-  double W = 0, ok = 0, lo = INFINITY, hi = -INFINITY, rmax = 0;
+  double W = 0;
+  std::vector<double> ok(m, 0.0), lo(m, INFINITY), hi(m, -INFINITY), rmax(m, 0.0);
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  // One pass over the part's samples for every direction asked about.
   each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
     const Eigen::Vector3d v = s.p[k] - point;
-    const double along = v.dot(d);
-    const Eigen::Vector3d radial = v - along * d;
-    lo = std::min(lo, along), hi = std::max(hi, along);
-    rmax = std::max(rmax, radial.norm());
-    // A surface of revolution's normal lies in the plane through the axis (a shaft's side, a head's
-    // face, a countersunk head's cone, a rounded head): no share of it goes round the axis. Hex flats
-    // stray from that by up to 30 degrees.
-    const bool axial = std::abs(s.n[k].dot(d)) >= cos_rev;
-    const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d.cross(radial.normalized()))) <= sin_rev;
+    for (std::size_t a = 0; a < m; ++a) {
+      const double along = v.dot(d[a]);
+      const Eigen::Vector3d radial = v - along * d[a];
+      lo[a] = std::min(lo[a], along), hi[a] = std::max(hi[a], along);
+      rmax[a] = std::max(rmax[a], radial.norm());
+      // A surface of revolution's normal lies in the plane through the axis (a shaft's side, a head's
+      // face, a countersunk head's cone, a rounded head): no share of it goes round the axis. Hex flats
+      // stray from that by up to 30 degrees.
+      const bool axial = std::abs(s.n[k].dot(d[a])) >= cos_rev;
+      const bool meridian = radial.norm() > 1e-12 && std::abs(s.n[k].dot(d[a].cross(radial.normalized()))) <= sin_rev;
+      if (axial || meridian) ok[a] += s.w[k];
+    }
     W += s.w[k];
     c += s.w[k] * s.p[k];
-    if (axial || meridian) ok += s.w[k];
   });
-  if (!(W > 0)) return rv;
+  if (!(W > 0)) return out;
   c /= W;
-  rv.point = point;
-  rv.direction = canonical(d);
-  rv.radius = rmax;
-  rv.length = hi - lo;
-  rv.share = ok / W;
-  rv.ok = ok >= opt_.rules.revolved_share * W && line_distance(point, d, c) <= std::max(10 * tol_, 0.05 * rmax);
-  return rv;
+  for (std::size_t a = 0; a < m; ++a) {
+    Revolved& rv = out[a];
+    rv.point = point;
+    rv.direction = canonical(d[a]);
+    rv.radius = rmax[a];
+    rv.length = hi[a] - lo[a];
+    rv.share = ok[a] / W;
+    rv.ok = ok[a] >= opt_.rules.revolved_share * W && line_distance(point, d[a], c) <= std::max(10 * tol_, 0.05 * rmax[a]);
+  }
+  return out;
 }
 
 bool Extractor::named_as_fastener(const std::string& name) {
