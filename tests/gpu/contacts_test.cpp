@@ -15,6 +15,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <tuple>
 
 namespace {
 
@@ -322,6 +323,69 @@ TEST(Collision, WhetherItPenetratesAgreesWithTheLargestIncrease) {
     EXPECT_GT(free, 10) << blocked;
     std::printf("lever seed %llu: %d poses blocked, %d free\n", static_cast<unsigned long long>(seed), blocked, free);
   }
+}
+
+namespace {
+
+// The largest increase of penetration depth over the pose as given, every sample looked at: each sample of
+// `moving`, moved, against each obstacle, and each obstacle's sample, moved back, against `moving`. Depth
+// is the distance to the nearest face where that face's back is to the sample, 0 elsewhere.
+double increase_of_every_sample(const kx::Assembly& a, const std::vector<kx::gpu::ObbTree>& trees, int moving, const Eigen::Matrix3d& R,
+                                const Eigen::Vector3d& t, const std::vector<int>& obstacles) {
+  auto depth = [&](int q, const Eigen::Vector3d& x) {
+    const kx::Part& pq = a.parts[static_cast<std::size_t>(q)];
+    const kx::gpu::Nearest n = kx::gpu::closest(pq.V, pq.F, trees[static_cast<std::size_t>(q)], x, 1e9);
+    return n.found && n.inside ? n.dist : 0.0;
+  };
+  double worst = 0;
+  for (int q : obstacles)
+    for (const auto& [from, to, A, b] : {std::tuple{moving, q, R, t}, std::tuple{q, moving, Eigen::Matrix3d(R.transpose()), Eigen::Vector3d(-(R.transpose() * t))}}) {
+      const kx::gpu::SurfaceSamples samples(a.parts[static_cast<std::size_t>(from)]);
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const Eigen::Vector3d x = samples.at(i);
+        worst = std::max(worst, depth(to, A * x + b) - depth(to, x));
+      }
+    }
+  return worst;
+}
+
+}  // namespace
+
+// The largest increase, with the query's shortcuts (samples skipped on their bounds, a baseline built
+// again for a longer reach from what the shorter one found, the search for a larger increase than found so
+// far), equals the one from every sample looked at, pose after pose: on the lever turned towards and past
+// its stops, with the reach lengthened half-way.
+TEST(Collision, LargestIncreaseAgreesWithEverySampleLookedAt) {
+  kx::synth::Options o;
+  o.seed = 2;
+  const auto s = kx::synth::make("lever", o);
+  const auto& j = s.truth.joints.at(0);
+  const int child = part_index(s.assembly, j.child);
+  ASSERT_GE(child, 0);
+  std::vector<int> others;
+  std::vector<kx::gpu::ObbTree> trees;
+  for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p) {
+    trees.emplace_back(s.assembly.parts[static_cast<std::size_t>(p)].V, s.assembly.parts[static_cast<std::size_t>(p)].F);
+    if (p != child) others.push_back(p);
+  }
+  const double diag = kx::bounds(s.assembly).diagonal();
+  const double tol = kx::gpu::default_tolerance(s.assembly);
+  kx::gpu::ContactEngine e(s.assembly, kx::gpu::Backend::Cpu);
+  const Eigen::Vector3d d = j.direction.normalized();
+  int deeper = 0;
+  for (int k = 1; k <= 15; ++k) {
+    if (k == 7) e.set_reach(diag);  // the first poses stay within the default reach
+    const double deg = k <= 6 ? 0.25 * k : 10.0 * (k - 6);
+    for (int sign : {+1, -1}) {
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(sign * deg * std::numbers::pi / 180, d).toRotationMatrix();
+      const Eigen::Vector3d t = j.point - R * j.point;
+      const double want = increase_of_every_sample(s.assembly, trees, child, R, t, others);
+      EXPECT_NEAR(e.penetration_increase(child, R, t, others), want, 1e-9 * diag) << "turn " << sign * deg << " degrees";
+      deeper += want > tol;
+    }
+  }
+  // Seed 2's lever meets its stops at about -62 and +70 degrees: past them both ways, 6 poses go deeper.
+  EXPECT_GE(deeper, 4) << "the lever never reached its stops: the test shows nothing";
 }
 
 TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
