@@ -69,6 +69,9 @@ ExtractResult Extractor::run() {
   // which would make its sweeps many times slower than the rest of its extraction.
   if (opt_.limits && meshes) {
     t0 = Clock::now();
+    // The sweeps read no patches, and their penetration baselines are the largest allocation that follows:
+    // the contacts' patches are let go here (a pair read again after a merge below reads them again).
+    patch_cache_.clear();
     sweep_limits(m);
     // A joint the sweeps find turning only a few degrees is play or a held part: the model again
     // without it (sweeps whose parts and obstacles did not change are not swept again).
