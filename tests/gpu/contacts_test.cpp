@@ -388,6 +388,74 @@ TEST(Collision, LargestIncreaseAgreesWithEverySampleLookedAt) {
   EXPECT_GE(deeper, 4) << "the lever never reached its stops: the test shows nothing";
 }
 
+namespace {
+
+// A cube of the given size and corner, each face an n x n grid of quads (two triangles each), outward.
+kx::Part fine_cube(const std::string& name, double size, const Eigen::Vector3d& origin, int n) {
+  std::vector<Eigen::Vector3d> V;
+  std::vector<Eigen::Vector3i> F;
+  for (int a = 0; a < 3; ++a)
+    for (int side = 0; side < 2; ++side) {
+      const int u = (a + 1) % 3, v = (a + 2) % 3;  // e_u x e_v = e_a
+      const int first = static_cast<int>(V.size());
+      for (int i = 0; i <= n; ++i)
+        for (int j = 0; j <= n; ++j) {
+          Eigen::Vector3d x = Eigen::Vector3d::Zero();
+          x[a] = side;
+          x[u] = static_cast<double>(i) / n;
+          x[v] = static_cast<double>(j) / n;
+          V.push_back(origin + size * x);
+        }
+      auto at = [&](int i, int j) { return first + i * (n + 1) + j; };
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          const int p00 = at(i, j), p10 = at(i + 1, j), p01 = at(i, j + 1), p11 = at(i + 1, j + 1);
+          if (side == 1) F.emplace_back(p00, p10, p11), F.emplace_back(p00, p11, p01);
+          else F.emplace_back(p00, p11, p10), F.emplace_back(p00, p01, p11);
+        }
+    }
+  kx::Part p;
+  p.name = name;
+  p.V.resize(static_cast<Eigen::Index>(V.size()), 3);
+  for (std::size_t i = 0; i < V.size(); ++i) p.V.row(static_cast<Eigen::Index>(i)) = V[i].transpose();
+  p.F.resize(static_cast<Eigen::Index>(F.size()), 3);
+  for (std::size_t i = 0; i < F.size(); ++i) p.F.row(static_cast<Eigen::Index>(i)) = F[i].transpose();
+  return p;
+}
+
+}  // namespace
+
+// The same on a mesh fine against the other part's size, where runs of samples are narrower than their
+// distance from it and are looked at as one ball: a finely meshed cube 0.2 from a coarse block's face, slid
+// into it and turned so that its edges dip in, against every sample looked at.
+TEST(Collision, LargestIncreaseAgreesWithEverySampleOnAFineMesh) {
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("block", 10.0));
+  a.parts.push_back(fine_cube("cube", 1.0, {10.2, 4.5, 4.5}, 40));
+  a.reports.resize(2);
+  std::vector<kx::gpu::ObbTree> trees;
+  for (const auto& p : a.parts) trees.emplace_back(p.V, p.F);
+  kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
+  e.set_reach(2.0);  // beyond anything a pose below moves
+  const double tol = 0.01;
+  const Eigen::Vector3d centre(10.7, 5.0, 5.0);
+  int deeper = 0, free = 0;
+  auto check = [&](const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::string& what) {
+    const double want = increase_of_every_sample(a, trees, 1, R, t, {0});
+    EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << what;
+    EXPECT_EQ(e.penetrates(1, R, t, {0}, tol), want > tol) << what;
+    (want > tol ? deeper : free) += 1;
+  };
+  for (double dx : {0.1, 0.19, 0.205, 0.25, 0.3, 0.15})
+    check(Eigen::Matrix3d::Identity(), Eigen::Vector3d(-dx, 0, 0), "slide " + std::to_string(dx));
+  for (double deg : {10.0, 30.0, 44.0, 45.0, 60.0, 20.0}) {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(deg * std::numbers::pi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    check(R, centre - R * centre - Eigen::Vector3d(0.05, 0, 0), "turn " + std::to_string(deg));
+  }
+  EXPECT_GE(deeper, 4) << free;
+  EXPECT_GE(free, 4) << deeper;
+}
+
 TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
   // The CPU implementation is the reference: OpenCL must find the same triangles on each side.
   try {
