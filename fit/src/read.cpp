@@ -15,6 +15,9 @@ namespace kx::fit::detail {
 
 namespace {
 
+// Positions in lexicographic order (x, then y, then z): equal positions end up next to each other.
+bool position_less(const Eigen::Vector3d& x, const Eigen::Vector3d& y) { return std::tie(x.x(), x.y(), x.z()) < std::tie(y.x(), y.y(), y.z()); }
+
 // The connected pieces of `set` (positions into nb) over nb's edges among them.
 std::vector<std::vector<std::size_t>> components(const std::vector<std::size_t>& set, const std::vector<std::vector<std::size_t>>& nb,
                                                  std::vector<std::uint8_t>& mark) {
@@ -199,9 +202,7 @@ double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
       for (std::size_t i = 0; i < s.size(); ++i)
         if (s.on_surface.empty() || s.on_surface[i]) at.push_back(s.p[i]);
       // A vertex is a sample of every triangle round it: its distance is looked up once and counted as often.
-      std::sort(at.begin(), at.end(), [](const Eigen::Vector3d& x, const Eigen::Vector3d& y) {
-        return std::tie(x.x(), x.y(), x.z()) < std::tie(y.x(), y.y(), y.z());
-      });
+      std::sort(at.begin(), at.end(), position_less);
       std::vector<std::size_t> first;  // where each run of equal positions begins
       for (std::size_t i = 0; i < at.size(); ++i)
         if (i == 0 || at[i] != at[i - 1]) first.push_back(i);
@@ -820,8 +821,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     }
     // A vertex is a sample of every triangle round it.
     for (auto* v : {&cp.a, &cp.b}) {
-      auto less = [](const Eigen::Vector3d& x, const Eigen::Vector3d& y) { return std::tie(x.x(), x.y(), x.z()) < std::tie(y.x(), y.y(), y.z()); };
-      std::sort(v->begin(), v->end(), less);
+      std::sort(v->begin(), v->end(), position_less);
       v->erase(std::unique(v->begin(), v->end()), v->end());
       v->shrink_to_fit();
     }
