@@ -7,6 +7,7 @@
 #pragma once
 
 #include "kx/core/angles.h"
+#include "kx/core/union_find.h"
 #include "kx/fit/axis.h"
 #include "kx/fit/extract.h"
 #include "sweep.h"
@@ -111,25 +112,6 @@ struct PairReading {
   std::vector<int> parts_a, parts_b;    // the two links' parts when read
   std::vector<ExtractResult::Cue> cues;      // every cue read, with its fit
   std::vector<ExtractResult::Trial> trials;  // every motion tried
-};
-
-class UnionFind {
- public:
-  explicit UnionFind(std::size_t n) : p_(n) { std::iota(p_.begin(), p_.end(), 0); }
-  int find(int x) {
-    while (p_[static_cast<std::size_t>(x)] != x) x = p_[static_cast<std::size_t>(x)] = p_[static_cast<std::size_t>(p_[static_cast<std::size_t>(x)])];
-    return x;
-  }
-  bool unite(int a, int b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return false;
-    p_[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
-    return true;
-  }
-
- private:
-  std::vector<int> p_;
 };
 
 inline Eigen::Vector3d canonical(Eigen::Vector3d d) {
