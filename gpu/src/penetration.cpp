@@ -59,11 +59,19 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
     const double reach = best + 2 * tie_eps, reach2 = reach * reach;
     const double gx = box_gap(P.x, T[0].x, T[1].x, T[2].x), gy = box_gap(P.y, T[0].y, T[1].y, T[2].y),
                  gz = box_gap(P.z, T[0].z, T[1].z, T[2].z);
-    if (gx * gx + gy * gy + gz * gz > reach2) return false;
+    // A face passed over bounds the distance from below as a box left unopened does.
+    const double g2 = gx * gx + gy * gy + gz * gz;
+    if (g2 > reach2) {
+      beyond2 = std::min(beyond2, g2);
+      return false;
+    }
     const kx_v3 c = kx_closest_on_tri(P, T[0], T[1], T[2]);
     const kx_v3 d = kx_sub(P, c);
     const double d2 = kx_dot(d, d);
-    if (d2 > reach2) return false;
+    if (d2 > reach2) {
+      beyond2 = std::min(beyond2, d2);
+      return false;
+    }
     const kx_v3 nrm = kx_tri_normal(T);
     const double len = std::sqrt(d2);
     const double side = len > 0 ? kx_dot(d, nrm) / len : 0.0;

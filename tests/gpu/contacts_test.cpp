@@ -247,6 +247,48 @@ TEST(Collision, GivenPoseIsBaseline) {
   EXPECT_GT(e.penetration_increase(shaft, Eigen::Matrix3d::Identity(), 4 * t * side, {bracket}), 2 * t);
 }
 
+// A search that finds no face within its radius reports a lower bound of the distance to the surface
+// (a penetration query takes it for the radius of a ball free of the surface), and one that finds a face
+// the nearest one, against every face measured: points round the revolute mechanism's bracket, radii
+// from a tenth of the distance to twice it, with and without a first guess.
+TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
+  kx::synth::Options o;
+  const auto s = kx::synth::make("revolute", o);
+  const kx::Part& pb = s.assembly.parts[static_cast<std::size_t>(part_index(s.assembly, "bracket"))];
+  const kx::gpu::ObbTree tree(pb.V, pb.F);
+  Eigen::AlignedBox3d box(pb.V.colwise().minCoeff().transpose(), pb.V.colwise().maxCoeff().transpose());
+  box.min().array() -= 2.0;
+  box.max().array() += 2.0;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u01(0, 1);
+  int missed = 0, found = 0;
+  for (int k = 0; k < 3000; ++k) {
+    Eigen::Vector3d x;
+    for (int c = 0; c < 3; ++c) x[c] = box.min()[c] + u01(rng) * (box.max()[c] - box.min()[c]);
+    double truth = INFINITY;
+    const kx_v3 P = kx_mk(x.x(), x.y(), x.z());
+    for (Eigen::Index f = 0; f < pb.F.rows(); ++f) {
+      kx_v3 T[3];
+      for (int c = 0; c < 3; ++c) T[c] = kx_mk(pb.V(pb.F(f, c), 0), pb.V(pb.F(f, c), 1), pb.V(pb.F(f, c), 2));
+      const kx_v3 d = kx_sub(P, kx_closest_on_tri(P, T[0], T[1], T[2]));
+      truth = std::min(truth, std::sqrt(kx_dot(d, d)));
+    }
+    const double radius = truth * (0.1 + 1.9 * u01(rng));
+    const std::int64_t hint = k % 2 ? static_cast<std::int64_t>(rng() % static_cast<std::uint32_t>(pb.F.rows())) : -1;
+    const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, x, radius, -1, hint);
+    if (n.found) {
+      ++found;
+      EXPECT_NEAR(n.dist, truth, 1e-9) << "point " << k;
+    } else {
+      ++missed;
+      EXPECT_LE(n.beyond, truth * (1 + 1e-12)) << "point " << k << ": radius " << radius;
+      EXPECT_GE(n.beyond, radius) << "point " << k;
+    }
+  }
+  EXPECT_GT(found, 500);
+  EXPECT_GT(missed, 500);
+}
+
 TEST(Collision, TrialMotionsMatchTheTruth) {
   // The joint type follows from which trial motions penetrate (the paper's rule, extended).
   for (std::uint64_t seed : {1, 2, 3}) {
