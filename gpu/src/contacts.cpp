@@ -52,6 +52,13 @@ constexpr std::size_t kParallelSamples = 4096;
 constexpr std::size_t kSampleChunks = 64;
 // Samples per run of neighbours that a penetration query can skip in one test.
 constexpr std::size_t kClusterSamples = 32;
+// The penetration queries' cache of balls found free of a part: a slot (32 bytes) for every 16 of the
+// assembly's triangles, within these bounds, and cells of each part four of its triangles wide (the
+// legs of a right isosceles triangle of its mean area). Measured on the 1 M-triangle bench scene with an
+// earlier form of the cache: cells of 1, 2, 4, 8 and 16 triangles gave limit sweeps of 4.5, 4.3, 4.1 to
+// 4.2, 4.3 and 4.5 s, and 4 to 64 times the slots none faster.
+constexpr std::size_t kNearFacesPerSlot = 16, kNearSlotsMin = std::size_t{1} << 12, kNearSlotsMax = std::size_t{1} << 18;
+constexpr double kNearCellTriangles = 4;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;
@@ -116,6 +123,25 @@ struct ContactEngine::Impl {
   };
   std::vector<std::optional<SurfaceSamples>> samples;
   std::map<std::pair<int, int>, Baseline> baselines;
+  std::optional<NearCache> near;  // balls the penetration queries found free of a part (made at the first)
+
+  void make_near_cache() {
+    if (near) return;
+    std::size_t faces = 0;
+    for (const Part& p : a.parts) faces += static_cast<std::size_t>(p.F.rows());
+    near.emplace(std::clamp<std::size_t>(faces / kNearFacesPerSlot, kNearSlotsMin, kNearSlotsMax), a.parts.size());
+  }
+  // A part's samples, made when first asked for; balls free of it are kept from then on if it is one
+  // solid, in cells kNearCellTriangles of its triangles wide (the legs of a right isosceles triangle of
+  // its mean area).
+  const SurfaceSamples& samples_of(int i) {
+    auto& sp = samples[static_cast<std::size_t>(i)];
+    if (sp) return *sp;
+    const Part& p = a.parts[static_cast<std::size_t>(i)];
+    sp.emplace(p);
+    if (sp->one_solid()) near->keep(i, kNearCellTriangles * std::sqrt(2 * surface_area(p.V, p.F) / static_cast<double>(p.F.rows())));
+    return *sp;
+  }
 
   explicit Impl(const Assembly& as) : a(as) {}
 
@@ -136,8 +162,8 @@ struct ContactEngine::Impl {
       before = std::move(it->second);
       baselines.erase(it);
     }
-    auto& sp = samples[static_cast<std::size_t>(p)];
-    if (!sp) sp.emplace(a.parts[static_cast<std::size_t>(p)]);
+    const SurfaceSamples* sp = &samples_of(p);
+    samples_of(q);  // whether balls free of q are kept
     Eigen::AlignedBox3d box = boxes[static_cast<std::size_t>(q)];
     box.min().array() -= reach;
     box.max().array() += reach;
@@ -221,12 +247,21 @@ struct ContactEngine::Impl {
     return baselines.emplace(std::make_pair(p, q), std::move(b)).first->second;
   }
 
+  // What deepen() is asked of the increase past stop_above.
+  enum class Ask {
+    kWhether,    // only whether some sample passes it: above stop_above if so, otherwise at most stop_above
+    kFirstPast,  // where some sample does, the increase that the largest-increase search reports (below);
+                 // otherwise at most stop_above, not the largest increase
+    kLargest,    // the largest increase, or, past stop_above, the increase of the lowest chunk's first
+                 // sample past it
+  };
+
   // Largest depth increase of p's samples inside q when p moves by x -> R x + t relative to q, stopping
-  // once above stop_above. With `only_whether`, the question is only whether it exceeds stop_above: the
-  // result is then above stop_above when it does, and otherwise at most stop_above (not the largest
-  // increase), which lets a sample be cleared by any face within the depth in question.
-  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, bool only_whether,
+  // once above stop_above, as `ask` says. A whether-question (and the first sample past) lets a sample be
+  // cleared by any face within the depth in question.
+  double deepen(int p, int q, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double stop_above, Ask ask,
                 Eigen::Vector3d* at = nullptr) {
+    const bool only_whether = ask == Ask::kWhether, up_to_stop = ask != Ask::kLargest;
     Baseline& b = baseline(p, q);
     const std::size_t n = b.idx.size();
     if (n == 0) return 0.0;
@@ -252,8 +287,10 @@ struct ContactEngine::Impl {
     // A fixed split into chunks, whatever the cores: the value returned does not depend on the machine.
     // A whether-question ends everywhere at the first sample past the depth; the largest increase ends
     // each chunk at its own first such sample, and the lowest chunk that has one answers (the same value
-    // from run to run, which the reasons quote).
+    // from run to run, which the reasons quote). The first sample past asks each chunk only whether it has
+    // one, up to it (the same sample, so the same value), and no chunk above one that has goes on.
     std::atomic<bool> done{false};
+    std::atomic<std::size_t> lowest_past{SIZE_MAX};
     const std::size_t nr = b.runs.size();
     const std::size_t chunks = n < kParallelSamples ? 1 : kSampleChunks;
     std::vector<double> worst_of(chunks, 0.0);
@@ -269,10 +306,11 @@ struct ContactEngine::Impl {
     parallel_for(chunks, [&](std::size_t k) {
       const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
-      auto extra = [&] { return only_whether ? stop_above : worst; };
+      auto extra = [&] { return up_to_stop ? stop_above : worst; };
       std::int64_t hint = -1;  // the face the last sample looked at found
       bool stop = false;
-      for (std::size_t ri = rlo; ri < rhi && !stop && !done.load(std::memory_order_relaxed); ++ri) {
+      for (std::size_t ri = rlo; ri < rhi && !stop && !done.load(std::memory_order_relaxed) && k < lowest_past.load(std::memory_order_relaxed);
+           ++ri) {
         Baseline::Run& run = b.runs[ri];
         if (run.dist0_min > disp) continue;
         const auto& rl = b.poses[run.pose];
@@ -292,9 +330,15 @@ struct ContactEngine::Impl {
           // The centre is within r of every sample, so no deeper than their bound plus r: a search that
           // finds no face within that shows it outside.
           const double reach_c = std::max(static_cast<double>(run.u) + since_last + run.r, run.r) + 1e-12;
-          const Nearest nc = closest(pq.V, pq.F, tq, centre, reach_c, -1.0, hint);
-          const double free_r = !nc.found ? nc.beyond : nc.inside ? 0.0 : nc.dist;
-          if (nc.found) hint = nc.face;
+          // A ball found free of q's surface earlier, near here, may hold this one already. (Kept from a
+          // nearest face that shows the centre outside; not from a search that finds none, see below.)
+          double free_r = near->clearance(q, centre);
+          if (!(free_r > run.r)) {
+            const Nearest nc = closest(pq.V, pq.F, tq, centre, reach_c, -1.0, hint);
+            free_r = !nc.found ? nc.beyond : nc.inside ? 0.0 : nc.dist;
+            if (nc.found) hint = nc.face;
+            if (nc.found && !nc.inside) near->put(q, centre, round_down(nc.dist));
+          }
           if (free_r > run.r) {
             for (std::size_t i = lo; i < hi; ++i) {
               const Eigen::Vector3d x = R * sp.at(b.idx[i]) + t;
@@ -329,12 +373,26 @@ struct ContactEngine::Impl {
             u_run = std::max(u_run, bound);
             continue;
           }
+          // A ball found free of q's surface round a point outside it, earlier and near here (by this
+          // or another sample, at this or another pose: q does not move in its own frame), holds the
+          // sample outside: no deeper than it was, which is all a whether-question or the largest
+          // increase asks of it.
+          if (const double clear = near->clearance(q, x); clear > 0) {
+            b.last_pose[i] = cur;
+            b.last_u[i] = round_up(-clear);
+            u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
+            continue;
+          }
           // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
           // within it shows the sample outside by at least that much.
           const double radius = bound + 1e-12;
           const Nearest nq = closest(pq.V, pq.F, tq, x, radius, matters, hint);
           if (nq.found) hint = nq.face;
           b.last_pose[i] = cur;
+          // Kept only where the nearest face itself shows the sample outside. A search that finds no face
+          // within its radius shows that only as far as the sample's bounds hold, and those of a sample
+          // deep inside q from the start, beyond its baseline's probe radius, take it for outside.
+          if (!nq.early && nq.found && !nq.inside) near->put(q, x, round_down(nq.dist));
           if (nq.early) {
             b.last_u[i] = round_up(nq.dist);  // some face is that near: no deeper than that inside
             u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
@@ -346,6 +404,11 @@ struct ContactEngine::Impl {
           if (depth - b.depth0[i] > worst) worst = depth - b.depth0[i], at_of[k] = x;
           if (worst > stop_above) {
             if (only_whether) done.store(true, std::memory_order_relaxed);
+            if (ask == Ask::kFirstPast) {
+              std::size_t low = lowest_past.load(std::memory_order_relaxed);
+              while (k < low && !lowest_past.compare_exchange_weak(low, k, std::memory_order_relaxed)) {
+              }
+            }
             stop = true;
             break;
           }
@@ -366,6 +429,8 @@ struct ContactEngine::Impl {
 
   double increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
                   double stop_above, bool only_whether, Eigen::Vector3d* where = nullptr);
+  double increase_as(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
+                     double stop_above, Ask ask, Eigen::Vector3d* where);
 
   MeshView view(int i) const {
     const Part& p = a.parts[static_cast<std::size_t>(i)];
@@ -530,9 +595,25 @@ double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const
   const int n = static_cast<int>(a.parts.size());
   if (moving < 0 || moving >= n) throw UsageError("penetration_increase: no part " + std::to_string(moving));
   if (samples.empty()) samples.resize(static_cast<std::size_t>(n));
+  make_near_cache();
+  if (only_whether) return increase_as(moving, R, t, obstacles, stop_above, Ask::kWhether, where);
+  if (!std::isfinite(stop_above)) return increase_as(moving, R, t, obstacles, stop_above, Ask::kLargest, where);
+  // Past stop_above the answer is the first obstacle's (in order, each way) that some sample passes it
+  // in, and there the increase of its lowest chunk's first sample past it: found as a whether-question
+  // finds it, without the largest increase of the samples before it. Only where none passes it is the
+  // largest increase looked for.
+  const double past = increase_as(moving, R, t, obstacles, stop_above, Ask::kFirstPast, where);
+  if (past > stop_above) return past;
+  return increase_as(moving, R, t, obstacles, stop_above, Ask::kLargest, where);
+}
+
+double ContactEngine::Impl::increase_as(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                        const std::vector<int>& obstacles, double stop_above, Ask ask, Eigen::Vector3d* where) {
+  const int n = static_cast<int>(a.parts.size());
   // The inverse motion places the obstacles' samples in the moving part's given frame.
   const Eigen::Matrix3d Ri = R.transpose();
   const Eigen::Vector3d ti = -(Ri * t);
+  const bool up_to = ask == Ask::kFirstPast;  // then a value not past stop_above means nothing
   double worst = 0;
   const Rigid motion{R, t};
   const Obb moved = trees[static_cast<std::size_t>(moving)]->root();
@@ -542,14 +623,14 @@ double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const
     // inside the other, so neither goes deeper than it was.
     if (!obb_overlap(trees[static_cast<std::size_t>(q)]->root(), moved, motion, 0.0)) continue;
     Eigen::Vector3d at;
-    const double a = deepen(moving, q, R, t, stop_above, only_whether, where ? &at : nullptr);
-    if (a > worst) {
+    const double a = deepen(moving, q, R, t, stop_above, ask, where ? &at : nullptr);
+    if (a > worst && (!up_to || a > stop_above)) {
       worst = a;
       if (where) *where = at;  // the moving part's sample, where it moved to
     }
     if (worst > stop_above) break;
-    const double b = deepen(q, moving, Ri, ti, stop_above, only_whether, where ? &at : nullptr);
-    if (b > worst) {
+    const double b = deepen(q, moving, Ri, ti, stop_above, ask, where ? &at : nullptr);
+    if (b > worst && (!up_to || b > stop_above)) {
       worst = b;
       if (where) *where = R * at + t;  // the obstacle's sample, seen from the moving part: back in the input frame
     }
@@ -571,6 +652,7 @@ bool ContactEngine::penetrates(int moving, const Eigen::Matrix3d& R, const Eigen
 std::size_t ContactEngine::memory_bytes() const {
   std::size_t b = impl_->backend->memory_bytes();
   for (const auto& t : impl_->trees) b += t->memory_bytes();
+  if (impl_->near) b += impl_->near->memory_bytes();
   return b;
 }
 

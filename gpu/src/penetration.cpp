@@ -1,9 +1,14 @@
 #include "penetration.h"
 
 #include "kernels/trimath.h"
+#include "kx/core/union_find.h"
+
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <algorithm>
+#include <map>
+#include <stdexcept>
 
 namespace kx::gpu {
 namespace {
@@ -125,17 +130,91 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   return out;
 }
 
+NearCache::NearCache(std::size_t slots, std::size_t parts) : inv_cell_(parts, 0.0), locks_(new std::atomic_flag[kLocks]) {
+  std::size_t n = 1;
+  while (n < slots) n <<= 1;
+  slots_.resize(n);
+}
+
+void NearCache::keep(int part, double cell) {
+  if (part >= 0 && static_cast<std::size_t>(part) < inv_cell_.size() && cell > 0 && std::isfinite(cell))
+    inv_cell_[static_cast<std::size_t>(part)] = 1.0 / cell;
+}
+
+std::size_t NearCache::slot(int part, const Eigen::Vector3d& x) const {
+  const double s = inv_cell_[static_cast<std::size_t>(part)];
+  auto cell = [&](double v) { return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(std::clamp(v * s, -1e18, 1e18)))); };
+  std::uint64_t h = static_cast<std::uint64_t>(part) * 0x9e3779b97f4a7c15ull;
+  for (std::uint64_t c : {cell(x.x()), cell(x.y()), cell(x.z())}) {
+    h ^= c + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+    h *= 0xbf58476d1ce4e5b9ull;
+  }
+  h ^= h >> 31;
+  return static_cast<std::size_t>(h) & (slots_.size() - 1);
+}
+
+double NearCache::clearance(int part, const Eigen::Vector3d& x) const {
+  if (!kept(part)) return 0;
+  const std::size_t k = slot(part, x);
+  Entry e;
+  {
+    Lock lock(locks_[k % kLocks]);
+    e = slots_[k];
+  }
+  if (e.part != part) return 0;
+  // The float radius and the distance as computed are both within this of the true ones.
+  const double slack = 1e-9 * (1.0 + x.cwiseAbs().maxCoeff());
+  return static_cast<double>(e.free) - (x - e.x).norm() - slack;
+}
+
+void NearCache::put(int part, const Eigen::Vector3d& x, float free) {
+  if (!kept(part) || !(free > 0) || !std::isfinite(free) || !x.allFinite()) return;
+  const std::size_t k = slot(part, x);
+  Lock lock(locks_[k % kLocks]);
+  slots_[k] = Entry{x, free, part};
+}
+
 SurfaceSamples::SurfaceSamples(const Part& p) : part_(&p) {
-  edges_.reserve(static_cast<std::size_t>(p.F.rows()) * 3);
-  for (Eigen::Index f = 0; f < p.F.rows(); ++f)
+  // Every face's edges, (lower, higher) vertex with the direction the face runs it in the lowest bit.
+  const Eigen::Index nf = p.F.rows(), nv = p.V.rows();
+  if (nv >= (Eigen::Index{1} << 31)) throw std::length_error("a part of 2^31 vertices or more");
+  std::vector<std::uint64_t> keyed;
+  keyed.reserve(static_cast<std::size_t>(nf) * 3);
+  bool valid = nf >= 4;
+  for (Eigen::Index f = 0; f < nf; ++f)
     for (int k = 0; k < 3; ++k) {
-      std::uint32_t u = static_cast<std::uint32_t>(p.F(f, k)), v = static_cast<std::uint32_t>(p.F(f, (k + 1) % 3));
+      std::uint64_t u = static_cast<std::uint32_t>(p.F(f, k)), v = static_cast<std::uint32_t>(p.F(f, (k + 1) % 3));
+      valid = valid && u != v;
+      const std::uint64_t up = u > v;
       if (u > v) std::swap(u, v);
-      edges_.push_back({u, v});
+      keyed.push_back(u << 33 | v << 1 | up);
     }
-  std::sort(edges_.begin(), edges_.end());
-  edges_.erase(std::unique(edges_.begin(), edges_.end()), edges_.end());
+  std::sort(keyed.begin(), keyed.end());
+  // Closed and consistently oriented: each edge twice, once each way.
+  bool closed = valid && keyed.size() % 2 == 0;
+  for (std::size_t i = 0; closed && i < keyed.size(); i += 2)
+    closed = keyed[i] >> 1 == keyed[i + 1] >> 1 && (keyed[i] & 1) == 0 && (keyed[i + 1] & 1) == 1 &&
+             (i + 2 == keyed.size() || keyed[i + 2] >> 1 != keyed[i] >> 1);
+  edges_.reserve(closed ? keyed.size() / 2 : keyed.size());
+  for (std::size_t i = 0; i < keyed.size(); ++i)
+    if (i == 0 || keyed[i] >> 1 != keyed[i - 1] >> 1)
+      edges_.push_back({static_cast<std::uint32_t>(keyed[i] >> 33), static_cast<std::uint32_t>(keyed[i] >> 1 & 0xffffffffull)});
   edges_.shrink_to_fit();
+  keyed = {};
+  if (!closed) return;
+  // Bodies: vertices joined by edges; each one's bounding box, apart from every other's.
+  UnionFind bodies_of(static_cast<std::size_t>(nv));
+  for (const auto& e : edges_) bodies_of.unite(static_cast<int>(e[0]), static_cast<int>(e[1]));
+  std::map<int, Eigen::AlignedBox3d> bodies;
+  constexpr std::size_t kMaxBodies = 256;  // more: not looked at, and not taken for one solid
+  for (Eigen::Index i = 0; i < nv; ++i) {
+    bodies[bodies_of.find(static_cast<int>(i))].extend(Eigen::Vector3d(p.V.row(i).transpose()));
+    if (bodies.size() > kMaxBodies) return;
+  }
+  for (auto i = bodies.begin(); i != bodies.end(); ++i)
+    for (auto j = std::next(i); j != bodies.end(); ++j)
+      if (i->second.intersects(j->second)) return;
+  one_solid_ = true;
 }
 
 Eigen::Vector3d SurfaceSamples::at(std::size_t i) const {

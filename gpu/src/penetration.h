@@ -7,7 +7,9 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace kx::gpu {
@@ -40,10 +42,65 @@ class SurfaceSamples {
   explicit SurfaceSamples(const Part& p);
   std::size_t size() const { return static_cast<std::size_t>(part_->V.rows() + part_->F.rows()) + edges_.size(); }
   Eigen::Vector3d at(std::size_t i) const;
+  /// Whether inside and outside, as closest() judges them by the nearest face, are one solid's: every
+  /// edge shared by exactly two faces that run it opposite ways (closed, consistently oriented), and the
+  /// edge-connected bodies' bounding boxes apart (none inside or through another). Of a part that is not,
+  /// points may be judged inside and outside with no surface between them (bodies through one another, a
+  /// face turned the wrong way), so that a ball free of its surface says nothing of the points in it.
+  bool one_solid() const { return one_solid_; }
 
  private:
   const Part* part_;
   std::vector<std::array<std::uint32_t, 2>> edges_;  // each edge once, (lower, higher) vertex
+  bool one_solid_ = false;
+};
+
+/// Balls found free of a part's surface round points outside it, kept by place for the penetration
+/// queries that come after: every point in such a ball is outside, by at least its distance from the
+/// ball's edge, so a sample that lands in one needs no search. Parts do not move in their own frames, so
+/// what it holds stays true for as long as the meshes live. A slot is overwritten by whatever lands on it
+/// next (a direct-mapped cache of fixed size). Safe to use from several threads at once.
+class NearCache {
+ public:
+  /// `slots` is rounded up to a power of two; nothing is kept for any of the `parts` until keep() is
+  /// called for it.
+  NearCache(std::size_t slots, std::size_t parts);
+  /// Keeps balls free of `part` in cells of this edge from now on. Not while find() or put() run.
+  void keep(int part, double cell);
+  /// How far inside the ball kept on x's slot for `part` x lies, less the rounding of both: every point
+  /// within that of x is outside the part. 0 or less where x is in no such ball (the slot's ball may come
+  /// from a neighbouring cell: only its own centre and radius count, not the cell it was found in).
+  double clearance(int part, const Eigen::Vector3d& x) const;
+  /// Keeps a ball of radius `free` round x, outside `part` and clear of its surface.
+  void put(int part, const Eigen::Vector3d& x, float free);
+  std::size_t memory_bytes() const { return slots_.size() * sizeof(Entry); }
+
+ private:
+  struct Entry {
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    float free = 0;          // radius of a ball round x clear of the part's surface, x outside it
+    std::int32_t part = -1;  // the part it is about (-1: an empty slot)
+  };
+  bool kept(int part) const { return part >= 0 && static_cast<std::size_t>(part) < inv_cell_.size() && inv_cell_[static_cast<std::size_t>(part)] > 0; }
+  std::size_t slot(int part, const Eigen::Vector3d& x) const;
+  // A spin lock per group of slots (held for a copy of one entry).
+  class Lock {
+   public:
+    explicit Lock(std::atomic_flag& f) : f_(f) {
+      while (f_.test_and_set(std::memory_order_acquire)) {
+      }
+    }
+    ~Lock() { f_.clear(std::memory_order_release); }
+    Lock(const Lock&) = delete;
+    Lock& operator=(const Lock&) = delete;
+
+   private:
+    std::atomic_flag& f_;
+  };
+  std::vector<Entry> slots_;
+  std::vector<double> inv_cell_;
+  std::unique_ptr<std::atomic_flag[]> locks_;
+  static constexpr std::size_t kLocks = 256;
 };
 
 }  // namespace kx::gpu

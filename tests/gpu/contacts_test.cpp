@@ -423,6 +423,15 @@ TEST(Collision, LargestIncreaseAgreesWithEverySampleLookedAt) {
       const Eigen::Vector3d t = j.point - R * j.point;
       const double want = increase_of_every_sample(s.assembly, trees, child, R, t, others);
       EXPECT_NEAR(e.penetration_increase(child, R, t, others), want, 1e-9 * diag) << "turn " << sign * deg << " degrees";
+      // Stopped at the tolerance (what a trial asks where it goes deeper): past it, some sample's increase
+      // past it; otherwise the largest increase.
+      const double capped = e.penetration_increase(child, R, t, others, tol);
+      if (want > tol) {
+        EXPECT_GT(capped, tol) << "turn " << sign * deg << " degrees";
+        EXPECT_LE(capped, want + 1e-9 * diag) << "turn " << sign * deg << " degrees";
+      } else {
+        EXPECT_NEAR(capped, want, 1e-9 * diag) << "turn " << sign * deg << " degrees";
+      }
       deeper += want > tol;
     }
   }
@@ -467,6 +476,40 @@ kx::Part fine_cube(const std::string& name, double size, const Eigen::Vector3d& 
 
 }  // namespace
 
+namespace {
+
+// Two parts' meshes as one (b's vertices after a's).
+kx::Part joined(const kx::Part& a, const kx::Part& b) {
+  kx::Part p;
+  p.name = a.name + "+" + b.name;
+  p.V.resize(a.V.rows() + b.V.rows(), 3);
+  p.V << a.V, b.V;
+  p.F.resize(a.F.rows() + b.F.rows(), 3);
+  p.F << a.F, (b.F.array() + static_cast<int>(a.V.rows())).matrix();
+  return p;
+}
+
+}  // namespace
+
+// Balls free of a part's surface are kept only for a part whose inside and outside are one solid's.
+TEST(Nearest, OneSolidIsClosedOrientedAndOfBodiesApart) {
+  const kx::Part cube = kxt::cube("c", 1.0);
+  EXPECT_TRUE(kx::gpu::SurfaceSamples(cube).one_solid());
+  EXPECT_FALSE(kx::gpu::SurfaceSamples(fine_cube("f", 1.0, {0, 0, 0}, 5)).one_solid()) << "its six grids not joined at the cube's edges";
+  EXPECT_TRUE(kx::gpu::SurfaceSamples(joined(cube, kxt::cube("d", 1.0, {3, 0, 0}))).one_solid()) << "two bodies apart";
+  EXPECT_FALSE(kx::gpu::SurfaceSamples(joined(cube, kxt::cube("d", 1.0, {0.5, 0.2, 0.1}))).one_solid()) << "one through the other";
+  EXPECT_FALSE(kx::gpu::SurfaceSamples(joined(kxt::cube("big", 3.0), kxt::cube("d", 1.0, {1, 1, 1}))).one_solid()) << "one inside the other";
+  kx::Part flipped = cube;
+  std::swap(flipped.F(0, 1), flipped.F(0, 2));
+  EXPECT_FALSE(kx::gpu::SurfaceSamples(flipped).one_solid()) << "a face turned the wrong way";
+  kx::Part open = cube;
+  open.F.conservativeResize(open.F.rows() - 1, 3);
+  EXPECT_FALSE(kx::gpu::SurfaceSamples(open).one_solid()) << "a face missing";
+  // The samples are the same either way: vertices, centroids and each edge's midpoint once.
+  EXPECT_EQ(kx::gpu::SurfaceSamples(cube).size(), static_cast<std::size_t>(8 + 12 + 18));
+  EXPECT_EQ(kx::gpu::SurfaceSamples(open).size(), static_cast<std::size_t>(8 + 11 + 18));
+}
+
 // The same on a mesh fine against the other part's size, where runs of samples are narrower than their
 // distance from it and are looked at as one ball: a finely meshed cube 0.2 from a coarse block's face, slid
 // into it and turned so that its edges dip in, against every sample looked at.
@@ -486,6 +529,13 @@ TEST(Collision, LargestIncreaseAgreesWithEverySampleOnAFineMesh) {
     const double want = increase_of_every_sample(a, trees, 1, R, t, {0});
     EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << what;
     EXPECT_EQ(e.penetrates(1, R, t, {0}, tol), want > tol) << what;
+    const double capped = e.penetration_increase(1, R, t, {0}, tol);
+    if (want > tol) {
+      EXPECT_GT(capped, tol) << what;
+      EXPECT_LE(capped, want + 1e-12) << what;
+    } else {
+      EXPECT_NEAR(capped, want, 1e-12) << what;
+    }
     (want > tol ? deeper : free) += 1;
   };
   for (double dx : {0.1, 0.19, 0.205, 0.25, 0.3, 0.15})
