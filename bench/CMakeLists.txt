@@ -27,6 +27,10 @@ add_executable(kx_bench_limits limits_bench.cpp)
 target_link_libraries(kx_bench_limits PRIVATE kx::fit kx::mesh kx::synth kx::gpu)
 kx_warnings(kx_bench_limits)
 
+add_executable(kx_bench_query query_bench.cpp)
+target_link_libraries(kx_bench_query PRIVATE kx::fit kx::mesh kx::synth kx::gpu)
+kx_warnings(kx_bench_query)
+
 add_executable(kx_bench_real real_bench.cpp)
 target_include_directories(kx_bench_real PRIVATE ${PROJECT_SOURCE_DIR}/tests/util)
 target_link_libraries(kx_bench_real PRIVATE kx::fit kx::mesh kx::gpu nlohmann_json::nlohmann_json)
