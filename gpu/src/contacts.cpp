@@ -94,8 +94,16 @@ struct ContactEngine::Impl {
   // surface and their depth inside q in the pose as given.
   struct Baseline {
     std::vector<std::uint32_t> idx;  // the samples (SurfaceSamples indices)
-    std::vector<float> dist0;        // a lower bound of each one's distance to q, 0 inside
-    std::vector<double> depth0;      // its depth inside q
+    std::vector<float> dist0;        // a lower bound of each one's distance to q; kInsideQ where inside it
+    // The depth inside q of the samples inside it (by their place in idx, ascending): few where parts
+    // only touch, so they are kept apart rather than as a depth for every sample.
+    std::vector<std::pair<std::uint32_t, double>> inside;
+    static constexpr float kInsideQ = -1.0f;  // below every distance: no test "farther than" passes
+    double depth0(std::size_t k) const {
+      if (!(dist0[k] < 0)) return 0.0;
+      const auto at = static_cast<std::uint32_t>(k);
+      return std::lower_bound(inside.begin(), inside.end(), at, [](const auto& e, std::uint32_t v) { return e.first < v; })->second;
+    }
     // The pose each sample was in when last looked at (an index into `poses`, p's placement relative to
     // q), and an upper bound of its signed depth in q there (its depth inside, minus its clearance
     // outside). Signed depth changes by at most the distance moved, so a sample that has moved less since
@@ -182,10 +190,11 @@ struct ContactEngine::Impl {
     if (before && before->probe == probe && before->probe < before->reach)
       for (std::size_t k = 0; k < before->idx.size(); ++k) {
         const std::uint32_t i = before->idx[k];
-        const bool inside = before->depth0[k] > 0;
+        const bool inside = before->dist0[k] < 0;
         state[i] = inside ? kInside : kOutside;
-        dist[i] = inside ? before->depth0[k] : static_cast<double>(before->dist0[k]);
+        dist[i] = inside ? before->depth0(k) : static_cast<double>(before->dist0[k]);
       }
+    before.reset();  // all it holds that is kept is in state and dist now
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
     parallel_ranges(ns, [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) {
@@ -211,13 +220,12 @@ struct ContactEngine::Impl {
     Baseline b;
     b.idx.reserve(keyed.size());
     b.dist0.reserve(keyed.size());
-    b.depth0.reserve(keyed.size());
     b.last_u.reserve(keyed.size());
     for (const auto& [key, i] : keyed) {
       const bool inside = state[i] == kInside;
       b.idx.push_back(i);
-      b.dist0.push_back(inside ? 0.0f : round_down(dist[i]));
-      b.depth0.push_back(inside ? dist[i] : 0.0);
+      if (inside) b.inside.emplace_back(static_cast<std::uint32_t>(b.idx.size() - 1), dist[i]);
+      b.dist0.push_back(inside ? Baseline::kInsideQ : round_down(dist[i]));
       b.last_u.push_back(round_up(inside ? dist[i] : -dist[i]));
     }
     b.last_pose.assign(b.idx.size(), 0);
@@ -234,7 +242,7 @@ struct ContactEngine::Impl {
       run.u = -INFINITY;
       for (std::size_t i = lo; i < hi; ++i) {
         run.r = std::max(run.r, (x[i - lo] - run.c).norm());
-        run.depth0_min = std::min(run.depth0_min, b.depth0[i]);
+        run.depth0_min = std::min(run.depth0_min, b.depth0(i));
         run.dist0_min = std::min(run.dist0_min, b.dist0[i]);
         run.u = std::max(run.u, b.last_u[i]);
       }
@@ -365,10 +373,11 @@ struct ContactEngine::Impl {
           }
           // The depth that matters: beyond the baseline (the largest increase), or beyond the baseline by
           // stop_above (whether it is exceeded). A sample whose bound cannot pass it is not looked at.
-          const double matters = b.depth0[i] + extra();
+          const double depth0 = b.depth0(i);
+          const double matters = depth0 + extra();
           const auto& last = b.poses[b.last_pose[i]];
           const Eigen::Vector3d x_last = last.leftCols<3>() * x0 + last.col(3);
-          const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), b.depth0[i] + moved);
+          const double bound = std::min(static_cast<double>(b.last_u[i]) + (x - x_last).norm(), depth0 + moved);
           if (bound <= matters) {
             u_run = std::max(u_run, bound);
             continue;
@@ -401,7 +410,7 @@ struct ContactEngine::Impl {
           const double depth = nq.found && nq.inside ? nq.dist : 0.0;
           b.last_u[i] = round_up(!nq.found ? -nq.beyond : nq.inside ? nq.dist : -nq.dist);
           u_run = std::max(u_run, static_cast<double>(b.last_u[i]));
-          if (depth - b.depth0[i] > worst) worst = depth - b.depth0[i], at_of[k] = x;
+          if (depth - depth0 > worst) worst = depth - depth0, at_of[k] = x;
           if (worst > stop_above) {
             if (only_whether) done.store(true, std::memory_order_relaxed);
             if (ask == Ask::kFirstPast) {
