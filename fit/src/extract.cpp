@@ -22,6 +22,7 @@ ExtractResult Extractor::run() {
         double& e = sagitta_[side ? k.second : k.first];
         e = std::max(e, chord_sagitta(p));
       }
+    release_patch_samples();
   }
   Model& m = out.model;
   m.units = g_.units();
@@ -151,7 +152,12 @@ std::map<std::pair<int, int>, PairReading>& Extractor::readings() {
   for (const auto& [key, cs] : by_links) {
     const std::string sig = signature(key.first, key.second);
     auto it = cache_.find(sig);
-    if (it == cache_.end()) it = cache_.emplace(sig, read_pair(key.first, key.second, cs)).first;
+    if (it == cache_.end()) {
+      it = cache_.emplace(sig, read_pair(key.first, key.second, cs)).first;
+      release_patch_samples();
+      // Only a joint's sweeps ask where its contact ends.
+      if (!is_joint(it->second.type)) it->second.contact = std::make_shared<const PairReading::ContactPoints>();
+    }
     current_[key] = it->second;
   }
   return current_;

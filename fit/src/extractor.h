@@ -49,7 +49,8 @@ struct FaceGroup {
 struct Patch {
   int part = -1;
   std::vector<std::int32_t> elems;
-  OrientedPoints samples;
+  OrientedPoints samples;  // empty where not `sampled`: Extractor::with_samples makes them again
+  bool sampled = true;
   GaussMap gauss;
   double area = 0;
 };
@@ -196,6 +197,31 @@ class Extractor {
 
   // The smooth patches of both sides of a contact (side 0: part a), cached.
   const std::array<std::vector<Patch>, 2>& contact_patches(const Contact& c);
+  // Lets go of every cached patch's samples (their Gauss maps, areas and elements stay). No reference to
+  // a patch's samples may be held across it.
+  void release_patch_samples();
+  // Calls f(const OrientedPoints&) with p's samples, in their order: its own where it holds them,
+  // otherwise made again from its elements a block at a time, so that a large contact's samples need
+  // not be held whole.
+  template <class F>
+  void with_samples(const Patch& p, F&& f) const {
+    if (p.sampled) {
+      f(p.samples);
+      return;
+    }
+    sample_blocks(p.part, p.elems, f);
+  }
+  // Calls f(const OrientedPoints&) with the samples of `part`'s elements `elems`, in their order, made a
+  // block of elements at a time.
+  template <class F>
+  void sample_blocks(int part, const std::vector<std::int32_t>& elems, F&& f) const {
+    constexpr std::size_t kBlock = 4096;
+    std::vector<std::int32_t> block;
+    for (std::size_t lo = 0; lo < elems.size(); lo += kBlock) {
+      block.assign(elems.begin() + static_cast<std::ptrdiff_t>(lo), elems.begin() + static_cast<std::ptrdiff_t>(std::min(elems.size(), lo + kBlock)));
+      f(g_.samples(part, block));
+    }
+  }
 
   // The chordal error of a cylinder patch's tessellation: its corners lie on the surface, its facets'
   // centroids sag inside by about 0.89 of the chord's sagitta. The corners' circle (an algebraic fit
@@ -402,6 +428,9 @@ class Extractor {
   std::map<std::pair<int, int>, Contact> contacts_;
   std::map<std::string, PairReading> cache_;
   std::map<std::pair<int, int>, PairReading> current_;
+  // Each part pair's patches on both sides. Their samples (four points, normals and weights a contact
+  // triangle: the largest allocation of the extraction) are held only while a reading needs them, and
+  // made again from the same elements when it is read again (release_patch_samples).
   std::map<std::pair<int, int>, std::array<std::vector<Patch>, 2>> patch_cache_;
   std::map<int, double> sagitta_;  // each part's chordal error on its curved contact surfaces
 

@@ -167,6 +167,8 @@ void Extractor::fasten_stacks() {
   for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
   std::set<int> used;
   for (int s = 0; s < n; ++s) {
+    // The samples of the patches the last candidate looked at are made again where needed.
+    release_patch_samples();
     if (used.count(s) || base_.count(s)) continue;
     // The shaft: a body of revolution with a convex cylinder contact about its axis.
     const Revolved* found = nullptr;
@@ -313,6 +315,7 @@ void Extractor::fasten_stacks() {
       uf_.unite(all[0], all[i]);
     }
   }
+  release_patch_samples();
 }
 
 }  // namespace kx::fit::detail

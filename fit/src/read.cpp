@@ -197,10 +197,11 @@ double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
   for (const Contact* c : cs)
     for (int side = 0; side < 2; ++side) {
       const int from = side ? c->b : c->a, to = side ? c->a : c->b;
-      const OrientedPoints s = g_.samples(from, side ? c->elems_b : c->elems_a);
       std::vector<Eigen::Vector3d> at;
-      for (std::size_t i = 0; i < s.size(); ++i)
-        if (s.on_surface.empty() || s.on_surface[i]) at.push_back(s.p[i]);
+      sample_blocks(from, side ? c->elems_b : c->elems_a, [&](const OrientedPoints& s) {
+        for (std::size_t i = 0; i < s.size(); ++i)
+          if (s.on_surface.empty() || s.on_surface[i]) at.push_back(s.p[i]);
+      });
       // A vertex is a sample of every triangle round it: its distance is looked up once and counted as often.
       std::sort(at.begin(), at.end(), position_less);
       std::vector<std::size_t> first;  // where each run of equal positions begins
@@ -362,7 +363,25 @@ const std::array<std::vector<Patch>, 2>& Extractor::contact_patches(const Contac
   const std::pair<int, int> key{c.a, c.b};
   auto it = patch_cache_.find(key);
   if (it == patch_cache_.end()) it = patch_cache_.emplace(key, std::array<std::vector<Patch>, 2>{patches(c.a, c.elems_a), patches(c.b, c.elems_b)}).first;
+  // The same samples as the patches were made from: the geometry's samples are a function of the part
+  // and the elements.
+  for (auto& side : it->second)
+    for (Patch& p : side)
+      if (!p.sampled) {
+        p.samples = g_.samples(p.part, p.elems);
+        p.sampled = true;
+      }
   return it->second;
+}
+
+void Extractor::release_patch_samples() {
+  for (auto& [key, sides] : patch_cache_)
+    for (auto& side : sides)
+      for (Patch& p : side)
+        if (p.sampled) {
+          p.samples = OrientedPoints{};
+          p.sampled = false;
+        }
 }
 
 double Extractor::chord_sagitta(const Patch& p) {
@@ -426,7 +445,7 @@ double Extractor::contact_travel(const PatchRefs& all, double significant, int l
       if (faces[f].cylinder == cyl && faces[f].n.dot(n) > std::cos(10 * kRadPerDeg)) break;
     if (f == faces.size()) faces.push_back({n, cyl, {}, {}, 0});
     auto& to = in_a ? faces[f].a : faces[f].b;
-    to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
+    with_samples(p, [&](const OrientedPoints& s) { to.insert(to.end(), s.p.begin(), s.p.end()); });
     faces[f].area += p.area;
   }
   std::vector<std::pair<double, double>> ends;  // (travel, area)
@@ -484,10 +503,12 @@ double Extractor::keep_share_slide(const PatchRefs& all, double significant, con
   double keep = 0, total = 0;
   for (const Patch& p : all) {
     if (p.area < significant) continue;
-    for (std::size_t k = 0; k < p.samples.size(); ++k) {
-      total += p.samples.w[k];
-      if (std::abs(p.samples.n[k].dot(d)) <= tangential) keep += p.samples.w[k];
-    }
+    with_samples(p, [&](const OrientedPoints& s) {
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        total += s.w[k];
+        if (std::abs(s.n[k].dot(d)) <= tangential) keep += s.w[k];
+      }
+    });
   }
   return total > 0 ? keep / total : 0;
 }
@@ -497,11 +518,13 @@ double Extractor::keep_share_turn(const PatchRefs& all, double significant, cons
   double keep = 0, total = 0;
   for (const Patch& p : all) {
     if (p.area < significant) continue;
-    for (std::size_t k = 0; k < p.samples.size(); ++k) {
-      total += p.samples.w[k];
-      const Eigen::Vector3d v = d.cross(p.samples.p[k] - point);
-      if (std::abs(p.samples.n[k].dot(v)) <= tangential * v.norm()) keep += p.samples.w[k];
-    }
+    with_samples(p, [&](const OrientedPoints& s) {
+      for (std::size_t k = 0; k < s.size(); ++k) {
+        total += s.w[k];
+        const Eigen::Vector3d v = d.cross(s.p[k] - point);
+        if (std::abs(s.n[k].dot(v)) <= tangential * v.norm()) keep += s.w[k];
+      }
+    });
   }
   return total > 0 ? keep / total : 0;
 }
@@ -743,30 +766,46 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     const Patch* ref = wall;
     std::optional<CylinderFit> best;
     for (int side = 0; side < 2; ++side) {
-      OrientedPoints s;
+      // The side's coaxial patches' samples: the one patch's own where there is one, otherwise together
+      // in a copy (the contact's largest allocations are these and the patches' samples).
+      std::vector<const Patch*> sel;
       for (const Patch* p : cyl) {
         const bool in_a = uf_.find(p->part) == la;
         if (in_a != (side == 0) || angle_deg(p->gauss.direction, ref->gauss.direction) > opt_.coaxial_deg) continue;
-        append(s, p->samples);
+        sel.push_back(p);
       }
+      OrientedPoints joined;
+      if (sel.size() > 1)
+        for (const Patch* p : sel) append(joined, p->samples);
+      const OrientedPoints& s = sel.size() == 1 ? sel.front()->samples : joined;
       if (s.size() < 6) continue;
       CylinderFit f = fit_cylinder(s, ref->gauss.direction);
       if (f.ok) {
         // Samples whose normal is not radial about the fitted axis are not on the cylinder (a D-shaft's
         // flat that a patch of estimated normals ran into): fit again without them.
-        OrientedPoints on;
-        on.fit_normals = s.fit_normals;
+        std::vector<std::uint8_t> radial_n(s.size(), 0);
+        std::size_t kept = 0;
         for (std::size_t k = 0; k < s.size(); ++k) {
           const Eigen::Vector3d v = s.p[k] - f.point;
           const Eigen::Vector3d radial = v - v.dot(f.direction) * f.direction;
-          if (radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= opt_.rules.radial_cos) {
+          radial_n[k] = radial.norm() > 0 && std::abs(radial.normalized().dot(s.n[k])) >= opt_.rules.radial_cos;
+          kept += radial_n[k];
+        }
+        if (kept >= 6 && kept < s.size()) {
+          OrientedPoints on;
+          on.fit_normals = s.fit_normals;
+          on.p.reserve(kept);
+          on.n.reserve(kept);
+          on.w.reserve(kept);
+          if (!s.on_surface.empty()) on.on_surface.reserve(kept);
+          for (std::size_t k = 0; k < s.size(); ++k) {
+            if (!radial_n[k]) continue;
             on.p.push_back(s.p[k]);
             on.n.push_back(s.n[k]);
             on.w.push_back(s.w[k]);
             if (!s.on_surface.empty()) on.on_surface.push_back(s.on_surface[k]);
           }
-        }
-        if (on.size() >= 6 && on.size() < s.size()) {
+          joined = OrientedPoints{};  // s is not looked at again
           const CylinderFit g = fit_cylinder(on, f.direction);
           if (g.ok) f = g;
         }
@@ -832,6 +871,9 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     r.cues.push_back({r.cue, r.point, r.direction, r.radius, r.rms, r.area, ""});
   const std::vector<FaceGroup> groups = face_groups(planes, la);
   for (const FaceGroup& fg : groups) r.cues.push_back({"plane", fg.centroid, fg.normal, std::nullopt, 0, fg.area, "a face group"});
+  // The trial motions' penetration queries build their largest allocations next; what they read of the
+  // patches' samples is made again a block at a time.
+  release_patch_samples();
 
   // The trial step: a few tolerances, and at least twice the depth that counts as blocked between these
   // links, so that a face met head-on is not missed where coarse tessellations raise that depth.
@@ -897,7 +939,9 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   auto try_turn = [&] {
     double rmax = 0;
     for (const Patch& p : all)
-      for (const auto& x : p.samples.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+      with_samples(p, [&](const OrientedPoints& s) {
+        for (const auto& x : s.p) rmax = std::max(rmax, line_distance(r.point, r.direction, x));
+      });
     const double angle = step / std::max(rmax, step);
     r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
     r.turn_neg = try_motion(true, -1, r.point, r.direction, angle).blocked;
