@@ -155,8 +155,8 @@ std::map<std::pair<int, int>, PairReading>& Extractor::readings() {
     if (it == cache_.end()) {
       it = cache_.emplace(sig, read_pair(key.first, key.second, cs)).first;
       release_patch_samples();
-      // Only a joint's sweeps ask where its contact ends.
-      if (!is_joint(it->second.type)) it->second.contact = std::make_shared<const PairReading::ContactPoints>();
+      // Only the sweeps of a joint that slides ask where its contact ends.
+      if (!is_joint(it->second.type) || it->second.type == Outcome::Revolute) it->second.contact = std::make_shared<const PairReading::ContactPoints>();
     }
     current_[key] = it->second;
   }
