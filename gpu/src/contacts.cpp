@@ -94,13 +94,19 @@ struct ContactEngine::Impl {
   // surface and their depth inside q in the pose as given.
   struct Baseline {
     std::vector<std::uint32_t> idx;  // the samples (SurfaceSamples indices)
-    std::vector<float> dist0;        // a lower bound of each one's distance to q; kInsideQ where inside it
+    // A lower bound of each one's distance to q; for a sample inside q, -(j + 1) for the j-th entry of
+    // `inside` (exact in a float up to 2^24; beyond, -2^24, and looked up by place). Negative, so that no
+    // test of a sample being farther from q than some distance passes for it.
+    std::vector<float> dist0;
     // The depth inside q of the samples inside it (by their place in idx, ascending): few where parts
     // only touch, so they are kept apart rather than as a depth for every sample.
     std::vector<std::pair<std::uint32_t, double>> inside;
-    static constexpr float kInsideQ = -1.0f;  // below every distance: no test "farther than" passes
+    static constexpr float kLastExact = 16777216.0f;  // 2^24
+    static float inside_mark(std::size_t j) { return j + 1 < 16777216 ? -static_cast<float>(j + 1) : -kLastExact; }
     double depth0(std::size_t k) const {
-      if (!(dist0[k] < 0)) return 0.0;
+      const float d = dist0[k];
+      if (!(d < 0)) return 0.0;
+      if (d > -kLastExact) return inside[static_cast<std::size_t>(-d) - 1].second;
       const auto at = static_cast<std::uint32_t>(k);
       return std::lower_bound(inside.begin(), inside.end(), at, [](const auto& e, std::uint32_t v) { return e.first < v; })->second;
     }
@@ -225,7 +231,7 @@ struct ContactEngine::Impl {
       const bool inside = state[i] == kInside;
       b.idx.push_back(i);
       if (inside) b.inside.emplace_back(static_cast<std::uint32_t>(b.idx.size() - 1), dist[i]);
-      b.dist0.push_back(inside ? Baseline::kInsideQ : round_down(dist[i]));
+      b.dist0.push_back(inside ? Baseline::inside_mark(b.inside.size() - 1) : round_down(dist[i]));
       b.last_u.push_back(round_up(inside ? dist[i] : -dist[i]));
     }
     b.last_pose.assign(b.idx.size(), 0);
