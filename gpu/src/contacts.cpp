@@ -202,11 +202,14 @@ struct ContactEngine::Impl {
       }
     before.reset();  // all it holds that is kept is in state and dist now
     const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
+    // Nor is a sample within reach of q whose distance from q's bounding box, the oriented one, is more.
+    const Obb ob = tq.root();
     parallel_ranges(ns, [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) {
         if (state[i] != kAway) continue;
         const Eigen::Vector3d x = sp->at(i);
         if (!box.contains(x)) continue;
+        if (((ob.R.transpose() * (x - ob.c)).cwiseAbs() - ob.e).cwiseMax(0.0).squaredNorm() > reach * reach) continue;
         const Nearest n = closest(pq.V, pq.F, tq, x, probe);
         state[i] = n.found ? (n.inside ? kInside : kOutside) : (probe < reach ? kBeyondProbe : kAway);
         dist[i] = n.found ? n.dist : probe;
