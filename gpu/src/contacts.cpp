@@ -115,9 +115,23 @@ struct ContactEngine::Impl {
     // outside). Signed depth changes by at most the distance moved, so a sample that has moved less since
     // than separates that bound from the depth in question need not be looked at again: a sweep's
     // consecutive poses skip most of their distance queries (conservative advancement).
-    std::vector<std::uint32_t> last_pose;
+    std::vector<std::uint16_t> last_pose;
     std::vector<float> last_u;
-    std::vector<Eigen::Matrix<double, 3, 4>> poses;
+    std::vector<Eigen::Matrix<double, 3, 4>> poses;  // at most kMaxPoses, then the tracking starts again
+    static constexpr std::size_t kMaxPoses = std::size_t{1} << 16;
+    // Back to what the pose as given says of every sample (as when built): the bounds of its depth that
+    // later poses found are let go, and `poses` holds the given pose only.
+    void restart_tracking() {
+      poses.assign(1, Eigen::Matrix<double, 3, 4>::Identity());
+      std::fill(last_pose.begin(), last_pose.end(), std::uint16_t{0});
+      for (std::size_t k = 0; k < idx.size(); ++k) last_u[k] = dist0[k] < 0 ? round_up(depth0(k)) : -dist0[k];
+      for (std::size_t r = 0; r < runs.size(); ++r) {
+        Run& run = runs[r];
+        run.pose = 0;
+        run.u = -INFINITY;
+        for (std::size_t k = r * kClusterSamples; k < std::min(idx.size(), (r + 1) * kClusterSamples); ++k) run.u = std::max(run.u, last_u[k]);
+      }
+    }
     // Runs of kClusterSamples consecutive samples (neighbours, in the curve order below), each with a ball
     // holding their given positions and the same bound kept for the run as a whole, at the pose where it
     // was last opened: a run whose ball cannot have moved from its bound to the depth in question is
@@ -299,7 +313,8 @@ struct ContactEngine::Impl {
     // shows that it does not; the answer stays the exact largest increase).
     Eigen::Matrix<double, 3, 4> pose;
     pose << R, t;
-    const auto cur = static_cast<std::uint32_t>(b.poses.size());
+    if (b.poses.size() >= Baseline::kMaxPoses) b.restart_tracking();
+    const auto cur = static_cast<std::uint16_t>(b.poses.size());
     b.poses.push_back(pose);
     // A fixed split into chunks, whatever the cores: the value returned does not depend on the machine.
     // A whether-question ends everywhere at the first sample past the depth; the largest increase ends

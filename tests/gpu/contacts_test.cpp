@@ -510,6 +510,41 @@ TEST(Nearest, OneSolidIsClosedOrientedAndOfBodiesApart) {
   EXPECT_EQ(kx::gpu::SurfaceSamples(open).size(), static_cast<std::size_t>(8 + 11 + 18));
 }
 
+// A baseline keeps the last pose at which it looked at each sample for up to 2^16 poses, then starts
+// again from the pose as given: answers before, across and after that restart agree with every sample
+// looked at. A cube pushed into a block's corner and back, turning a little, 70000 times.
+TEST(Collision, LargestIncreaseAgreesAcrossTheTrackingsRestart) {
+  kx::Assembly a;
+  a.parts.push_back(kxt::cube("block", 10.0));
+  a.parts.push_back(fine_cube("cube", 1.0, {10.05, 9.5, 4.5}, 6));
+  a.reports.resize(2);
+  std::vector<kx::gpu::ObbTree> trees;
+  for (const auto& p : a.parts) trees.emplace_back(p.V, p.F);
+  kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
+  e.set_reach(1.0);
+  const Eigen::Vector3d centre(10.55, 10.0, 5.0);
+  auto pose = [&](int i, Eigen::Matrix3d& R, Eigen::Vector3d& t) {
+    const double phase = 2 * std::numbers::pi * i / 997.0;
+    R = Eigen::AngleAxisd(0.2 * std::sin(3 * phase), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    t = centre - R * centre + Eigen::Vector3d(-0.3 * (1 + std::sin(phase)), -0.2 * (1 + std::cos(phase)), 0);
+  };
+  int checked = 0, deeper = 0;
+  for (int i = 0; i < 70000; ++i) {
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    pose(i, R, t);
+    const double got = e.penetration_increase(1, R, t, {0});
+    if (i % 4999 == 0 || (i >= 60000 && i % 37 == 0) || i >= 69990) {
+      const double want = increase_of_every_sample(a, trees, 1, R, t, {0});
+      EXPECT_NEAR(got, want, 1e-12) << "pose " << i;
+      ++checked;
+      deeper += want > 0.05;
+    }
+  }
+  EXPECT_GE(checked, 290);
+  EXPECT_GE(deeper, 10) << "poses deep enough to matter";
+}
+
 // The same on a mesh fine against the other part's size, where runs of samples are narrower than their
 // distance from it and are looked at as one ball: a finely meshed cube 0.2 from a coarse block's face, slid
 // into it and turned so that its edges dip in, against every sample looked at.
