@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 
+#include <bit>
 #include <cmath>
 #include <algorithm>
 #include <map>
@@ -130,10 +131,12 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   return out;
 }
 
-NearCache::NearCache(std::size_t slots, std::size_t parts) : inv_cell_(parts, 0.0), locks_(new std::atomic_flag[kLocks]) {
+NearCache::NearCache(std::size_t slots, std::size_t parts) : inv_cell_(parts, 0.0) {
   std::size_t n = 1;
   while (n < slots) n <<= 1;
-  slots_.resize(n);
+  slots_ = n;
+  words_.reset(new std::atomic<std::uint64_t>[n * kWords]());
+  sequences_.reset(new Sequence[kGroups]);
 }
 
 void NearCache::keep(int part, double cell) {
@@ -150,28 +153,47 @@ std::size_t NearCache::slot(int part, const Eigen::Vector3d& x) const {
     h *= 0xbf58476d1ce4e5b9ull;
   }
   h ^= h >> 31;
-  return static_cast<std::size_t>(h) & (slots_.size() - 1);
+  return static_cast<std::size_t>(h) & (slots_ - 1);
 }
 
 double NearCache::clearance(int part, const Eigen::Vector3d& x) const {
   if (!kept(part)) return 0;
   const std::size_t k = slot(part, x);
-  Entry e;
-  {
-    Lock lock(locks_[k % kLocks]);
-    e = slots_[k];
+  const std::atomic<std::uint32_t>& seq = sequences_[k % kGroups].n;
+  std::uint64_t w[kWords];
+  for (;;) {
+    const std::uint32_t before = seq.load(std::memory_order_acquire);
+    if (before & 1) continue;  // being written
+    for (std::size_t i = 0; i < kWords; ++i) w[i] = words_[k * kWords + i].load(std::memory_order_relaxed);
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (seq.load(std::memory_order_relaxed) == before) break;
   }
-  if (e.part != part) return 0;
+  if (w[3] >> 32 != static_cast<std::uint64_t>(part) + 1) return 0;
+  const Eigen::Vector3d c(std::bit_cast<double>(w[0]), std::bit_cast<double>(w[1]), std::bit_cast<double>(w[2]));
+  const float free = std::bit_cast<float>(static_cast<std::uint32_t>(w[3] & 0xffffffffu));
   // The float radius and the distance as computed are both within this of the true ones.
   const double slack = 1e-9 * (1.0 + x.cwiseAbs().maxCoeff());
-  return static_cast<double>(e.free) - (x - e.x).norm() - slack;
+  return static_cast<double>(free) - (x - c).norm() - slack;
 }
 
 void NearCache::put(int part, const Eigen::Vector3d& x, float free) {
   if (!kept(part) || !(free > 0) || !std::isfinite(free) || !x.allFinite()) return;
   const std::size_t k = slot(part, x);
-  Lock lock(locks_[k % kLocks]);
-  slots_[k] = Entry{x, free, part};
+  std::atomic<std::uint32_t>& seq = sequences_[k % kGroups].n;
+  std::uint32_t n = seq.load(std::memory_order_relaxed);
+  for (;;) {
+    if (n & 1) {
+      n = seq.load(std::memory_order_relaxed);
+      continue;
+    }
+    if (seq.compare_exchange_weak(n, n + 1, std::memory_order_acquire, std::memory_order_relaxed)) break;
+  }
+  std::atomic_thread_fence(std::memory_order_release);
+  words_[k * kWords + 0].store(std::bit_cast<std::uint64_t>(x.x()), std::memory_order_relaxed);
+  words_[k * kWords + 1].store(std::bit_cast<std::uint64_t>(x.y()), std::memory_order_relaxed);
+  words_[k * kWords + 2].store(std::bit_cast<std::uint64_t>(x.z()), std::memory_order_relaxed);
+  words_[k * kWords + 3].store((static_cast<std::uint64_t>(part) + 1) << 32 | std::bit_cast<std::uint32_t>(free), std::memory_order_relaxed);
+  seq.store(n + 2, std::memory_order_release);
 }
 
 SurfaceSamples::SurfaceSamples(const Part& p) : part_(&p) {

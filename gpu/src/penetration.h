@@ -65,7 +65,7 @@ class NearCache {
   /// `slots` is rounded up to a power of two; nothing is kept for any of the `parts` until keep() is
   /// called for it.
   NearCache(std::size_t slots, std::size_t parts);
-  /// Keeps balls free of `part` in cells of this edge from now on. Not while find() or put() run.
+  /// Keeps balls free of `part` in cells of this edge from now on. Not while clearance() or put() run.
   void keep(int part, double cell);
   /// How far inside the ball kept on x's slot for `part` x lies, less the rounding of both: every point
   /// within that of x is outside the part. 0 or less where x is in no such ball (the slot's ball may come
@@ -73,34 +73,24 @@ class NearCache {
   double clearance(int part, const Eigen::Vector3d& x) const;
   /// Keeps a ball of radius `free` round x, outside `part` and clear of its surface.
   void put(int part, const Eigen::Vector3d& x, float free);
-  std::size_t memory_bytes() const { return slots_.size() * sizeof(Entry); }
+  std::size_t memory_bytes() const { return slots_ * kWords * sizeof(std::uint64_t); }
 
  private:
-  struct Entry {
-    Eigen::Vector3d x = Eigen::Vector3d::Zero();
-    float free = 0;          // radius of a ball round x clear of the part's surface, x outside it
-    std::int32_t part = -1;  // the part it is about (-1: an empty slot)
+  // A slot is four words: the centre's coordinates (the bits of three doubles), and the radius (the
+  // bits of a float, low half) with the part plus one (high half; 0: an empty slot). Groups of slots
+  // share a sequence number, odd while one of them is written: a reader copies the words and keeps them
+  // if the number was even and the same before and after (no lock taken to read), a writer makes it odd
+  // to write. Each number has a cache line of its own.
+  static constexpr std::size_t kWords = 4, kGroups = 256;
+  struct alignas(64) Sequence {
+    std::atomic<std::uint32_t> n{0};
   };
   bool kept(int part) const { return part >= 0 && static_cast<std::size_t>(part) < inv_cell_.size() && inv_cell_[static_cast<std::size_t>(part)] > 0; }
   std::size_t slot(int part, const Eigen::Vector3d& x) const;
-  // A spin lock per group of slots (held for a copy of one entry).
-  class Lock {
-   public:
-    explicit Lock(std::atomic_flag& f) : f_(f) {
-      while (f_.test_and_set(std::memory_order_acquire)) {
-      }
-    }
-    ~Lock() { f_.clear(std::memory_order_release); }
-    Lock(const Lock&) = delete;
-    Lock& operator=(const Lock&) = delete;
-
-   private:
-    std::atomic_flag& f_;
-  };
-  std::vector<Entry> slots_;
+  std::size_t slots_ = 0;
+  std::unique_ptr<std::atomic<std::uint64_t>[]> words_;
+  std::unique_ptr<Sequence[]> sequences_;
   std::vector<double> inv_cell_;
-  std::unique_ptr<std::atomic_flag[]> locks_;
-  static constexpr std::size_t kLocks = 256;
 };
 
 }  // namespace kx::gpu
