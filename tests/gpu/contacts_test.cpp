@@ -510,16 +510,29 @@ TEST(Nearest, OneSolidIsClosedOrientedAndOfBodiesApart) {
   EXPECT_EQ(kx::gpu::SurfaceSamples(open).size(), static_cast<std::size_t>(8 + 11 + 18));
 }
 
+namespace {
+
+// A coarse block 10 wide at the origin and a finely meshed unit cube beside it (each face an n x n grid),
+// with their trees.
+struct BlockAndFineCube {
+  kx::Assembly a;
+  std::vector<kx::gpu::ObbTree> trees;
+  BlockAndFineCube(const Eigen::Vector3d& cube_origin, int n) {
+    a.parts.push_back(kxt::cube("block", 10.0));
+    a.parts.push_back(fine_cube("cube", 1.0, cube_origin, n));
+    a.reports.resize(2);
+    for (const auto& p : a.parts) trees.emplace_back(p.V, p.F);
+  }
+};
+
+}  // namespace
+
 // A baseline keeps the last pose at which it looked at each sample for up to 2^16 poses, then starts
 // again from the pose as given: answers before, across and after that restart agree with every sample
 // looked at. A cube pushed into a block's corner and back, turning a little, 70000 times.
 TEST(Collision, LargestIncreaseAgreesAcrossTheTrackingsRestart) {
-  kx::Assembly a;
-  a.parts.push_back(kxt::cube("block", 10.0));
-  a.parts.push_back(fine_cube("cube", 1.0, {10.05, 9.5, 4.5}, 6));
-  a.reports.resize(2);
-  std::vector<kx::gpu::ObbTree> trees;
-  for (const auto& p : a.parts) trees.emplace_back(p.V, p.F);
+  const BlockAndFineCube s({10.05, 9.5, 4.5}, 6);
+  const auto& [a, trees] = s;
   kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
   e.set_reach(1.0);
   const Eigen::Vector3d centre(10.55, 10.0, 5.0);
@@ -549,12 +562,8 @@ TEST(Collision, LargestIncreaseAgreesAcrossTheTrackingsRestart) {
 // distance from it and are looked at as one ball: a finely meshed cube 0.2 from a coarse block's face, slid
 // into it and turned so that its edges dip in, against every sample looked at.
 TEST(Collision, LargestIncreaseAgreesWithEverySampleOnAFineMesh) {
-  kx::Assembly a;
-  a.parts.push_back(kxt::cube("block", 10.0));
-  a.parts.push_back(fine_cube("cube", 1.0, {10.2, 4.5, 4.5}, 40));
-  a.reports.resize(2);
-  std::vector<kx::gpu::ObbTree> trees;
-  for (const auto& p : a.parts) trees.emplace_back(p.V, p.F);
+  const BlockAndFineCube s({10.2, 4.5, 4.5}, 40);
+  const auto& [a, trees] = s;
   kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
   e.set_reach(2.0);  // beyond anything a pose below moves
   const double tol = 0.01;
