@@ -9,6 +9,7 @@
 // and negates the sides). The grid peer turns the child from the pose as given in 0.4-degree steps, each
 // way, until the collision rule blocks it (penetration deeper than the tolerance), and reports the last
 // free grid angle; its error and its queries are counted on the same joints.
+#include "args.h"
 #include "kx/fit/extract.h"
 #include "kx/gpu/geometry.h"
 #include "kx/fit/geometry.h"
@@ -27,7 +28,6 @@
 #include <map>
 #include <numbers>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -66,11 +66,8 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--seeds" && i + 1 < argc) seeds = std::atoi(argv[++i]);
     else if (a == "--workdir" && i + 1 < argc) work = argv[++i];
-    else if (a == "--kinds" && i + 1 < argc) {
-      kinds.clear();
-      std::stringstream ss(argv[++i]);
-      for (std::string k; std::getline(ss, k, ',');) kinds.push_back(k);
-    } else {
+    else if (a == "--kinds" && i + 1 < argc) kinds = kx::bench::comma_list(argv[++i]);
+    else {
       std::fprintf(stderr, "usage: kx_bench_limits [--seeds N] [--kinds LIST] [--workdir DIR]\n");
       return 2;
     }

@@ -14,6 +14,7 @@
 // touching pose, every trial's depth under `kinex explain`), on a second geometry of the same parts. The
 // first query builds the pair's baselines and is reported on its own; then the 12 motions: median and
 // largest, milliseconds a query.
+#include "args.h"
 #include "kx/fit/extract.h"
 #include "kx/fit/geometry.h"
 #include "kx/gpu/geometry.h"
@@ -28,7 +29,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -64,11 +64,8 @@ int main(int argc, char** argv) {
     if (a == "--triangles" && i + 1 < argc) target = std::atol(argv[++i]);
     else if (a == "--seeds" && i + 1 < argc) seeds = std::atoi(argv[++i]);
     else if (a == "--workdir" && i + 1 < argc) work = argv[++i];
-    else if (a == "--kinds" && i + 1 < argc) {
-      kinds.clear();
-      std::stringstream ss(argv[++i]);
-      for (std::string k; std::getline(ss, k, ',');) kinds.push_back(k);
-    } else {
+    else if (a == "--kinds" && i + 1 < argc) kinds = kx::bench::comma_list(argv[++i]);
+    else {
       std::fprintf(stderr, "usage: kx_bench_query [--triangles N] [--kinds LIST] [--seeds S] [--workdir DIR]\n");
       return 2;
     }
