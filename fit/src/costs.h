@@ -10,6 +10,7 @@
 #include <ceres/cost_function.h>
 
 #include <Eigen/Core>
+#include <Eigen/Dense>
 
 #include <algorithm>
 #include <cmath>
@@ -70,6 +71,21 @@ class CylinderCost final : public ceres::CostFunction {
     return rho - radius;
   }
 
+  /// Adds J^T J of these residuals at (line, radius) to A, in the ambient parameters (line 0..5, radius
+  /// 6), one point at a time: the Jacobian itself is never held.
+  void accumulate_normal(const double* line, double radius, Eigen::Matrix<double, 7, 7>& A) const {
+    double g[6];
+    Eigen::Matrix<double, 7, 1> row;
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      const double e = distance_residual(p_[i], line, radius, g);
+      double r, dr;
+      robustify(e, w_[i], scale_, r, dr);
+      for (int k = 0; k < 6; ++k) row[k] = dr * g[k];
+      row[6] = -dr;
+      A.selfadjointView<Eigen::Lower>().rankUpdate(row);
+    }
+  }
+
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
     const double a = scale_;
     double g[6];
@@ -101,6 +117,22 @@ class NormalAxisCost final : public ceres::CostFunction {
       : n_(n), w_(w), length_(length), scale_(scale) {
     set_num_residuals(static_cast<int>(n.size()));
     mutable_parameter_block_sizes()->push_back(6);
+  }
+
+  /// Adds J^T J of these residuals at `line` to A, as CylinderCost::accumulate_normal does (the radius,
+  /// entry 6, does not enter).
+  void accumulate_normal(const double* line, Eigen::Matrix<double, 7, 7>& A) const {
+    const Eigen::Map<const Eigen::Vector3d> d(line + 3);
+    const double len = d.norm();
+    const Eigen::Vector3d dn = d / len;
+    Eigen::Matrix<double, 7, 1> row = Eigen::Matrix<double, 7, 1>::Zero();
+    for (std::size_t i = 0; i < n_.size(); ++i) {
+      const double c = n_[i].dot(dn);
+      double r, dr;
+      robustify(length_ * c, w_[i], scale_, r, dr);
+      row.segment<3>(3) = dr * (length_ / len) * (n_[i] - c * dn);
+      A.selfadjointView<Eigen::Lower>().rankUpdate(row);
+    }
   }
 
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {

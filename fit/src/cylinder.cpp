@@ -22,6 +22,9 @@ namespace {
 
 /// Unknowns of the fit: 4 for the line, 1 for the radius.
 constexpr int kParameters = 5;
+/// The least eigenvalue of J^T J, relative to the largest, whose inverse the normal equations give to
+/// about five digits (their rounding is some 1e-16 of the largest).
+constexpr double kNormalConditionFloor = 1e-10;
 
 }  // namespace
 
@@ -166,9 +169,30 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
 
   // Direction uncertainty: the ambient covariance of the line block (the tangent covariance mapped through
   // the manifold), its direction part 3x3 of rank 2 in radians squared, times the residual variance.
-  auto direction_sigma_deg = [&](ceres::Problem& pb, const double* ln, double scale_used) {
+  // The tangent covariance is the inverse of J^T J, 5x5, summed a point at a time: a tall Jacobian is
+  // never formed. Where J^T J is too near singular for its inverse to keep its digits, Ceres' covariance
+  // (sparse QR, else dense SVD) decides, as it would for any fit.
+  auto direction_sigma_deg = [&](ceres::Problem& pb, const double* ln, double scale_used,
+                                 const Eigen::Matrix<double, 7, 7>& A) {
+    const double s2 = detail::robust_residual_variance(e, w, scale_used, kParameters);
+    auto sigma = [&](const Eigen::Matrix3d& Cd) {
+      const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cd).eigenvalues().maxCoeff();
+      return std::sqrt(std::max(lmax, 0.0) * s2) * kDegPerRad;
+    };
+    double plus[6 * 4];
+    ceres::LineManifold<3>().PlusJacobian(ln, plus);
+    Eigen::Matrix<double, 7, 5> B = Eigen::Matrix<double, 7, 5>::Zero();
+    B.topLeftCorner<6, 4>() = Eigen::Map<const Eigen::Matrix<double, 6, 4, Eigen::RowMajor>>(plus);
+    B(6, 4) = 1;
+    const Eigen::Matrix<double, 5, 5> H = B.transpose() * A.selfadjointView<Eigen::Lower>() * B;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> eh(H);
+    const auto& l = eh.eigenvalues();  // ascending
+    if (eh.info() == Eigen::Success && l[0] > kNormalConditionFloor * l[4]) {
+      const Eigen::Matrix<double, 5, 5> Ct = eh.eigenvectors() * l.cwiseInverse().asDiagonal() * eh.eigenvectors().transpose();
+      const Eigen::Matrix<double, 6, 6> C = B.topLeftCorner<6, 4>() * Ct.topLeftCorner<4, 4>() * B.topLeftCorner<6, 4>().transpose();
+      return sigma(C.bottomRightCorner<3, 3>());
+    }
     const std::vector<std::pair<const double*, const double*>> blocks = {{ln, ln}};
-    // Sparse QR is several times faster on a tall Jacobian; dense SVD where Ceres was built without it.
     for (const ceres::CovarianceAlgorithmType algorithm : {ceres::SPARSE_QR, ceres::DENSE_SVD}) {
       ceres::Covariance::Options co;
       co.algorithm_type = algorithm;
@@ -176,14 +200,15 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
       ceres::Covariance cov(co);
       Eigen::Matrix<double, 6, 6, Eigen::RowMajor> C;
       if (!cov.Compute(blocks, &pb) || !cov.GetCovarianceBlock(ln, ln, C.data())) continue;
-      const Eigen::Matrix3d Cd = C.bottomRightCorner<3, 3>();
-      const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cd).eigenvalues().maxCoeff();
-      const double s2 = detail::robust_residual_variance(e, w, scale_used, kParameters);
-      return std::sqrt(std::max(lmax, 0.0) * s2) * kDegPerRad;
+      return sigma(C.bottomRightCorner<3, 3>());
     }
     return std::numeric_limits<double>::infinity();
   };
-  out.direction_sigma_deg = direction_sigma_deg(problem, line, ar.scale);
+  {
+    Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
+    detail::CylinderCost(p, w, scale).accumulate_normal(line, radius, A);
+    out.direction_sigma_deg = direction_sigma_deg(problem, line, ar.scale, A);
+  }
 
   // Measured normals (a point cloud's): fitted too, each kind of residual weighed by its own spread about
   // the position-only fit (the axial component of a normal is zero on the true cylinder). The result is
@@ -229,7 +254,10 @@ CylinderFit fit_cylinder(const OrientedPoints& s, const Eigen::Vector3d& axis_gu
             se2 += w[k] * e[k] * e[k];
           }
         out.rms = sw2 > 0 ? std::sqrt(se2 / sw2) : 0.0;
-        out.direction_sigma_deg = direction_sigma_deg(both, line2, br.scale);
+        Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
+        detail::CylinderCost(p, w, scale2).accumulate_normal(line2, radius2, A);
+        detail::NormalAxisCost(nrm, w, sp / sn, scale2).accumulate_normal(line2, A);
+        out.direction_sigma_deg = direction_sigma_deg(both, line2, br.scale, A);
       }
     }
   }
