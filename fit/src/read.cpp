@@ -193,30 +193,49 @@ std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>&
 }
 
 double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
-  std::vector<double> d;
+  // The median of every on-surface sample's distance to the other side, each counted as often as it is a
+  // sample. A vertex is a sample of every triangle round it: within a block of elements its distance is
+  // looked up once and kept with how often it counts, so that no copy of all the samples is held.
+  std::vector<std::pair<double, std::size_t>> d;  // (distance, how many samples lie there)
+  std::size_t total = 0;
+  std::vector<Eigen::Vector3d> at;
+  std::vector<std::size_t> count;
+  std::vector<double> dist;
   for (const Contact* c : cs)
     for (int side = 0; side < 2; ++side) {
       const int from = side ? c->b : c->a, to = side ? c->a : c->b;
-      std::vector<Eigen::Vector3d> at;
       sample_blocks(from, side ? c->elems_b : c->elems_a, [&](const OrientedPoints& s) {
+        at.clear();
         for (std::size_t i = 0; i < s.size(); ++i)
           if (s.on_surface.empty() || s.on_surface[i]) at.push_back(s.p[i]);
+        std::sort(at.begin(), at.end(), position_less);
+        count.clear();
+        std::size_t distinct = 0;
+        for (std::size_t i = 0; i < at.size(); ++i) {
+          if (i > 0 && at[i] == at[i - 1]) {
+            ++count.back();
+            continue;
+          }
+          at[distinct++] = at[i];
+          count.push_back(1);
+        }
+        dist.resize(distinct);
+        parallel_ranges(distinct, [&](std::size_t lo, std::size_t hi) {
+          for (std::size_t k = lo; k < hi; ++k) dist[k] = g_.distance(to, at[k], 2 * tol_);
+        }, distinct < 4096 ? 1 : 0);
+        for (std::size_t k = 0; k < distinct; ++k) d.emplace_back(dist[k], count[k]);
+        total += at.size();
       });
-      // A vertex is a sample of every triangle round it: its distance is looked up once and counted as often.
-      std::sort(at.begin(), at.end(), position_less);
-      std::vector<std::size_t> first;  // where each run of equal positions begins
-      for (std::size_t i = 0; i < at.size(); ++i)
-        if (i == 0 || at[i] != at[i - 1]) first.push_back(i);
-      std::vector<double> dist(first.size());
-      parallel_ranges(first.size(), [&](std::size_t lo, std::size_t hi) {
-        for (std::size_t k = lo; k < hi; ++k) dist[k] = g_.distance(to, at[first[k]], 2 * tol_);
-      }, first.size() < 4096 ? 1 : 0);
-      for (std::size_t k = 0; k < first.size(); ++k)
-        d.insert(d.end(), (k + 1 < first.size() ? first[k + 1] : at.size()) - first[k], dist[k]);
     }
-  if (d.empty()) return 0;
-  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
-  return d[d.size() / 2];
+  if (total == 0) return 0;
+  // The sample of rank total / 2 among all of them in order of distance.
+  std::sort(d.begin(), d.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  std::size_t below = 0;
+  for (const auto& [x, n] : d) {
+    if (below + n > total / 2) return x;
+    below += n;
+  }
+  return d.back().first;
 }
 
 Eigen::Vector3d Extractor::flat_normal(const Patch& p, double* sd) const {
