@@ -156,7 +156,7 @@ std::map<std::pair<int, int>, PairReading>& Extractor::readings() {
       it = cache_.emplace(sig, read_pair(key.first, key.second, cs)).first;
       release_patch_samples();
       // Only the sweeps of a joint that slides ask where its contact ends.
-      if (!is_joint(it->second.type) || it->second.type == Outcome::Revolute) it->second.contact = std::make_shared<const PairReading::ContactPoints>();
+      if (is_joint(it->second.type) && it->second.type != Outcome::Revolute) it->second.contact = contact_points(key.first, cs);
     }
     current_[key] = it->second;
   }

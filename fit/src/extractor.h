@@ -169,6 +169,8 @@ class Extractor {
   // How closely the two sides of a contact sit: the median distance of each side's contact vertices from
   // the other part's surface (faceting and clearance both show in it).
   double surface_gap(const std::vector<const Contact*>& cs);
+  // The contact's sample positions on each side (side a: link la's parts), each once.
+  std::shared_ptr<const PairReading::ContactPoints> contact_points(int la, const std::vector<const Contact*>& cs);
 
   // The normal of a flat patch from its positions: the plane through its on-surface samples (least squares,
   // then again without the samples more than a tolerance off it: a fillet's or chamfer's edge), oriented as
@@ -200,6 +202,8 @@ class Extractor {
   // Lets go of every cached patch's samples (their Gauss maps, areas and elements stay). No reference to
   // a patch's samples may be held across it.
   void release_patch_samples();
+  // The contact's cached patches (made where not cached yet), their samples as they are: let go or not.
+  std::array<std::vector<Patch>, 2>& patch_entry(const Contact& c);
   // Calls f(const OrientedPoints&) with p's samples, in their order: its own where it holds them,
   // otherwise made again from its elements a block at a time, so that a large contact's samples need
   // not be held whole.

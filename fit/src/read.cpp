@@ -378,19 +378,24 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   return best;
 }
 
-const std::array<std::vector<Patch>, 2>& Extractor::contact_patches(const Contact& c) {
+std::array<std::vector<Patch>, 2>& Extractor::patch_entry(const Contact& c) {
   const std::pair<int, int> key{c.a, c.b};
   auto it = patch_cache_.find(key);
   if (it == patch_cache_.end()) it = patch_cache_.emplace(key, std::array<std::vector<Patch>, 2>{patches(c.a, c.elems_a), patches(c.b, c.elems_b)}).first;
+  return it->second;
+}
+
+const std::array<std::vector<Patch>, 2>& Extractor::contact_patches(const Contact& c) {
+  auto& sides = patch_entry(c);
   // The same samples as the patches were made from: the geometry's samples are a function of the part
   // and the elements.
-  for (auto& side : it->second)
+  for (auto& side : sides)
     for (Patch& p : side)
       if (!p.sampled) {
         p.samples = g_.samples(p.part, p.elems);
         p.sampled = true;
       }
-  return it->second;
+  return sides;
 }
 
 void Extractor::release_patch_samples() {
@@ -604,6 +609,30 @@ std::string Extractor::fmt3(const Eigen::Vector3d& v) {
   char b[96];
   std::snprintf(b, sizeof b, "%.3f, %.3f, %.3f", v.x(), v.y(), v.z());
   return b;
+}
+
+std::shared_ptr<const PairReading::ContactPoints> Extractor::contact_points(int la, const std::vector<const Contact*>& cs) {
+  const std::vector<int> A = parts_of(la);
+  const std::set<int> side_a(A.begin(), A.end());
+  PairReading::ContactPoints cp;
+  // A vertex is a sample of every triangle round it: each block's positions once, then all of them once.
+  std::vector<Eigen::Vector3d> block;
+  for (const Contact* c : cs)
+    for (const auto& side : patch_entry(*c))  // their samples made again a block at a time where let go
+      for (const Patch& p : side) {
+        auto& to = side_a.count(p.part) ? cp.a : cp.b;
+        with_samples(p, [&](const OrientedPoints& s) {
+          block.assign(s.p.begin(), s.p.end());
+          std::sort(block.begin(), block.end(), position_less);
+          to.insert(to.end(), block.begin(), std::unique(block.begin(), block.end()));
+        });
+      }
+  for (auto* v : {&cp.a, &cp.b}) {
+    std::sort(v->begin(), v->end(), position_less);
+    v->erase(std::unique(v->begin(), v->end()), v->end());
+    v->shrink_to_fit();
+  }
+  return std::make_shared<const PairReading::ContactPoints>(std::move(cp));
 }
 
 PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact*>& cs) {
@@ -870,21 +899,6 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // STEP input: the exact axis of the B-rep faces the contact lies on; the mesh fit is the cross-check.
   if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
     apply_brep_cue(g_, cs, r.centroid, tol_, opt_.coaxial_deg, {r.cue, r.point, r.direction, r.radius, r.cue_agreement_deg});
-  {
-    const std::set<int> side_a(A.begin(), A.end());
-    PairReading::ContactPoints cp;
-    for (const Patch& p : all) {
-      auto& to = side_a.count(p.part) ? cp.a : cp.b;
-      to.insert(to.end(), p.samples.p.begin(), p.samples.p.end());
-    }
-    // A vertex is a sample of every triangle round it.
-    for (auto* v : {&cp.a, &cp.b}) {
-      std::sort(v->begin(), v->end(), position_less);
-      v->erase(std::unique(v->begin(), v->end()), v->end());
-      v->shrink_to_fit();
-    }
-    r.contact = std::make_shared<const PairReading::ContactPoints>(std::move(cp));
-  }
   // The cues, for `explain`.
   if (r.kind == PairReading::Axis || r.kind == PairReading::Ring)
     r.cues.push_back({r.cue, r.point, r.direction, r.radius, r.rms, r.area, ""});
