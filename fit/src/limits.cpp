@@ -154,7 +154,15 @@ void Extractor::sweep_limits(Model& m) {
     plans.push_back(std::move(pl));
   }
 
-  for (const Plan& pl : plans) {
+  for (std::size_t k = 0; k < plans.size(); ++k) {
+    const Plan& pl = plans[k];
+    // What the penetration queries keep for part pairs that no sweep from here on moves among (those of the
+    // trial motions, of the sweeps before) is let go: held together, they would be the largest allocation.
+    std::vector<std::pair<int, int>> ahead;
+    for (std::size_t l = k; l < plans.size(); ++l)
+      for (int p : plans[l].moving)
+        for (int q : plans[l].obstacles) ahead.emplace_back(p, q);
+    g_.keep_tracking(ahead);
     ModelJoint& j = m.joints[pl.in->joint];
     if (pl.obstacles.empty()) continue;
     g_.set_reach(pl.reach);

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <map>
+#include <set>
 #include <numeric>
 #include <optional>
 #include <thread>
@@ -592,6 +593,20 @@ ContactResult ContactEngine::contacts(double tolerance, double facing_angle_deg)
 void ContactEngine::set_reach(double reach) {
   if (!(reach > 0)) throw UsageError("set_reach: reach must be positive");
   impl_->reach = reach;
+}
+
+void ContactEngine::keep_tracking(const std::vector<std::pair<int, int>>& pairs) {
+  std::set<std::pair<int, int>> keep;
+  std::vector<bool> used(impl_->a.parts.size(), false);
+  for (const auto& [i, j] : pairs) {
+    keep.insert({i, j});
+    keep.insert({j, i});
+  }
+  for (auto it = impl_->baselines.begin(); it != impl_->baselines.end();)
+    it = keep.count(it->first) ? std::next(it) : impl_->baselines.erase(it);
+  for (const auto& [k, b] : impl_->baselines) used[static_cast<std::size_t>(k.first)] = used[static_cast<std::size_t>(k.second)] = true;
+  for (std::size_t i = 0; i < impl_->samples.size(); ++i)
+    if (!used[i]) impl_->samples[i].reset();
 }
 
 std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth, double max_depth, double facing_angle_deg) const {

@@ -558,6 +558,30 @@ TEST(Collision, LargestIncreaseAgreesAcrossTheTrackingsRestart) {
   EXPECT_GE(deeper, 10) << "poses deep enough to matter";
 }
 
+// Letting go of a pair's tracking (keep_tracking) changes no answer: the next query builds it again, and
+// a pair kept goes on from where it was.
+TEST(Collision, AnswersAgreeAfterTheTrackingIsLetGo) {
+  const BlockAndFineCube s({10.05, 9.5, 4.5}, 6);
+  const auto& [a, trees] = s;
+  kx::gpu::ContactEngine e(a, kx::gpu::Backend::Cpu);
+  e.set_reach(1.0);
+  const Eigen::Vector3d centre(10.55, 10.0, 5.0);
+  int deeper = 0;
+  for (int i = 0; i < 40; ++i) {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(0.01 * i, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d t = centre - R * centre + Eigen::Vector3d(-0.02 * i, -0.01 * i, 0);
+    const double want = increase_of_every_sample(a, trees, 1, R, t, {0});
+    EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << "pose " << i;
+    if (i % 3 == 0) e.keep_tracking({});                       // every pair let go
+    if (i % 3 == 1) e.keep_tracking({{0, 1}});                 // this pair kept
+    if (i % 3 == 2) e.keep_tracking({{1, 0}, {0, 0}});         // the same pair, the other way round
+    EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << "pose " << i << ", again";
+    EXPECT_EQ(e.penetrates(1, R, t, {0}, 0.05), want > 0.05) << "pose " << i;
+    deeper += want > 0.05;
+  }
+  EXPECT_GE(deeper, 5) << "poses deep enough to matter";
+}
+
 // The same on a mesh fine against the other part's size, where runs of samples are narrower than their
 // distance from it and are looked at as one ball: a finely meshed cube 0.2 from a coarse block's face, slid
 // into it and turned so that its edges dip in, against every sample looked at.

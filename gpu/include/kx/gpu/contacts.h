@@ -119,6 +119,10 @@ class ContactEngine {
   /// How far from another part samples are tracked (model units). Baselines built for at least this
   /// reach are kept (they track more samples than needed, never fewer); smaller ones are built again.
   void set_reach(double reach);
+  /// Lets go of the penetration baselines of part pairs other than these (either order), and of the
+  /// samples of parts in none of those kept: for queries that have moved on to other parts. A query that
+  /// needs one again builds it again, with the same answers.
+  void keep_tracking(const std::vector<std::pair<int, int>>& pairs);
 
   /// penetrates(..., tolerance).
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
