@@ -340,7 +340,7 @@ struct ContactEngine::Impl {
       const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
       auto extra = [&] { return up_to_stop ? stop_above : worst; };
-      std::int64_t hint = -1;  // the face the last sample looked at found
+      Hint hint;  // the face the last sample looked at found, and its leaf
       bool stop = false;
       for (std::size_t ri = rlo; ri < rhi && !stop && !done.load(std::memory_order_relaxed) && k < lowest_past.load(std::memory_order_relaxed);
            ++ri) {
@@ -369,7 +369,7 @@ struct ContactEngine::Impl {
           if (!(free_r > run.r)) {
             const Nearest nc = closest(pq.V, pq.F, tq, centre, reach_c, -1.0, hint);
             free_r = !nc.found ? nc.beyond : nc.inside ? 0.0 : nc.dist;
-            if (nc.found) hint = nc.face;
+            if (nc.found) hint = {nc.face, nc.leaf};
             if (nc.found && !nc.inside) near->put(q, centre, round_down(nc.dist));
           }
           if (free_r > run.r) {
@@ -421,7 +421,7 @@ struct ContactEngine::Impl {
           // within it shows the sample outside by at least that much.
           const double radius = bound + 1e-12;
           const Nearest nq = closest(pq.V, pq.F, tq, x, radius, matters, hint);
-          if (nq.found) hint = nq.face;
+          if (nq.found) hint = {nq.face, nq.leaf};
           b.last_pose[i] = cur;
           // Kept only where the nearest face itself shows the sample outside. A search that finds no face
           // within its radius shows that only as far as the sample's bounds hold, and those of a sample

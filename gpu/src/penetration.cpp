@@ -41,7 +41,7 @@ kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
 }  // namespace
 
 Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
-                std::int64_t hint) {
+                Hint hint) {
   Nearest out;
   double best_facing = -1;  // |cos| between (p - c) and the face normal, to break ties at edges and vertices
   const auto& nodes = tree.nodes();
@@ -56,8 +56,8 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   const double tie_eps = 1e-10 * (1.0 + p.cwiseAbs().maxCoeff());
   double best = radius;
   double beyond2 = INFINITY;  // nearest box left unopened, squared
-  // One face looked at; true when the search may end (a face within `enough`).
-  auto consider = [&](std::uint32_t f) {
+  // One face looked at, in leaf `leaf`; true when the search may end (a face within `enough`).
+  auto consider = [&](std::uint32_t f, std::int32_t leaf) {
     kx_v3 T[3];
     for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
     // Nothing farther than the best so far (and its ties) can change the answer: the triangle's bounding
@@ -90,6 +90,7 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
       out.found = true;
       out.dist = best;
       out.face = static_cast<std::int64_t>(f);
+      out.leaf = leaf;
       // A point in the nearest face's plane (|side| ~ 0) is on the boundary, not inside.
       out.inside = side < -1e-6;
       out.normal = Eigen::Vector3d(nrm.x, nrm.y, nrm.z);
@@ -100,8 +101,31 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
     }
     return false;
   };
-  // A face near p already known (a neighbouring sample's): it bounds the search from the start.
-  if (hint >= 0 && hint < F.rows() && consider(static_cast<std::uint32_t>(hint))) return out;
+  // A face near p already known (a neighbouring sample's) bounds the search from the start. Where the
+  // search may end at a face within `enough`, the rest of that face's leaf is looked at next, for one:
+  // neighbours' nearest faces are mostly in the same leaf, and then the tree is not descended at all.
+  // (Faces whose box is farther than `enough` are left to the descent.)
+  const bool face_hint = hint.face >= 0 && hint.face < F.rows();
+  const ObbNode* h = hint.leaf >= 0 && static_cast<std::size_t>(hint.leaf) < nodes.size() && nodes[static_cast<std::size_t>(hint.leaf)].leaf()
+                         ? &nodes[static_cast<std::size_t>(hint.leaf)]
+                         : nullptr;
+  // The leaf is reported with the face only where it holds it.
+  const bool holds = h && face_hint && std::find(order.begin() + h->first, order.begin() + h->first + h->count, static_cast<std::uint32_t>(hint.face)) != order.begin() + h->first + h->count;
+  if (face_hint && consider(static_cast<std::uint32_t>(hint.face), holds ? hint.leaf : -1)) return out;
+  if (enough >= 0 && h) {
+    const double enough2 = enough * enough;
+    for (std::uint32_t k = h->first; k < h->first + h->count; ++k) {
+      const std::uint32_t f = order[k];
+      if (f == hint.face) continue;
+      double g2 = 0;
+      for (int a = 0; a < 3; ++a) {
+        const double x = p[a], v0 = V(F(f, 0), a), v1 = V(F(f, 1), a), v2 = V(F(f, 2), a);
+        const double g = box_gap(x, v0, v1, v2);
+        g2 += g * g;
+      }
+      if (g2 <= enough2 && consider(f, hint.leaf)) return out;
+    }
+  }
   while (!stack.empty()) {
     const auto [id, d2n] = stack.back();
     stack.pop_back();
@@ -125,7 +149,7 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
       continue;
     }
     for (std::uint32_t k = n.first; k < n.first + n.count; ++k)
-      if (consider(order[k])) return out;
+      if (consider(order[k], id)) return out;
   }
   if (!out.found) out.beyond = std::max(radius, std::sqrt(beyond2));
   return out;

@@ -23,6 +23,8 @@ struct Nearest {
   /// the search left unopened).
   double beyond = 0;
   std::int64_t face = -1;  ///< the face found (nearest, or the one within `enough`)
+  /// The tree's leaf that holds it; -1 where it is the hint's face and the hint named no leaf that holds it.
+  std::int32_t leaf = -1;
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();  ///< the nearest face's unit outward normal
 };
 
@@ -31,8 +33,14 @@ struct Nearest {
 /// With `enough` >= 0 the search ends at the first face found within `enough` of p: then dist is that
 /// face's distance (an upper bound of the nearest one), `inside` means nothing, and `early` is set.
 /// `hint`: a face likely near p (a neighbouring point's), looked at first; it changes nothing but the time.
+/// Where a search may look first: a face, and the leaf of the tree that holds it (a neighbouring point's
+/// Nearest::face and Nearest::leaf); either may be -1.
+struct Hint {
+  std::int64_t face = -1;
+  std::int32_t leaf = -1;
+};
 Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius,
-                double enough = -1, std::int64_t hint = -1);
+                double enough = -1, Hint hint = {});
 
 /// A part's surface samples (its vertices, its faces' centroids and its edges' midpoints) by index,
 /// computed from the mesh when asked for rather than stored: only the edge list is kept. The part must

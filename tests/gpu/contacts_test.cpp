@@ -274,7 +274,7 @@ TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
       truth = std::min(truth, std::sqrt(kx_dot(d, d)));
     }
     const double radius = truth * (0.1 + 1.9 * u01(rng));
-    const std::int64_t hint = k % 2 ? static_cast<std::int64_t>(rng() % static_cast<std::uint32_t>(pb.F.rows())) : -1;
+    const kx::gpu::Hint hint{k % 2 ? static_cast<std::int64_t>(rng() % static_cast<std::uint32_t>(pb.F.rows())) : -1, -1};
     const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, x, radius, -1, hint);
     if (n.found) {
       ++found;
@@ -287,6 +287,64 @@ TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
   }
   EXPECT_GT(found, 500);
   EXPECT_GT(missed, 500);
+}
+
+// With `enough`, a search ends at a face within it, or finds the nearest as without it; the hint's face
+// and leaf (any node of the tree, a leaf or not, right or wrong) change nothing else. Points round the
+// revolute mechanism's bracket, against every face measured.
+TEST(Nearest, EnoughEndsAtAFaceWithinItWhateverTheHint) {
+  kx::synth::Options o;
+  const auto s = kx::synth::make("revolute", o);
+  const kx::Part& pb = s.assembly.parts[static_cast<std::size_t>(part_index(s.assembly, "bracket"))];
+  const kx::gpu::ObbTree tree(pb.V, pb.F);
+  Eigen::AlignedBox3d box(pb.V.colwise().minCoeff().transpose(), pb.V.colwise().maxCoeff().transpose());
+  box.min().array() -= 1.0;
+  box.max().array() += 1.0;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u01(0, 1);
+  auto face_distance = [&](const Eigen::Vector3d& x, Eigen::Index f) {
+    const kx_v3 P = kx_mk(x.x(), x.y(), x.z());
+    kx_v3 T[3];
+    for (int c = 0; c < 3; ++c) T[c] = kx_mk(pb.V(pb.F(f, c), 0), pb.V(pb.F(f, c), 1), pb.V(pb.F(f, c), 2));
+    const kx_v3 d = kx_sub(P, kx_closest_on_tri(P, T[0], T[1], T[2]));
+    return std::sqrt(kx_dot(d, d));
+  };
+  int early = 0, nearest = 0, with_leaf = 0;
+  kx::gpu::Hint last;  // the previous point's, as the penetration queries pass it
+  for (int k = 0; k < 3000; ++k) {
+    Eigen::Vector3d x;
+    for (int c = 0; c < 3; ++c) x[c] = box.min()[c] + u01(rng) * (box.max()[c] - box.min()[c]);
+    double truth = INFINITY;
+    for (Eigen::Index f = 0; f < pb.F.rows(); ++f) truth = std::min(truth, face_distance(x, f));
+    const double enough = truth * (0.5 + 1.5 * u01(rng));
+    kx::gpu::Hint hint = last;
+    if (k % 3 == 1) hint.leaf = static_cast<std::int32_t>(rng() % tree.nodes().size());  // any node, maybe not a leaf
+    if (k % 3 == 2) hint = {};
+    with_leaf += hint.leaf >= 0 && tree.nodes()[static_cast<std::size_t>(hint.leaf)].leaf();
+    const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, x, 1e9, enough, hint);
+    ASSERT_TRUE(n.found) << "point " << k;
+    ASSERT_GE(n.face, 0);
+    EXPECT_NEAR(n.dist, face_distance(x, n.face), 1e-12) << "point " << k << ": the face it names";
+    if (n.leaf < 0) {
+      EXPECT_EQ(n.face, hint.face) << "point " << k << ": only the hint's own face comes with no leaf";
+    } else {
+      const kx::gpu::ObbNode& leaf = tree.nodes()[static_cast<std::size_t>(n.leaf)];
+      ASSERT_TRUE(leaf.leaf()) << "point " << k;
+      const auto first = tree.order().begin() + leaf.first, end = first + leaf.count;
+      EXPECT_TRUE(std::find(first, end, static_cast<std::uint32_t>(n.face)) != end) << "point " << k << ": the leaf holds the face";
+    }
+    if (n.early) {
+      ++early;
+      EXPECT_LE(n.dist, enough) << "point " << k;
+    } else {
+      ++nearest;
+      EXPECT_NEAR(n.dist, truth, 1e-9) << "point " << k;
+    }
+    last = {n.face, n.leaf};
+  }
+  EXPECT_GT(early, 500);
+  EXPECT_GT(with_leaf, 500);
+  EXPECT_GT(nearest, 500) << "searches with no face within enough";
 }
 
 TEST(Collision, TrialMotionsMatchTheTruth) {
