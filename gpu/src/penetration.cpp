@@ -38,10 +38,9 @@ double box_gap(double x, double a, double b, double c) {
 
 kx_v3 v3(const Eigen::Vector3d& x) { return kx_mk(x.x(), x.y(), x.z()); }
 
-}  // namespace
-
-Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
-                Hint hint) {
+// closest() in one search: everything within radius is looked at until a face within `enough` is met.
+Nearest search(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
+               Hint hint) {
   Nearest out;
   double best_facing = -1;  // |cos| between (p - c) and the face normal, to break ties at edges and vertices
   const auto& nodes = tree.nodes();
@@ -153,6 +152,22 @@ Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Ei
   }
   if (!out.found) out.beyond = std::max(radius, std::sqrt(beyond2));
   return out;
+}
+
+}  // namespace
+
+Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
+                Hint hint) {
+  // A search that may end at a face within `enough` looks no farther than that first: boxes and faces
+  // beyond it, which cannot end it, are passed over rather than opened, and the face it ends at is the one
+  // the whole search would have ended at (the same order, less what holds no such face). Only where there
+  // is none is everything within the radius looked at.
+  if (enough >= 0 && enough < radius) {
+    const Nearest near = search(V, F, tree, p, enough, enough, hint);
+    if (near.early) return near;
+    return search(V, F, tree, p, radius, -1, hint);
+  }
+  return search(V, F, tree, p, radius, enough, hint);
 }
 
 NearCache::NearCache(std::size_t slots, std::size_t parts) : inv_cell_(parts, 0.0) {
