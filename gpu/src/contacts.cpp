@@ -420,7 +420,10 @@ struct ContactEngine::Impl {
           // Inside, its nearest face is no farther than the bound on its depth: a search that finds none
           // within it shows the sample outside by at least that much.
           const double radius = bound + 1e-12;
-          const Nearest nq = closest(pq.V, pq.F, tq, x, radius, matters, hint);
+          // A whether-question is mostly a sweep's, whose samples mostly slide on the other part: a face within
+          // the depth is looked for near the sample first. (A trial's first sample past, measured on
+          // kx_bench_query, meets more samples pushed in, for which that is slower.)
+          const Nearest nq = closest(pq.V, pq.F, tq, x, radius, matters, hint, only_whether);
           if (nq.found) hint = {nq.face, nq.leaf};
           b.last_pose[i] = cur;
           // Kept only where the nearest face itself shows the sample outside. A search that finds no face

@@ -157,12 +157,11 @@ Nearest search(const Vertices& V, const Faces& F, const ObbTree& tree, const Eig
 }  // namespace
 
 Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius, double enough,
-                Hint hint) {
-  // A search that may end at a face within `enough` looks no farther than that first: boxes and faces
-  // beyond it, which cannot end it, are passed over rather than opened, and the face it ends at is the one
-  // the whole search would have ended at (the same order, less what holds no such face). Only where there
-  // is none is everything within the radius looked at.
-  if (enough >= 0 && enough < radius) {
+                Hint hint, bool near_first) {
+  // Near first: within `enough` only (boxes and faces beyond it, which cannot end the search, are passed
+  // over unopened), and the face it ends at is the one the whole search would have ended at (the same
+  // order, less what holds no such face). Only where there is none is everything within the radius looked at.
+  if (near_first && enough >= 0 && enough < radius) {
     const Nearest near = search(V, F, tree, p, enough, enough, hint);
     if (near.early) return near;
     return search(V, F, tree, p, radius, -1, hint);

@@ -39,8 +39,11 @@ struct Hint {
   std::int64_t face = -1;
   std::int32_t leaf = -1;
 };
+/// `near_first`: with `enough`, search within `enough` of p first and the whole radius only where no face
+/// lies that near; the same answer, sooner where a face within `enough` is likely (a point sliding on the
+/// surface), later where there is none (a point pushed deep inside).
 Nearest closest(const Vertices& V, const Faces& F, const ObbTree& tree, const Eigen::Vector3d& p, double radius,
-                double enough = -1, Hint hint = {});
+                double enough = -1, Hint hint = {}, bool near_first = false);
 
 /// A part's surface samples (its vertices, its faces' centroids and its edges' midpoints) by index,
 /// computed from the mesh when asked for rather than stored: only the edge list is kept. The part must

@@ -290,7 +290,8 @@ TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
 }
 
 // With `enough`, a search ends at a face within it, or finds the nearest as without it; the hint's face
-// and leaf (any node of the tree, a leaf or not, right or wrong) change nothing else. Points round the
+// and leaf (any node of the tree, a leaf or not, right or wrong) change nothing else, and a search near
+// first ends at the same face. Points round the
 // revolute mechanism's bracket, against every face measured.
 TEST(Nearest, EnoughEndsAtAFaceWithinItWhateverTheHint) {
   kx::synth::Options o;
@@ -322,6 +323,12 @@ TEST(Nearest, EnoughEndsAtAFaceWithinItWhateverTheHint) {
     if (k % 3 == 2) hint = {};
     with_leaf += hint.leaf >= 0 && tree.nodes()[static_cast<std::size_t>(hint.leaf)].leaf();
     const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, x, 1e9, enough, hint);
+    // Near first: the same face, found the same way.
+    const kx::gpu::Nearest nf = kx::gpu::closest(pb.V, pb.F, tree, x, 1e9, enough, hint, true);
+    EXPECT_EQ(nf.face, n.face) << "point " << k;
+    EXPECT_EQ(nf.early, n.early) << "point " << k;
+    EXPECT_EQ(nf.dist, n.dist) << "point " << k;
+    EXPECT_EQ(nf.inside, n.inside) << "point " << k;
     ASSERT_TRUE(n.found) << "point " << k;
     ASSERT_GE(n.face, 0);
     EXPECT_NEAR(n.dist, face_distance(x, n.face), 1e-12) << "point " << k << ": the face it names";
