@@ -251,28 +251,55 @@ TEST(Collision, GivenPoseIsBaseline) {
 // (a penetration query takes it for the radius of a ball free of the surface), and one that finds a face
 // the nearest one, against every face measured: points round the revolute mechanism's bracket, radii
 // from a tenth of the distance to twice it, with and without a first guess.
+namespace {
+
+// The revolute mechanism's bracket and its tree, and its bounding box grown by `margin`, where the
+// nearest-face tests draw their points.
+struct BracketAndBox {
+  kx::synth::Scene s;
+  const kx::Part& pb;
+  const kx::gpu::ObbTree tree;
+  Eigen::AlignedBox3d box;
+  explicit BracketAndBox(double margin)
+      : s(kx::synth::make("revolute", kx::synth::Options{})),
+        pb(s.assembly.parts[static_cast<std::size_t>(part_index(s.assembly, "bracket"))]),
+        tree(pb.V, pb.F),
+        box(pb.V.colwise().minCoeff().transpose(), pb.V.colwise().maxCoeff().transpose()) {
+    box.min().array() -= margin;
+    box.max().array() += margin;
+  }
+  Eigen::Vector3d draw(std::mt19937& rng) const {
+    std::uniform_real_distribution<double> u01(0, 1);
+    Eigen::Vector3d x;
+    for (int c = 0; c < 3; ++c) x[c] = box.min()[c] + u01(rng) * (box.max()[c] - box.min()[c]);
+    return x;
+  }
+  double face_distance(const Eigen::Vector3d& x, Eigen::Index f) const {
+    const kx_v3 P = kx_mk(x.x(), x.y(), x.z());
+    kx_v3 T[3];
+    for (int c = 0; c < 3; ++c) T[c] = kx_mk(pb.V(pb.F(f, c), 0), pb.V(pb.F(f, c), 1), pb.V(pb.F(f, c), 2));
+    const kx_v3 d = kx_sub(P, kx_closest_on_tri(P, T[0], T[1], T[2]));
+    return std::sqrt(kx_dot(d, d));
+  }
+  double nearest(const Eigen::Vector3d& x) const {  // every face measured
+    double truth = INFINITY;
+    for (Eigen::Index f = 0; f < pb.F.rows(); ++f) truth = std::min(truth, face_distance(x, f));
+    return truth;
+  }
+};
+
+}  // namespace
+
 TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
-  kx::synth::Options o;
-  const auto s = kx::synth::make("revolute", o);
-  const kx::Part& pb = s.assembly.parts[static_cast<std::size_t>(part_index(s.assembly, "bracket"))];
-  const kx::gpu::ObbTree tree(pb.V, pb.F);
-  Eigen::AlignedBox3d box(pb.V.colwise().minCoeff().transpose(), pb.V.colwise().maxCoeff().transpose());
-  box.min().array() -= 2.0;
-  box.max().array() += 2.0;
+  const BracketAndBox bb(2.0);
+  const kx::Part& pb = bb.pb;
+  const kx::gpu::ObbTree& tree = bb.tree;
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u01(0, 1);
   int missed = 0, found = 0;
   for (int k = 0; k < 3000; ++k) {
-    Eigen::Vector3d x;
-    for (int c = 0; c < 3; ++c) x[c] = box.min()[c] + u01(rng) * (box.max()[c] - box.min()[c]);
-    double truth = INFINITY;
-    const kx_v3 P = kx_mk(x.x(), x.y(), x.z());
-    for (Eigen::Index f = 0; f < pb.F.rows(); ++f) {
-      kx_v3 T[3];
-      for (int c = 0; c < 3; ++c) T[c] = kx_mk(pb.V(pb.F(f, c), 0), pb.V(pb.F(f, c), 1), pb.V(pb.F(f, c), 2));
-      const kx_v3 d = kx_sub(P, kx_closest_on_tri(P, T[0], T[1], T[2]));
-      truth = std::min(truth, std::sqrt(kx_dot(d, d)));
-    }
+    const Eigen::Vector3d x = bb.draw(rng);
+    const double truth = bb.nearest(x);
     const double radius = truth * (0.1 + 1.9 * u01(rng));
     const kx::gpu::Hint hint{k % 2 ? static_cast<std::int64_t>(rng() % static_cast<std::uint32_t>(pb.F.rows())) : -1, -1};
     const kx::gpu::Nearest n = kx::gpu::closest(pb.V, pb.F, tree, x, radius, -1, hint);
@@ -291,32 +318,19 @@ TEST(Nearest, BeyondIsALowerBoundAndFoundIsTheNearest) {
 
 // With `enough`, a search ends at a face within it, or finds the nearest as without it; the hint's face
 // and leaf (any node of the tree, a leaf or not, right or wrong) change nothing else, and a search near
-// first ends at the same face. Points round the
-// revolute mechanism's bracket, against every face measured.
+// first ends at the same face. Points round the revolute mechanism's bracket, against every face
+// measured.
 TEST(Nearest, EnoughEndsAtAFaceWithinItWhateverTheHint) {
-  kx::synth::Options o;
-  const auto s = kx::synth::make("revolute", o);
-  const kx::Part& pb = s.assembly.parts[static_cast<std::size_t>(part_index(s.assembly, "bracket"))];
-  const kx::gpu::ObbTree tree(pb.V, pb.F);
-  Eigen::AlignedBox3d box(pb.V.colwise().minCoeff().transpose(), pb.V.colwise().maxCoeff().transpose());
-  box.min().array() -= 1.0;
-  box.max().array() += 1.0;
+  const BracketAndBox bb(1.0);
+  const kx::Part& pb = bb.pb;
+  const kx::gpu::ObbTree& tree = bb.tree;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u01(0, 1);
-  auto face_distance = [&](const Eigen::Vector3d& x, Eigen::Index f) {
-    const kx_v3 P = kx_mk(x.x(), x.y(), x.z());
-    kx_v3 T[3];
-    for (int c = 0; c < 3; ++c) T[c] = kx_mk(pb.V(pb.F(f, c), 0), pb.V(pb.F(f, c), 1), pb.V(pb.F(f, c), 2));
-    const kx_v3 d = kx_sub(P, kx_closest_on_tri(P, T[0], T[1], T[2]));
-    return std::sqrt(kx_dot(d, d));
-  };
   int early = 0, nearest = 0, with_leaf = 0;
   kx::gpu::Hint last;  // the previous point's, as the penetration queries pass it
   for (int k = 0; k < 3000; ++k) {
-    Eigen::Vector3d x;
-    for (int c = 0; c < 3; ++c) x[c] = box.min()[c] + u01(rng) * (box.max()[c] - box.min()[c]);
-    double truth = INFINITY;
-    for (Eigen::Index f = 0; f < pb.F.rows(); ++f) truth = std::min(truth, face_distance(x, f));
+    const Eigen::Vector3d x = bb.draw(rng);
+    const double truth = bb.nearest(x);
     const double enough = truth * (0.5 + 1.5 * u01(rng));
     kx::gpu::Hint hint = last;
     if (k % 3 == 1) hint.leaf = static_cast<std::int32_t>(rng() % tree.nodes().size());  // any node, maybe not a leaf
@@ -331,7 +345,7 @@ TEST(Nearest, EnoughEndsAtAFaceWithinItWhateverTheHint) {
     EXPECT_EQ(nf.inside, n.inside) << "point " << k;
     ASSERT_TRUE(n.found) << "point " << k;
     ASSERT_GE(n.face, 0);
-    EXPECT_NEAR(n.dist, face_distance(x, n.face), 1e-12) << "point " << k << ": the face it names";
+    EXPECT_NEAR(n.dist, bb.face_distance(x, n.face), 1e-12) << "point " << k << ": the face it names";
     if (n.leaf < 0) {
       EXPECT_EQ(n.face, hint.face) << "point " << k << ": only the hint's own face comes with no leaf";
     } else {
