@@ -154,15 +154,19 @@ void Extractor::sweep_limits(Model& m) {
     plans.push_back(std::move(pl));
   }
 
+  // The last sweep that moves between two parts (either way round): what the penetration queries keep for
+  // a pair that no sweep from here on moves between (the trial motions', the sweeps' before) is let go,
+  // since held together they would be the largest allocation.
+  std::map<std::pair<int, int>, std::size_t> last_sweep;
+  for (std::size_t k = 0; k < plans.size(); ++k)
+    for (int p : plans[k].moving)
+      for (int q : plans[k].obstacles) last_sweep[std::minmax(p, q)] = k;
   for (std::size_t k = 0; k < plans.size(); ++k) {
     const Plan& pl = plans[k];
-    // What the penetration queries keep for part pairs that no sweep from here on moves among (those of the
-    // trial motions, of the sweeps before) is let go: held together, they would be the largest allocation.
-    std::vector<std::pair<int, int>> ahead;
-    for (std::size_t l = k; l < plans.size(); ++l)
-      for (int p : plans[l].moving)
-        for (int q : plans[l].obstacles) ahead.emplace_back(p, q);
-    g_.keep_tracking(ahead);
+    g_.keep_tracking([&](int p, int q) {
+      const auto it = last_sweep.find(std::minmax(p, q));
+      return it != last_sweep.end() && it->second >= k;
+    });
     ModelJoint& j = m.joints[pl.in->joint];
     if (pl.obstacles.empty()) continue;
     g_.set_reach(pl.reach);

@@ -13,7 +13,6 @@
 #include <atomic>
 #include <cmath>
 #include <map>
-#include <set>
 #include <numeric>
 #include <optional>
 #include <thread>
@@ -598,16 +597,17 @@ void ContactEngine::set_reach(double reach) {
   impl_->reach = reach;
 }
 
-void ContactEngine::keep_tracking(const std::vector<std::pair<int, int>>& pairs) {
-  std::set<std::pair<int, int>> keep;
-  std::vector<bool> used(impl_->a.parts.size(), false);
-  for (const auto& [i, j] : pairs) {
-    keep.insert({i, j});
-    keep.insert({j, i});
+void ContactEngine::keep_tracking(const std::function<bool(int, int)>& keep) {
+  std::vector<bool> used(impl_->samples.size(), false);
+  for (auto it = impl_->baselines.begin(); it != impl_->baselines.end();) {
+    const auto [p, q] = it->first;
+    if (!keep(p, q)) {
+      it = impl_->baselines.erase(it);
+      continue;
+    }
+    used[static_cast<std::size_t>(p)] = used[static_cast<std::size_t>(q)] = true;
+    ++it;
   }
-  for (auto it = impl_->baselines.begin(); it != impl_->baselines.end();)
-    it = keep.count(it->first) ? std::next(it) : impl_->baselines.erase(it);
-  for (const auto& [k, b] : impl_->baselines) used[static_cast<std::size_t>(k.first)] = used[static_cast<std::size_t>(k.second)] = true;
   for (std::size_t i = 0; i < impl_->samples.size(); ++i)
     if (!used[i]) impl_->samples[i].reset();
 }

@@ -179,7 +179,7 @@ class MeshGeometry final : public Geometry {
   }
 
   void set_reach(double reach) override { engine_.set_reach(reach); }
-  void keep_tracking(const std::vector<std::pair<int, int>>& pairs) override { engine_.keep_tracking(pairs); }
+  void keep_tracking(const std::function<bool(int, int)>& keep) override { engine_.keep_tracking(keep); }
   double penetration_increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
                               double stop_above, Eigen::Vector3d* where) override {
     return engine_.penetration_increase(moving, R, t, obstacles, stop_above, where);

@@ -651,9 +651,9 @@ TEST(Collision, AnswersAgreeAfterTheTrackingIsLetGo) {
     const Eigen::Vector3d t = centre - R * centre + Eigen::Vector3d(-0.02 * i, -0.01 * i, 0);
     const double want = increase_of_every_sample(a, trees, 1, R, t, {0});
     EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << "pose " << i;
-    if (i % 3 == 0) e.keep_tracking({});                       // every pair let go
-    if (i % 3 == 1) e.keep_tracking({{0, 1}});                 // this pair kept
-    if (i % 3 == 2) e.keep_tracking({{1, 0}, {0, 0}});         // the same pair, the other way round
+    if (i % 3 == 0) e.keep_tracking([](int, int) { return false; });                // every pair let go
+    if (i % 3 == 1) e.keep_tracking([](int p, int q) { return p == 1 && q == 0; });  // one way kept
+    if (i % 3 == 2) e.keep_tracking([](int p, int) { return p == 0; });             // the other way kept
     EXPECT_NEAR(e.penetration_increase(1, R, t, {0}), want, 1e-12) << "pose " << i << ", again";
     EXPECT_EQ(e.penetrates(1, R, t, {0}, 0.05), want > 0.05) << "pose " << i;
     deeper += want > 0.05;

@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -87,10 +88,10 @@ class Geometry {
 
   /// How far points are tracked from another part in trial motions (model units).
   virtual void set_reach(double reach) = 0;
-  /// What the penetration queries keep per part pair may be let go for pairs other than these (either
-  /// order): the queries that follow move only among these. Answers do not change; a pair asked for again
+  /// What the penetration queries keep for part pair (p, q) may be let go where keep(p, q) is false: the
+  /// queries that follow do not move between those parts. Answers do not change; a pair asked for again
   /// costs its set-up again.
-  virtual void keep_tracking(const std::vector<std::pair<int, int>>& pairs) { (void)pairs; }
+  virtual void keep_tracking(const std::function<bool(int, int)>& keep) { (void)keep; }
   /// How much deeper than in the pose as given part `moving`, moved by x -> R x + t, penetrates the
   /// parts `obstacles` (and they it), model units; may stop early once above stop_above. A geometry that
   /// can say where sets `where` (input frame, the moving part moved) to the point that went that deep.

@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -119,10 +120,10 @@ class ContactEngine {
   /// How far from another part samples are tracked (model units). Baselines built for at least this
   /// reach are kept (they track more samples than needed, never fewer); smaller ones are built again.
   void set_reach(double reach);
-  /// Lets go of the penetration baselines of part pairs other than these (either order), and of the
-  /// samples of parts in none of those kept: for queries that have moved on to other parts. A query that
-  /// needs one again builds it again, with the same answers.
-  void keep_tracking(const std::vector<std::pair<int, int>>& pairs);
+  /// Lets go of the penetration baselines of the part pairs (p, q) for which keep(p, q) is false (each
+  /// order asked apart), and of the samples of parts in no baseline kept: for queries that have moved on
+  /// to other parts. A query that needs one again builds it again, with the same answers.
+  void keep_tracking(const std::function<bool(int, int)>& keep);
 
   /// penetrates(..., tolerance).
   bool collides(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<int>& obstacles,
