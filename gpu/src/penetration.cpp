@@ -55,8 +55,9 @@ Nearest search(const Vertices& V, const Faces& F, const ObbTree& tree, const Eig
   const double tie_eps = 1e-10 * (1.0 + p.cwiseAbs().maxCoeff());
   double best = radius;
   double beyond2 = INFINITY;  // nearest box left unopened, squared
-  // One face looked at, in leaf `leaf`; true when the search may end (a face within `enough`).
-  auto consider = [&](std::uint32_t f, std::int32_t leaf) {
+  // One face looked at, in leaf `leaf`; true when the search may end (a face within `enough`). A face
+  // whose box lies farther than sqrt(cap2) is passed over as if not looked at (it is left to the descent).
+  auto consider = [&](std::uint32_t f, std::int32_t leaf, double cap2 = INFINITY) {
     kx_v3 T[3];
     for (int c = 0; c < 3; ++c) T[c] = v3(V.row(F(f, c)).transpose());
     // Nothing farther than the best so far (and its ties) can change the answer: the triangle's bounding
@@ -66,6 +67,7 @@ Nearest search(const Vertices& V, const Faces& F, const ObbTree& tree, const Eig
                  gz = box_gap(P.z, T[0].z, T[1].z, T[2].z);
     // A face passed over bounds the distance from below as a box left unopened does.
     const double g2 = gx * gx + gy * gy + gz * gz;
+    if (g2 > cap2) return false;
     if (g2 > reach2) {
       beyond2 = std::min(beyond2, g2);
       return false;
@@ -111,20 +113,9 @@ Nearest search(const Vertices& V, const Faces& F, const ObbTree& tree, const Eig
   // The leaf is reported with the face only where it holds it.
   const bool holds = h && face_hint && std::find(order.begin() + h->first, order.begin() + h->first + h->count, static_cast<std::uint32_t>(hint.face)) != order.begin() + h->first + h->count;
   if (face_hint && consider(static_cast<std::uint32_t>(hint.face), holds ? hint.leaf : -1)) return out;
-  if (enough >= 0 && h) {
-    const double enough2 = enough * enough;
-    for (std::uint32_t k = h->first; k < h->first + h->count; ++k) {
-      const std::uint32_t f = order[k];
-      if (f == hint.face) continue;
-      double g2 = 0;
-      for (int a = 0; a < 3; ++a) {
-        const double x = p[a], v0 = V(F(f, 0), a), v1 = V(F(f, 1), a), v2 = V(F(f, 2), a);
-        const double g = box_gap(x, v0, v1, v2);
-        g2 += g * g;
-      }
-      if (g2 <= enough2 && consider(f, hint.leaf)) return out;
-    }
-  }
+  if (enough >= 0 && h)
+    for (std::uint32_t k = h->first; k < h->first + h->count; ++k)
+      if (order[k] != hint.face && consider(order[k], hint.leaf, enough * enough)) return out;
   while (!stack.empty()) {
     const auto [id, d2n] = stack.back();
     stack.pop_back();
