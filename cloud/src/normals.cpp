@@ -1,6 +1,7 @@
 // Normals of a point cloud (PCL's plane fit of the k nearest neighbours over a FLANN k-d tree), their
 // outward orientation (Hoppe et al., "Surface reconstruction from unorganized points", 1992: propagation
-// along the minimum spanning tree of the k-NN graph), and the point spacing.
+// along the minimum spanning tree of the k-NN graph, corrected where a voxel grid of the points sees the
+// outside on one side of a point), and the point spacing.
 //
 // The neighbours are searched with FLANN directly, once per point, and shared by the normal fit and the
 // orientation graph: PCL's search wrapper (pcl::search::KdTree, which NormalEstimation queries) opens an
@@ -113,9 +114,113 @@ std::vector<int> all_knn(const Cloud& cloud, int k, std::vector<float>* d2 = nul
 
 std::string where(const CloudPart& p) { return p.source.empty() ? "part '" + p.name + "'" : p.source + " (part '" + p.name + "')"; }
 
+// Which side of a surface is open to the outside, read from a voxel grid of the part's points: every cell
+// whose centre lies within the reach R of a point is surface (R, the median distance to the k-th
+// neighbour, closes the gaps between random samples), the empty cells reached from the grid's border
+// through empty cells are outside, the other empty cells inside (a solid's interior, or a cavity closed at
+// this resolution). The cells are R / 2 wide. From a point, a walk along its normal's line leaves the
+// surface's cells within R and a cell of it on either side of a lone sheet of surface. A point votes for
+// the side where its walk comes out into the outside, if the other side's does not (it comes out inside,
+// or goes on through another sheet behind the point). Where both come out outside (a wall thinner than
+// the cells) or neither does (a face against another body, a closed pocket), it gives no vote. Seen from
+// the outside a surface faces it: a hollow's inner face, whose walk outward goes through the wall, gives
+// no vote, since its walk inward comes out inside.
+class OutsideGrid {
+ public:
+  // cell: the grid's step (model units); the grid holds at most kMaxCells cells, coarser where needed.
+  OutsideGrid(const Vertices& P, double reach) {
+    if (P.rows() == 0 || !(reach > 0) || !std::isfinite(reach)) return;
+    const Eigen::RowVector3d lo = P.colwise().minCoeff(), hi = P.colwise().maxCoeff();
+    double cell = reach / 2;
+    auto size = [&](double h) {
+      for (int a = 0; a < 3; ++a) dim_[a] = static_cast<long>(std::ceil((hi(a) - lo(a)) / h)) + 2 * kMargin + 1;
+      return static_cast<double>(dim_[0]) * static_cast<double>(dim_[1]) * static_cast<double>(dim_[2]);
+    };
+    for (int tries = 0; size(cell) > kMaxCells && tries < 64; ++tries) cell *= 1.25;
+    if (size(cell) > kMaxCells) return;
+    h_ = cell;
+    r_ = std::max(reach, cell);
+    const long span = static_cast<long>(std::ceil(r_ / h_));
+    if (span + 1 >= kMargin) return;
+    lo_ = lo - Eigen::RowVector3d::Constant(kMargin * cell);
+    cells_.assign(static_cast<std::size_t>(dim_[0] * dim_[1] * dim_[2]), kEmpty);
+    const double r2 = r_ * r_;
+    for (Eigen::Index i = 0; i < P.rows(); ++i) {
+      long c[3];
+      for (int a = 0; a < 3; ++a) c[a] = static_cast<long>(std::floor((P(i, a) - lo_(a)) / h_));
+      for (long x = c[0] - span; x <= c[0] + span; ++x)
+        for (long y = c[1] - span; y <= c[1] + span; ++y)
+          for (long z = c[2] - span; z <= c[2] + span; ++z) {
+            const Eigen::RowVector3d centre = lo_ + h_ * Eigen::RowVector3d(x + 0.5, y + 0.5, z + 0.5);
+            if ((centre - P.row(i)).squaredNorm() <= r2) cells_[index(x, y, z)] = kSurface;
+          }
+    }
+    // Outside: flood from a corner (empty: the margin is wider than a point's reach in cells).
+    std::vector<std::uint32_t> stack{0};  // at most kMaxCells cells
+    cells_[0] = kOutside;
+    while (!stack.empty()) {
+      const std::size_t q = stack.back();
+      stack.pop_back();
+      const long x = static_cast<long>(q) / (dim_[1] * dim_[2]), y = (static_cast<long>(q) / dim_[2]) % dim_[1], z = static_cast<long>(q) % dim_[2];
+      const long nb[6][3] = {{x - 1, y, z}, {x + 1, y, z}, {x, y - 1, z}, {x, y + 1, z}, {x, y, z - 1}, {x, y, z + 1}};
+      for (const auto& c : nb) {
+        if (c[0] < 0 || c[1] < 0 || c[2] < 0 || c[0] >= dim_[0] || c[1] >= dim_[1] || c[2] >= dim_[2]) continue;
+        const std::size_t j = index(c[0], c[1], c[2]);
+        if (cells_[j] != kEmpty) continue;
+        cells_[j] = kOutside;
+        stack.push_back(static_cast<std::uint32_t>(j));
+      }
+    }
+  }
+
+  // +1 where p's normal n points to the outside and -n inside, -1 the other way round, 0 otherwise.
+  int vote(const Eigen::RowVector3d& p, const Eigen::RowVector3d& n) const {
+    if (cells_.empty()) return 0;
+    const int plus = side(p, n), minus = side(p, -n);
+    if (plus == kOutside && minus != kOutside) return 1;
+    if (minus == kOutside && plus != kOutside) return -1;
+    return 0;
+  }
+
+ private:
+  static constexpr unsigned char kEmpty = 0, kSurface = 1, kOutside = 2;
+  static constexpr long kMargin = 4;
+  static constexpr double kMaxCells = 1 << 23;
+
+  std::size_t index(long x, long y, long z) const { return static_cast<std::size_t>((x * dim_[1] + y) * dim_[2] + z); }
+
+  // The first cell off the surface along p + t d, t up to R and one cell (in steps of half a cell):
+  // kOutside or kEmpty (inside); kSurface when the walk does not leave the surface by then.
+  int side(const Eigen::RowVector3d& p, const Eigen::RowVector3d& d) const {
+    const int steps = static_cast<int>(std::ceil(2 * (r_ + h_) / h_));
+    for (int t = 1; t <= steps; ++t) {
+      const Eigen::RowVector3d q = p + (0.5 * t * h_) * d;
+      long c[3];
+      for (int a = 0; a < 3; ++a) {
+        c[a] = static_cast<long>(std::floor((q(a) - lo_(a)) / h_));
+        if (c[a] < 0 || c[a] >= dim_[a]) return kOutside;
+      }
+      const unsigned char v = cells_[index(c[0], c[1], c[2])];
+      if (v != kSurface) return v;
+    }
+    return kSurface;
+  }
+
+  double h_ = 0, r_ = 0;
+  Eigen::RowVector3d lo_ = Eigen::RowVector3d::Zero();
+  long dim_[3] = {0, 0, 0};
+  std::vector<unsigned char> cells_;
+};
+
+// A step between two neighbours crosses between sheets of surface when both normals are within about 37
+// degrees of parallel as lines (|cos| > 0.8) and the step is within about 37 degrees of each normal's line.
+constexpr double kCrossParallel = 0.8, kCrossAlong = 0.8;
+// What a point's outside vote weighs against a tree edge (whose weight is its trust, at least kMinTrust).
+constexpr float kVoteCost = 0.05f, kMinTrust = 0.02f;
+
 // Orients N (unit or zero rows; zero = no normal) consistently over the symmetric k-NN graph and
 // outward per connected component. nbr holds k neighbours per point (itself possibly among them).
-void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) {
+void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k, const OutsideGrid& grid) {
   const std::size_t n = static_cast<std::size_t>(P.rows());
   // Symmetric adjacency (CSR).
   std::vector<std::size_t> start(n + 1, 0);
@@ -152,11 +257,25 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
     return static_cast<float>(1.0 - std::abs(ni.dot(nj)) + 4 * off * off);
   };
 
+  // Whether the step from i to j crosses from one sheet of surface to the next (a wall, a gap, a body
+  // beside another) rather than running along one: both normals near parallel as lines and the step along
+  // them. Along a line, the surfaces it crosses alternate in which way they face it (out of a solid, into
+  // the next), so such neighbours face opposite ways; along one sheet they face the same way.
+  auto crosses = [&](std::size_t i, std::size_t j) {
+    const Eigen::RowVector3d ni = N.row(static_cast<Eigen::Index>(i)), nj = N.row(static_cast<Eigen::Index>(j));
+    const Eigen::RowVector3d d = P.row(static_cast<Eigen::Index>(j)) - P.row(static_cast<Eigen::Index>(i));
+    const double len = d.norm();
+    return len > 0 && std::abs(ni.dot(nj)) > kCrossParallel && std::abs(d.dot(ni)) > kCrossAlong * len &&
+           std::abs(d.dot(nj)) > kCrossAlong * len;
+  };
+
   std::vector<int> comp(n, -1);
   std::vector<char> done(n, 0);
   std::vector<float> key(n, std::numeric_limits<float>::infinity());
   std::vector<int> parent(n, -1);
-  std::vector<std::size_t> members;
+  std::vector<std::size_t> members, seq;
+  std::vector<float> keep_cost(n, 0), flip_cost(n, 0);
+  std::vector<char> flip(n, 0);
   for (std::size_t s0 = 0; s0 < n; ++s0) {
     if (comp[s0] >= 0) continue;
     // The connected component of s0, its centroid.
@@ -193,17 +312,19 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
     key[seed] = 0;
     heap.push({0.0f, static_cast<int>(seed)});
+    seq.clear();
     while (!heap.empty()) {
       const auto [w, vi] = heap.top();
       heap.pop();
       const std::size_t v = static_cast<std::size_t>(vi);
       if (done[v] || w > key[v]) continue;
       done[v] = 1;
+      seq.push_back(v);
       if (parent[v] >= 0) {
         const Eigen::Index u = parent[v];
         const Eigen::Index r = static_cast<Eigen::Index>(v);
         if (!valid(v)) N.row(r) = N.row(u);
-        else if (N.row(u).dot(N.row(r)) < 0) N.row(r) = -N.row(r);
+        else if ((N.row(u).dot(N.row(r)) < 0) != crosses(static_cast<std::size_t>(u), v)) N.row(r) = -N.row(r);
       }
       for (std::size_t e = start[v]; e < start[v + 1]; ++e) {
         const std::size_t j = static_cast<std::size_t>(adj[e]);
@@ -232,6 +353,38 @@ void orient(const Vertices& P, Vertices& N, const std::vector<int>& nbr, int k) 
     }
     if (vote < 0)
       for (std::size_t i : members) N.row(static_cast<Eigen::Index>(i)) = -N.row(static_cast<Eigen::Index>(i));
+
+    // Then the outside's votes, against the tree: each point may take the side the grid gives it (cost
+    // kVoteCost where it does not) or keep its tree parent's (cost: how much the tree edge is to be trusted,
+    // 1 - its weight, where it does not). The least total cost over the tree is exact by dynamic
+    // programming, children before parents. A body that the tree entered on the wrong side (through the
+    // face it shares with another, or where bodies pass through one another) turns over when enough of its
+    // points see the outside; lone votes against their neighbours do not.
+    auto trust = [&](std::size_t v) { return valid(v) ? std::max(kMinTrust, 1.0f - key[v]) : 1.0f; };
+    bool any = false;
+    for (std::size_t v : seq) {
+      const int g = valid(v) ? grid.vote(P.row(static_cast<Eigen::Index>(v)), N.row(static_cast<Eigen::Index>(v))) : 0;
+      keep_cost[v] = g < 0 ? kVoteCost : 0.0f;
+      flip_cost[v] = g > 0 ? kVoteCost : 0.0f;
+      any = any || g != 0;
+    }
+    if (!any) continue;
+    for (std::size_t t = seq.size(); t-- > 1;) {
+      const std::size_t v = seq[t], u = static_cast<std::size_t>(parent[v]);
+      const float r = trust(v);
+      keep_cost[u] += std::min(keep_cost[v], flip_cost[v] + r);
+      flip_cost[u] += std::min(flip_cost[v], keep_cost[v] + r);
+    }
+    for (std::size_t t = 0; t < seq.size(); ++t) {
+      const std::size_t v = seq[t];
+      if (t == 0) {
+        flip[v] = flip_cost[v] < keep_cost[v];
+      } else {
+        const float r = trust(v);
+        flip[v] = flip[static_cast<std::size_t>(parent[v])] ? flip_cost[v] <= keep_cost[v] + r : keep_cost[v] > flip_cost[v] + r;
+      }
+      if (flip[v]) N.row(static_cast<Eigen::Index>(v)) = -N.row(static_cast<Eigen::Index>(v));
+    }
   }
 }
 
@@ -247,7 +400,8 @@ void estimate_normals(CloudPart& part, int k) {
   const std::vector<Eigen::Index> order = spatial_order(part.P);
   const Vertices P = rows_in(part.P, order);
   const Cloud cloud = to_pcl(P);
-  const std::vector<int> nbr = all_knn(cloud, k);
+  std::vector<float> d2;
+  const std::vector<int> nbr = all_knn(cloud, k, &d2);
   // Each point's normal: the least-squares plane of its neighbours (a zero row where they give none).
   Vertices N(n, 3);
   parallel_points(static_cast<std::size_t>(n), [&](std::size_t i) {
@@ -268,7 +422,19 @@ void estimate_normals(CloudPart& part, int k) {
     }
     N.row(r).setZero();
   });
-  orient(P, N, nbr, k);
+  // The outside grid's cell: the median distance to the k-th nearest neighbour, about twice the typical
+  // gap between samples.
+  std::vector<float> reach;
+  reach.reserve(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    float far = 0;
+    for (int a = 0; a < k; ++a)
+      if (const float v = d2[static_cast<std::size_t>(i) * static_cast<std::size_t>(k) + static_cast<std::size_t>(a)]; std::isfinite(v)) far = std::max(far, v);
+    reach.push_back(std::sqrt(far));
+  }
+  std::nth_element(reach.begin(), reach.begin() + static_cast<std::ptrdiff_t>(reach.size() / 2), reach.end());
+  const OutsideGrid grid(P, static_cast<double>(reach[reach.size() / 2]));
+  orient(P, N, nbr, k, grid);
   part.N.resize(n, 3);
   for (std::size_t i = 0; i < order.size(); ++i) part.N.row(order[i]) = N.row(static_cast<Eigen::Index>(i));
   part.normals_from_file = false;

@@ -714,6 +714,60 @@ TEST(CloudNormals, TubeWallsPointOutAndTheBoreTowardTheAxis) {
   EXPECT_GE(static_cast<double>(wall_out) / static_cast<double>(wall_n), 0.99);
 }
 
+// Boxes [lo, lo + size] merged into one part (each closed and outward), as a link's bodies are.
+kx::Part boxes(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& lo_size) {
+  kx::Part all;
+  all.name = "link";
+  for (const auto& [lo, size] : lo_size) {
+    kx::Part b = box(size.x(), size.y(), size.z());
+    const Eigen::Index base = all.V.rows();
+    all.V.conservativeResize(base + b.V.rows(), 3);
+    for (Eigen::Index i = 0; i < b.V.rows(); ++i) all.V.row(base + i) = b.V.row(i) + lo.transpose();
+    const Eigen::Index f0 = all.F.rows();
+    all.F.conservativeResize(f0 + b.F.rows(), 3);
+    for (Eigen::Index i = 0; i < b.F.rows(); ++i) all.F.row(f0 + i) = b.F.row(i).array() + static_cast<int>(base);
+  }
+  return all;
+}
+
+TEST(CloudNormals, BodiesOfOneLinkFaceTheOutside) {
+  // A link of several bodies, as CAD exports them: a yoke (a base plate and two arms), a servo case held
+  // between the arms (its sides on the arms' inner faces), a horn block on top of the case. Sampled as one
+  // part (40000 points, noise 0.02) in a random pose. Where bodies touch, the faces are hidden and the
+  // orientation propagates over the other body's coincident face; every point that the outside sees (not
+  // on another body's face) must point out: 99.2 % do (before the outside votes, 63 %; the rest lie on edges).
+  using V = Eigen::Vector3d;
+  const std::vector<std::pair<V, V>> bodies{{V(0, 0, 0), V(40, 20, 3)},     // base plate
+                                            {V(0, 0, 3), V(3, 20, 25)},     // arm
+                                            {V(37, 0, 3), V(3, 20, 25)},    // arm
+                                            {V(3, 2, 6), V(34, 16, 18)},    // servo case between the arms
+                                            {V(15, 6, 24), V(10, 8, 4)}};   // horn block on the case
+  kx::cloud::SampleOptions o;
+  o.points = 40000;
+  o.noise = 0.02;
+  auto c = kx::cloud::sample(one_part(boxes(bodies)), o).parts.at(0);
+  // Seen from outside: not within 0.05 of another body's closed box.
+  std::vector<char> seen(static_cast<std::size_t>(c.P.rows()), 1);
+  for (Eigen::Index i = 0; i < c.P.rows(); ++i) {
+    int inside = 0;
+    for (const auto& [lo, size] : bodies) {
+      const V p = c.P.row(i).transpose();
+      inside += ((p - lo).array() >= -0.05).all() && ((p - lo - size).array() <= 0.05).all();
+    }
+    seen[static_cast<std::size_t>(i)] = inside <= 1;
+  }
+  transform(c, some_pose());
+  kx::cloud::CloudPart est = c;
+  est.N.setZero();
+  kx::cloud::estimate_normals(est);
+  std::size_t out = 0, n = 0;
+  for (Eigen::Index i = 0; i < c.P.rows(); ++i)
+    if (seen[static_cast<std::size_t>(i)]) ++n, out += est.N.row(i).dot(c.N.row(i)) > 0;
+  const double share = static_cast<double>(out) / static_cast<double>(n);
+  std::printf("[ normals  ] link of 5 bodies: %.4f of %zu seen points point out\n", share, n);
+  EXPECT_GE(share, 0.99);
+}
+
 TEST(CloudNormals, GeneratedMechanisms) {
   // Every generated mechanism's parts sampled (20000 points each) and their normals estimated: at least
   // 99 % of each part's points on the true side.

@@ -53,9 +53,13 @@ CloudAssembly read_cloud_assembly(const std::string& path);
 /// Estimates part.N from part.P: the k nearest neighbours of each point (itself included; an exact
 /// FLANN k-d tree search), the normal of their least-squares plane (pcl::computePointNormal, the fit of
 /// PCL's NormalEstimation), then oriented outward: a consistent orientation is propagated over the
-/// symmetric k-NN graph along its minimum spanning tree with weights 1 - |ni.nj| (Hoppe et al. 1992),
-/// and each connected component's sign is fixed so that its points farthest from the component's
-/// centroid (the farthest 1 %, at least one) point away from that centroid on balance. Points whose
+/// symmetric k-NN graph along its minimum spanning tree with weights 1 - |ni.nj| plus how far the step
+/// leaves the tangent planes (Hoppe et al. 1992; a step between two sheets, along both normals, flips the
+/// sign), and each connected component's sign is fixed so that its points farthest from the component's
+/// centroid (the farthest 1 %, at least one) point away from that centroid on balance. Then a voxel grid
+/// of the part's points says for each point which side of it is open to the outside, where one side is;
+/// the signs are the least-cost choice over the tree between those votes and the tree's edges (dynamic
+/// programming), so that a body the tree entered through a hidden face turns over. Points whose
 /// neighbourhood gives no normal take their tree parent's. Sets normals_from_file = false.
 /// Throws UsageError for k < 3 and InputError for a part with fewer than kMinCloudPoints points.
 void estimate_normals(CloudPart& part, int k = 16);
