@@ -300,29 +300,49 @@ int sectors_filled(const std::vector<Eigen::Vector3d>& pts, const CircleFit& c) 
 
 std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>& planes) {
   std::vector<RingFit> found, by_sectors;
-  for (const Patch* p : planes) {
-    const bool noisy = g_.normal_noise(p->part) > 0;
-    double normal_sd = INFINITY;
-    const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
-    for (const auto& pts : g_.outline(p->part, p->elems, normal)) {
-      if (pts.size() < 12) continue;
-      for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
-        // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
-        // bar, half a circle, is not a rim), on a good part of its loop.
-        // Circles over less (down to half) only corroborate a rim on the same axis.
-        if (c.radius < 3 * tol_ || c.rms > 0.02 * c.radius || c.arc_deg < opt_.rules.circle_arc_deg) continue;
-        // On a good part of its loop; or, for measured points, whose outline loops run together where a
-        // screw hole or a gap lies near the rim, along most of the circle itself: its inliers in at least
-        // 13 of its 18 sectors of 20 degrees (a rounded rectangle's corners fill a few of them). Circles
-        // admitted that way count only where no loop gives a rim by its share.
-        const bool by_share = c.inliers >= 0.3 * static_cast<double>(pts.size());
-        if (!by_share && !(noisy && sectors_filled(pts, c) >= 13)) continue;
-        // Which side of it the face lies on: inside, it is the face's rim; outside, a hole in it, which
-        // bears like a rim only where the face lies all round it (a washer, a two-armed horn about its
-        // hub: the face's centroid on the axis), not beside it (a servo case on its bracket around the
-        // bracket's opening for the horn).
-        double in = 0, w = 0, reach = 0;
-        Eigen::Vector3d mid = Eigen::Vector3d::Zero();
+  // The circles on boundary points pts of a face made of `faces` (one patch, or patches of one plane):
+  // rims by their share of the points into found, by their sectors into by_sectors.
+  auto circles_on = [&](const std::vector<Eigen::Vector3d>& pts, const std::vector<const Patch*>& faces, const Eigen::Vector3d& normal,
+                        double normal_sd, bool noisy, std::vector<RingFit>& by_share_out, std::vector<RingFit>& by_sectors_out) {
+    if (pts.size() < 12) return;
+    // A rim: a circle most of the way round (a slot or a flat may break it; the rounded end of a
+    // bar, half a circle, is not a rim), on a good part of its loop.
+    // Circles over less (down to half) only corroborate a rim on the same axis.
+    std::vector<CircleFit> cs;
+    for (const CircleFit& c : find_circles(pts, normal, tol_, 12, 4)) {
+      // Measured points scatter across a rim by about their noise and spacing: there the rms may reach half
+      // the tolerance (which is at least four times the noise and half the spacing), but such a circle
+      // counts only with another on the loop about the same centre (the two rims of an annulus).
+      const double rms_max = std::max(0.02 * c.radius, noisy ? 0.5 * tol_ : 0.0);
+      if (!(c.radius < 3 * tol_ || c.rms > rms_max || c.arc_deg < opt_.rules.circle_arc_deg)) cs.push_back(c);
+    }
+    // Circles about the same centre (in the plane, within twice the tolerance) with radii apart.
+    auto concentric = [&](const CircleFit& a, const CircleFit& b) {
+      const Eigen::Vector3d d = b.centre - a.centre;
+      return &a != &b && std::abs(a.radius - b.radius) > 4 * tol_ && (d - d.dot(normal) * normal).norm() <= 2 * tol_;
+    };
+    for (const CircleFit& c : cs) {
+      if (c.rms > 0.02 * c.radius && std::none_of(cs.begin(), cs.end(), [&](const CircleFit& o) { return concentric(c, o); })) continue;
+      // On a good part of its loop; or, for measured points, whose outline loops run together where a
+      // screw hole or a gap lies near the rim, along most of the circle itself: its inliers in at least
+      // 13 of its 18 sectors of 20 degrees (a rounded rectangle's corners fill a few of them). Circles
+      // admitted that way count only where no loop gives a rim by its share.
+      // For measured points a loop may also run round both rims of an annulus (too few points between
+      // them to part the loops): the share is then that of the circles on it that share the centre (in
+      // the plane, within twice the tolerance), each of them most of the way round.
+      double share = c.inliers;
+      if (noisy)
+        for (const CircleFit& o : cs)
+          if (concentric(c, o)) share += o.inliers;
+      const bool by_share = share >= 0.3 * static_cast<double>(pts.size());
+      if (!by_share && !(noisy && sectors_filled(pts, c) >= 13)) continue;
+      // Which side of it the face lies on: inside, it is the face's rim; outside, a hole in it, which
+      // bears like a rim only where the face lies all round it (a washer, a two-armed horn about its
+      // hub: the face's centroid on the axis), not beside it (a servo case on its bracket around the
+      // bracket's opening for the horn).
+      double in = 0, w = 0, reach = 0;
+      Eigen::Vector3d mid = Eigen::Vector3d::Zero();
+      for (const Patch* p : faces)
         for (std::size_t k = 0; k < p->samples.size(); ++k) {
           const Eigen::Vector3d v = p->samples.p[k] - c.centre;
           const double rho = (v - v.dot(normal) * normal).norm();
@@ -331,17 +351,56 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
           reach = std::max(reach, rho);
           if (rho <= c.radius + 2 * tol_) in += p->samples.w[k];
         }
-        const bool outer = w > 0 && in >= opt_.rules.rim_inside_share * w;
-        const bool around = w > 0 && (mid / w).norm() <= opt_.rules.ring_centring * reach;
-        (by_share ? found : by_sectors)
-            .push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around, normal_sd,
-                        c.inliers > 0 ? c.rms * std::sqrt(2.0 / c.inliers) : INFINITY});
-      }
+      const bool outer = w > 0 && in >= opt_.rules.rim_inside_share * w;
+      const bool around = w > 0 && (mid / w).norm() <= opt_.rules.ring_centring * reach;
+      (by_share ? by_share_out : by_sectors_out)
+          .push_back({c.centre, canonical(normal), c.radius, c.rms, c.arc_deg, outer || around, normal_sd,
+                      c.inliers > 0 ? c.rms * std::sqrt(2.0 / c.inliers) : INFINITY});
     }
+  };
+  struct Face {
+    const Patch* p;
+    Eigen::Vector3d normal;
+    double normal_sd;
+    std::vector<std::vector<Eigen::Vector3d>> loops;
+  };
+  std::vector<Face> faces;
+  for (const Patch* p : planes) {
+    const bool noisy = g_.normal_noise(p->part) > 0;
+    double normal_sd = INFINITY;
+    const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
+    faces.push_back({p, normal, normal_sd, g_.outline(p->part, p->elems, normal)});
+    for (const auto& pts : faces.back().loops) circles_on(pts, {p}, normal, normal_sd, noisy, found, by_sectors);
   }
   const double rim_arc = opt_.rules.rim_arc_deg;
   auto bearing_rim = [&](const RingFit& f) { return f.arc_deg >= rim_arc && f.outer; };
   if (std::none_of(found.begin(), found.end(), bearing_rim)) found.insert(found.end(), by_sectors.begin(), by_sectors.end());
+  // Measured points thinned to a contact may break one flat face into several patches of one plane (a
+  // horn's ring in two halves, each a half circle of its rim): where no patch alone gives a bearing rim,
+  // the boundary points of the patches of one plane on one part are read together, as one face's.
+  if (std::none_of(found.begin(), found.end(), bearing_rim)) {
+    std::vector<char> used(faces.size(), 0);
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      if (used[i] || !(g_.normal_noise(faces[i].p->part) > 0)) continue;
+      std::vector<const Patch*> group{faces[i].p};
+      std::vector<Eigen::Vector3d> pts;
+      for (const auto& l : faces[i].loops) pts.insert(pts.end(), l.begin(), l.end());
+      const Eigen::Vector3d n = faces[i].normal, o = faces[i].p->samples.p.empty() ? Eigen::Vector3d::Zero() : faces[i].p->samples.p.front();
+      for (std::size_t j = i + 1; j < faces.size(); ++j) {
+        const Face& f = faces[j];
+        if (used[j] || f.p->part != faces[i].p->part || f.normal.dot(n) < std::cos(2 * std::numbers::pi / 180) || f.p->samples.p.empty()) continue;
+        if (std::abs((f.p->samples.p.front() - o).dot(n)) > 2 * tol_) continue;
+        used[j] = 1;
+        group.push_back(f.p);
+        for (const auto& l : f.loops) pts.insert(pts.end(), l.begin(), l.end());
+      }
+      if (group.size() < 2) continue;
+      std::vector<RingFit> share, sectors;
+      circles_on(pts, group, n, faces[i].normal_sd, true, share, sectors);
+      found.insert(found.end(), share.begin(), share.end());
+      found.insert(found.end(), sectors.begin(), sectors.end());
+    }
+  }
   // Group by axis: parallel normals, centres on one line along them.
   std::vector<std::vector<RingFit>> groups;
   for (const auto& f : found) {
