@@ -27,11 +27,54 @@
 
 #include "kx/mesh/io.h"
 
+#include <algorithm>
 #include <filesystem>
+#include <map>
+#include <set>
 
 namespace kx::synth {
 namespace detail {
 namespace {
+
+/// The mechanism as exported with one file per link (a robot's link meshes): each link's parts become one
+/// part named after the link, its bodies one mesh (closed each, touching where the parts touched); the
+/// joints' contact parts, the stops and the isolated parts become their links (a stop inside one link
+/// is dropped).
+Mechanism per_link(const Mechanism& m) {
+  std::map<std::string, std::string> link_of;
+  for (const ModelLink& l : m.links)
+    for (const std::string& p : l.parts) link_of[p] = l.name;
+  std::map<std::string, const LocalPart*> part;
+  for (const LocalPart& lp : m.parts) part[lp.name] = &lp;
+  Mechanism out;
+  out.root = m.root;
+  std::vector<const ModelLink*> order;
+  for (const ModelLink& l : m.links)
+    if (l.name == m.root) order.insert(order.begin(), &l);
+    else order.push_back(&l);
+  for (const ModelLink* l : order) {
+    LocalPart merged{l->name, {}};
+    for (const std::string& name : l->parts) {
+      const Mesh& mesh = part.at(name)->mesh;
+      const auto base = static_cast<std::int32_t>(merged.mesh.v.size());
+      merged.mesh.v.insert(merged.mesh.v.end(), mesh.v.begin(), mesh.v.end());
+      for (const auto& f : mesh.f) merged.mesh.f.push_back({f[0] + base, f[1] + base, f[2] + base});
+    }
+    out.parts.push_back(std::move(merged));
+    out.links.push_back({l->name, {l->name}});
+  }
+  out.joints = m.joints;
+  for (ModelJoint& j : out.joints)
+    for (std::string& c : j.contact_parts) c = link_of.at(c);
+  for (const Model::PartsReason& st : m.stops) {
+    Model::PartsReason t = st;
+    for (std::string& q : t.parts) q = link_of.at(q);
+    if (std::set<std::string>(t.parts.begin(), t.parts.end()).size() > 1) out.stops.push_back(std::move(t));
+  }
+  for (const std::string& q : m.isolated)
+    if (std::find(out.isolated.begin(), out.isolated.end(), link_of.at(q)) == out.isolated.end()) out.isolated.push_back(link_of.at(q));
+  return out;
+}
 
 Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "revolute") return revolute(rng, res, 0);
@@ -60,6 +103,8 @@ Mechanism build(const std::string& kind, Rng& rng, const Res& res) {
   if (kind == "play") return play(rng, res);
   if (kind == "enclosed") return enclosed(rng, res);
   if (kind == "arm") return arm(rng, res);
+  if (kind == "arm_links") return per_link(arm(rng, res));
+  if (kind == "pocket_links") return per_link(pocket(rng, res));
   throw UsageError("synth: unknown kind '" + kind + "'");
 }
 
@@ -243,7 +288,7 @@ using namespace detail;
 std::vector<std::string> kinds() {
   return {"revolute", "cylindrical", "dshaft", "channel", "captured", "clearance",
           "servo", "stop", "rest", "press", "chain", "lever", "hinge", "pocket", "endstop", "endstops",
-          "loosepin", "tube", "bolted", "bolted_anon", "horn", "backmount", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed", "arm", "scene"};
+          "loosepin", "tube", "bolted", "bolted_anon", "horn", "backmount", "coarse_revolute", "coarse_servo", "lying", "play", "enclosed", "arm", "arm_links", "pocket_links", "scene"};
 }
 
 Scene make(const std::string& kind, const Options& opt) {

@@ -117,6 +117,19 @@ TEST(CloudExtract, FlatRingWhoseOutlineRunsIntoItsScrewHoles) {
   expect_the_one_joint(s, from_cloud(s, 50000, 0.005, nullptr, 11), 0.1);
 }
 
+// A link exported as one mesh of several bodies (synth kind `pocket_links`: the servo case seated in its
+// bracket's pocket, both one part): its estimated normals, oriented over the neighbour graph alone, entered
+// the case through the faces it shares with the pocket and pointed into it over the horn ring, which then
+// touched nothing. The outside votes turn the case over. As `bench/cloud_kinds.sh` samples it: 50 000
+// points a part, noise 0.5 % of the horn's radius, the generator's seed (2) for the sampler too; before the
+// votes no joint was read on seeds 1 to 5, now on 2 to 5.
+TEST(CloudExtract, LinkOfSeveralBodiesFacesTheOutside) {
+  kx::synth::Options o;
+  o.seed = 2;
+  const auto s = kx::synth::make("pocket_links", o);
+  expect_the_one_joint(s, from_cloud(s, 50000, 0.005, nullptr, 2), 0.1);
+}
+
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
 // distance from the local plane, one coordinate's worth), and sets the tolerance. Without noise what is
 // left is the surfaces' sag over a neighbourhood (about 0.01 mm at this spacing on a 5.6 mm tube).

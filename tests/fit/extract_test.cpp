@@ -167,7 +167,7 @@ TEST(Extract, FlatRingMechanismsMatchTheirTruth) {
 // longer rod, bolted brackets (named as fasteners, and not), coarse bores and bosses, an arm lying on its
 // base far from the axis, a case with play between its bracket's walls, a block floating in a housing, a
 // servo mounted by its back face round a boss ring, and an
-// arm of four joints combining them. Every link as the truth, every joint's
+// arm of four joints combining them; the pocket and the arm also one file per link (several bodies a part). Every link as the truth, every joint's
 // type, axis and (where the truth knows them) limits; every rigid pair with the kind that made it rigid.
 TEST(Extract, RealCadKindsMatchTheirTruth) {
   double worst_deg = 0, worst_offset = 0, worst_slide = 0, worst_turn = 0;
@@ -176,7 +176,8 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
       {"pocket", {1, 2}},  {"endstop", {1}},         {"endstops", {1, 2, 3}},     {"loosepin", {1, 2}},
       {"tube", {1}},       {"bolted", {1}},          {"bolted_anon", {2}},        {"coarse_revolute", {1, 2}},
       {"coarse_servo", {1}}, {"lying", {1, 2}},      {"arm", {1}},                {"horn", {1, 2}},
-      {"play", {1, 2}},    {"enclosed", {1, 2}},     {"backmount", {1, 2}}};
+      {"play", {1, 2}},    {"enclosed", {1, 2}},     {"backmount", {1, 2}},       {"pocket_links", {1}},
+      {"arm_links", {1}}};
   for (const auto& [kind, seeds] : cases)
     for (std::uint64_t seed : seeds) {
       SCOPED_TRACE(kind + " seed " + std::to_string(seed));

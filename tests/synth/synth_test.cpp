@@ -229,11 +229,15 @@ TEST(Synth, KindsAndBadOptions) {
 
 // ---- meshes --------------------------------------------------------------------------------------
 
+// The kinds written one file per link: their parts are several bodies each (Synth.LinkKindsAreTheirKindsLinks).
+bool per_link(const std::string& kind) { return kind.size() > 6 && kind.compare(kind.size() - 6, 6, "_links") == 0; }
+
 TEST(Synth, EveryPartClosedOrientedOutwardAndClean) {
   for (const std::string& kind : kx::synth::kinds())
     for (const std::uint64_t seed : {1u, 2u, 3u})
       for (const double res : {0.25, 1.0, 2.0}) {
         if (res > 1 && seed > 1) continue;  // one seed at the finest resolution keeps this test fast
+        if (per_link(kind)) continue;        // bodies of the kind's parts, tested there
         const Scene s = make(kind, opts(seed, res));
         const Scene twin = make(kind == "bolted_anon" ? "bolted" : kind, opts(seed, res, false));
         SCOPED_TRACE(kind + " seed " + std::to_string(seed) + " res " + std::to_string(res));
@@ -283,7 +287,7 @@ TEST(Synth, TriangleCountsGrowWithResolution) {
     SCOPED_TRACE(kind);
     // Resolution 1: a few thousand triangles per mechanism.
     EXPECT_GE(n1, 1500);
-    EXPECT_LE(n1, kind == "scene" || kind == "chain" || kind == "arm" ? 80000 : 15000);
+    EXPECT_LE(n1, kind == "scene" || kind == "chain" || kind == "arm" || kind == "arm_links" ? 80000 : 15000);
     // Walls grow with the square of the resolution, caps linearly: doubling it gives well over 2.5x. The
     // coarse kinds keep their bores' and shafts' segment counts (their chordal errors are the point), so
     // only their walls' subdivisions and the other outlines grow.
@@ -359,7 +363,7 @@ TEST(Synth, TruthIsConsistentWithTheAssembly) {
       EXPECT_EQ(link_of(j.contact_parts[0]), j.parent);
       EXPECT_EQ(link_of(j.contact_parts[1]), j.child);
       // The parent of every joint is a root (each mechanism one joint deep), except in the chain.
-      if (kind != "chain" && kind != "arm") {
+      if (kind != "chain" && kind != "arm" && kind != "arm_links") {
         EXPECT_NE(std::find(m.roots.begin(), m.roots.end(), j.parent), m.roots.end());
       }
     }
@@ -1425,6 +1429,55 @@ const std::vector<std::string>& link_parts(const Scene& s, const std::string& li
   for (const kx::ModelLink& l : s.truth.links)
     if (l.name == link) return l.parts;
   throw std::runtime_error("no link " + link);
+}
+
+TEST(Synth, LinkKindsAreTheirKindsLinks) {
+  // arm_links and pocket_links: each link of arm and pocket (same seed, same pose) one part named after it,
+  // whose mesh is its parts' meshes one after another; the joints the same but for their contact parts,
+  // which are the links holding them; the stops between links kept, by link.
+  for (const std::string kind : {"arm", "pocket"})
+    for (const std::uint64_t seed : {1u, 2u, 3u}) {
+      SCOPED_TRACE(kind + " seed " + std::to_string(seed));
+      const Scene base = make(kind, opts(seed)), links = make(kind + "_links", opts(seed));
+      EXPECT_EQ(links.truth.source, kind + "_links");
+      ASSERT_EQ(links.assembly.parts.size(), base.truth.links.size());
+      EXPECT_EQ(links.truth.roots, base.truth.roots);
+      EXPECT_EQ(links.assembly.parts.front().name, base.truth.roots.front());
+      std::map<std::string, std::string> link_of;
+      for (const kx::ModelLink& l : base.truth.links) {
+        SCOPED_TRACE(l.name);
+        const kx::Part& merged = part(links, l.name);
+        Eigen::Index v = 0, f = 0;
+        for (const std::string& name : l.parts) {
+          link_of[name] = l.name;
+          const kx::Part& p = part(base, name);
+          ASSERT_LE(v + p.V.rows(), merged.V.rows());
+          ASSERT_LE(f + p.F.rows(), merged.F.rows());
+          EXPECT_EQ(merged.V.middleRows(v, p.V.rows()), p.V);
+          EXPECT_EQ(merged.F.middleRows(f, p.F.rows()), (p.F.array() + static_cast<int>(v)).matrix());
+          v += p.V.rows(), f += p.F.rows();
+        }
+        EXPECT_EQ(v, merged.V.rows());
+        EXPECT_EQ(f, merged.F.rows());
+        ASSERT_EQ(link_parts(links, l.name), std::vector<std::string>{l.name});
+      }
+      ASSERT_EQ(links.truth.joints.size(), base.truth.joints.size());
+      for (std::size_t i = 0; i < base.truth.joints.size(); ++i) {
+        const kx::ModelJoint &a = base.truth.joints[i], &b = links.truth.joints[i];
+        EXPECT_EQ(b.name, a.name);
+        EXPECT_EQ(b.type, a.type);
+        EXPECT_EQ(b.parent, a.parent);
+        EXPECT_EQ(b.child, a.child);
+        EXPECT_EQ(b.point, a.point);
+        EXPECT_EQ(b.direction, a.direction);
+        EXPECT_EQ(b.radius, a.radius);
+        EXPECT_EQ(b.contact_parts[0], link_of.at(a.contact_parts[0]));
+        EXPECT_EQ(b.contact_parts[1], link_of.at(a.contact_parts[1]));
+      }
+      std::size_t between = 0;
+      for (const auto& st : base.truth.stops) between += link_of.at(st.parts[0]) != link_of.at(st.parts[1]);
+      EXPECT_EQ(links.truth.stops.size(), between);
+    }
 }
 
 TEST(Synth, CadKindsBuildOverTwentySeedsWithConsistentTruth) {

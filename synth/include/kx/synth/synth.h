@@ -29,7 +29,7 @@ struct Scene {
 
 /// Names accepted by make(): revolute, cylindrical, dshaft, channel, captured, clearance, servo, stop,
 /// rest, press, chain, lever, hinge, pocket, endstop, endstops, loosepin, tube, bolted, bolted_anon, horn,
-/// backmount, coarse_revolute, coarse_servo, lying, play, enclosed, arm, scene.
+/// backmount, coarse_revolute, coarse_servo, lying, play, enclosed, arm, arm_links, pocket_links, scene.
 /// - servo: a servo (body, output horn: a flat ring with four screw holes, a slot and a short boss; idler
 ///   ring and boss on the opposite face) wrapped by a yoke, a U bracket whose two cheeks lie flat on the
 ///   rings and whose non-round holes touch the bosses over part of their arc. One revolute joint, servo
@@ -87,6 +87,10 @@ struct Scene {
 ///   axis (a stop); arm_2 on that servo's horn, holding a plain pin pressed into it; arm_3 on the pin
 ///   (a loose pin, no shoulder), carrying a third seated servo; arm_4 on its horn. Links: base, arm_1
 ///   (with servo_2), arm_2 (with the pin), arm_3 (with servo_3), arm_4.
+/// - arm_links, pocket_links: arm and pocket as a robot's link meshes are exported, one file per link:
+///   each link's parts one part named after the link, their bodies one mesh (each body closed, touching
+///   the others where the parts touched: a servo case on its pocket's faces, bolts in their holes). The
+///   same joints between the links, the contact parts and stops by link.
 std::vector<std::string> kinds();
 
 /// Builds one mechanism (or `scene`: several mechanisms apart from one another). Throws UsageError on an
