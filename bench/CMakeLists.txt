@@ -45,3 +45,8 @@ target_include_directories(kx_bench_step SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DI
 target_link_libraries(kx_bench_step PRIVATE kx::fit kx::mesh kx::gpu TKXDESTEP TKXCAF TKSTEP TKXSBase TKLCAF TKCAF TKCDF TKBO TKPrim TKTopAlgo
   TKBRep TKGeomBase TKG3d TKG2d TKMath TKernel)
 kx_warnings(kx_bench_step)
+
+add_executable(kx_bench_normals normals_bench.cpp)
+target_link_libraries(kx_bench_normals PRIVATE kx::cloud kx::mesh)
+target_compile_definitions(kx_bench_normals PRIVATE KX_BENCH_SHARED="${PROJECT_SOURCE_DIR}/../shared")
+kx_warnings(kx_bench_normals)
