@@ -117,17 +117,20 @@ std::string where(const CloudPart& p) { return p.source.empty() ? "part '" + p.n
 // Which side of a surface is open to the outside, read from a voxel grid of the part's points: every cell
 // whose centre lies within the reach R of a point is surface (R, the median distance to the k-th
 // neighbour, closes the gaps between random samples), the empty cells reached from the grid's border
-// through empty cells are outside, the other empty cells inside (a solid's interior, or a cavity closed at
-// this resolution). The cells are R / 2 wide. From a point, a walk along its normal's line leaves the
+// (through empty cells a cell clear of the surface's, then the cell beside them) are outside, the other
+// empty cells inside (a solid's interior, or a cavity closed at this resolution). The cells are R / 2 wide. From a point, a walk along its normal's line leaves the
 // surface's cells within R and a cell of it on either side of a lone sheet of surface. A point votes for
-// the side where its walk comes out into the outside, if the other side's does not (it comes out inside,
-// or goes on through another sheet behind the point). Where both come out outside (a wall thinner than
-// the cells) or neither does (a face against another body, a closed pocket), it gives no vote. Seen from
-// the outside a surface faces it: a hollow's inner face, whose walk outward goes through the wall, gives
-// no vote, since its walk inward comes out inside.
+// the side where its walk comes out into the outside when the other side's comes out inside. Where both
+// come out outside (a wall thinner than the cells), neither does (a face against another body, a closed
+// pocket), or one goes on through another sheet behind the point (a thin wall, a hollow's far side), it
+// gives no vote. Nor does any point of a body whose shell the samples leave open somewhere (a random gap
+// wider than about 2 R and three cells): its inside is then reached from the border, and no walk comes
+// out inside. No vote is taken where the other side is blocked by another sheet: on a thin plate at the
+// foot of a rib the walk outward runs along the rib's face and the walk through the plate comes out
+// outside, which would vote the wrong way.
 class OutsideGrid {
  public:
-  // cell: the grid's step (model units); the grid holds at most kMaxCells cells, coarser where needed.
+  // reach: R (model units). Cells R / 2 wide, or wider where the grid would hold over kMaxCells of them.
   OutsideGrid(const Vertices& P, double reach) {
     if (P.rows() == 0 || !(reach > 0) || !std::isfinite(reach)) return;
     const Eigen::RowVector3d lo = P.colwise().minCoeff(), hi = P.colwise().maxCoeff();
@@ -155,7 +158,18 @@ class OutsideGrid {
             if ((centre - P.row(i)).squaredNorm() <= r2) cells_[index(x, y, z)] = kSurface;
           }
     }
-    // Outside: flood from a corner (empty: the margin is wider than a point's reach in cells).
+    // Outside: flooded from a corner through the empty cells at least a cell away from the surface's (the
+    // margin is wider than a point's reach and that cell), then one cell further towards the surface. So
+    // the outside does not leak through a gap in the surface's cells narrower than about three cells.
+    std::vector<std::uint8_t> near(cells_.size(), 0);
+    for (long x = 0; x < dim_[0]; ++x)
+      for (long y = 0; y < dim_[1]; ++y)
+        for (long z = 0; z < dim_[2]; ++z) {
+          if (cells_[index(x, y, z)] != kSurface) continue;
+          for (long u = std::max(0L, x - 1); u <= std::min(dim_[0] - 1, x + 1); ++u)
+            for (long v = std::max(0L, y - 1); v <= std::min(dim_[1] - 1, y + 1); ++v)
+              for (long w = std::max(0L, z - 1); w <= std::min(dim_[2] - 1, z + 1); ++w) near[index(u, v, w)] = 1;
+        }
     std::vector<std::uint32_t> stack{0};  // at most kMaxCells cells
     cells_[0] = kOutside;
     while (!stack.empty()) {
@@ -166,19 +180,37 @@ class OutsideGrid {
       for (const auto& c : nb) {
         if (c[0] < 0 || c[1] < 0 || c[2] < 0 || c[0] >= dim_[0] || c[1] >= dim_[1] || c[2] >= dim_[2]) continue;
         const std::size_t j = index(c[0], c[1], c[2]);
-        if (cells_[j] != kEmpty) continue;
+        if (cells_[j] != kEmpty || near[j]) continue;
         cells_[j] = kOutside;
         stack.push_back(static_cast<std::uint32_t>(j));
       }
     }
+    // The band: an empty cell next to the surface is outside where an outside cell lies among its 26
+    // neighbours (the same cube the band was drawn with).
+    std::vector<std::uint32_t> band;
+    for (long x = 0; x < dim_[0]; ++x)
+      for (long y = 0; y < dim_[1]; ++y)
+        for (long z = 0; z < dim_[2]; ++z) {
+          const std::size_t i = index(x, y, z);
+          if (cells_[i] != kEmpty || !near[i]) continue;
+          bool out = false;
+          for (long u = std::max(0L, x - 1); u <= std::min(dim_[0] - 1, x + 1) && !out; ++u)
+            for (long v = std::max(0L, y - 1); v <= std::min(dim_[1] - 1, y + 1) && !out; ++v)
+              for (long w = std::max(0L, z - 1); w <= std::min(dim_[2] - 1, z + 1) && !out; ++w) {
+                const std::size_t j = index(u, v, w);
+                out = cells_[j] == kOutside && !near[j];
+              }
+          if (out) band.push_back(static_cast<std::uint32_t>(i));
+        }
+    for (std::uint32_t i : band) cells_[i] = kOutside;
   }
 
   // +1 where p's normal n points to the outside and -n inside, -1 the other way round, 0 otherwise.
   int vote(const Eigen::RowVector3d& p, const Eigen::RowVector3d& n) const {
     if (cells_.empty()) return 0;
     const int plus = side(p, n), minus = side(p, -n);
-    if (plus == kOutside && minus != kOutside) return 1;
-    if (minus == kOutside && plus != kOutside) return -1;
+    if (plus == kOutside && minus == kEmpty) return 1;
+    if (minus == kOutside && plus == kEmpty) return -1;
     return 0;
   }
 
