@@ -122,7 +122,7 @@ TEST(CloudExtract, FlatRingWhoseOutlineRunsIntoItsScrewHoles) {
 // the case through the faces it shares with the pocket and pointed into it over the horn ring, which then
 // touched nothing. The outside votes turn the case over. As `bench/cloud_kinds.sh` samples it: 50 000
 // points a part, noise 0.5 % of the horn's radius, the generator's seed (2) for the sampler too; before the
-// votes no joint was read on seeds 1 to 5, now on 2 to 5.
+// votes no joint was read on seeds 1 to 5, now on all five.
 TEST(CloudExtract, LinkOfSeveralBodiesFacesTheOutside) {
   kx::synth::Options o;
   o.seed = 2;
