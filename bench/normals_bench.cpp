@@ -33,29 +33,32 @@ struct Case {
   double sigma;
 };
 
-// Points of part a within r of some point of part b (a uniform grid of cell r over b's points).
-std::vector<char> near_other(const kx::Vertices& A, const kx::Vertices& B, double r) {
-  auto cell = [&](double x) { return static_cast<long long>(std::floor(x / r)); };
-  auto key = [](long long x, long long y, long long z) { return (x * 73856093LL) ^ (y * 19349663LL) ^ (z * 83492791LL); };
-  std::unordered_map<long long, std::vector<Eigen::Index>> grid;
-  for (Eigen::Index j = 0; j < B.rows(); ++j) grid[key(cell(B(j, 0)), cell(B(j, 1)), cell(B(j, 2)))].push_back(j);
-  std::vector<char> hit(static_cast<std::size_t>(A.rows()), 0);
-  for (Eigen::Index i = 0; i < A.rows(); ++i) {
-    const long long x = cell(A(i, 0)), y = cell(A(i, 1)), z = cell(A(i, 2));
-    for (long long dx = -1; dx <= 1 && !hit[static_cast<std::size_t>(i)]; ++dx)
-      for (long long dy = -1; dy <= 1 && !hit[static_cast<std::size_t>(i)]; ++dy)
-        for (long long dz = -1; dz <= 1 && !hit[static_cast<std::size_t>(i)]; ++dz) {
-          const auto it = grid.find(key(x + dx, y + dy, z + dz));
-          if (it == grid.end()) continue;
-          for (Eigen::Index j : it->second)
-            if ((A.row(i) - B.row(j)).squaredNorm() <= r * r) {
-              hit[static_cast<std::size_t>(i)] = 1;
-              break;
-            }
-        }
+// A part's points in a uniform grid of cell r: whether some point lies within r of a position.
+class Near {
+ public:
+  Near(const kx::Vertices& P, double r) : P_(P), r_(r) {
+    for (Eigen::Index j = 0; j < P.rows(); ++j) grid_[key(cell(P(j, 0)), cell(P(j, 1)), cell(P(j, 2)))].push_back(j);
   }
-  return hit;
-}
+  bool operator()(const Eigen::RowVector3d& x) const {
+    const long long cx = cell(x(0)), cy = cell(x(1)), cz = cell(x(2));
+    for (long long dx = -1; dx <= 1; ++dx)
+      for (long long dy = -1; dy <= 1; ++dy)
+        for (long long dz = -1; dz <= 1; ++dz) {
+          const auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
+          if (it == grid_.end()) continue;
+          for (Eigen::Index j : it->second)
+            if ((x - P_.row(j)).squaredNorm() <= r_ * r_) return true;
+        }
+    return false;
+  }
+
+ private:
+  long long cell(double v) const { return static_cast<long long>(std::floor(v / r_)); }
+  static long long key(long long x, long long y, long long z) { return (x * 73856093LL) ^ (y * 19349663LL) ^ (z * 83492791LL); }
+  const kx::Vertices& P_;
+  double r_;
+  std::unordered_map<long long, std::vector<Eigen::Index>> grid_;
+};
 
 }  // namespace
 
@@ -107,20 +110,18 @@ int main(int argc, char** argv) try {
     const std::filesystem::path dir = std::filesystem::path(c.dir).lexically_normal();
     const std::string name = dir.parent_path().filename() == "real" ? dir.filename().string()
                                                                     : (dir.parent_path().filename() / dir.filename()).string();
+    std::vector<Near> near;
+    for (const auto& p : cloud.parts) near.emplace_back(p.P, reach);
     long all = 0, all_flip = 0, all_contact = 0, all_contact_flip = 0;
     for (std::size_t i = 0; i < cloud.parts.size(); ++i) {
       const auto& p = cloud.parts[i];
-      std::vector<char> contact(static_cast<std::size_t>(p.P.rows()), 0);
-      for (std::size_t j = 0; j < cloud.parts.size(); ++j) {
-        if (j == i) continue;
-        const auto hit = near_other(p.P, cloud.parts[j].P, reach);
-        for (std::size_t r = 0; r < hit.size(); ++r) contact[r] |= hit[r];
-      }
       long flip = 0, at = 0, at_flip = 0;
       for (Eigen::Index r = 0; r < p.P.rows(); ++r) {
         const bool f = p.N.row(r).dot(truth[i].row(r)) < 0;
         flip += f;
-        if (contact[static_cast<std::size_t>(r)]) ++at, at_flip += f;
+        bool contact = false;
+        for (std::size_t j = 0; j < cloud.parts.size() && !contact; ++j) contact = j != i && near[j](p.P.row(r));
+        if (contact) ++at, at_flip += f;
       }
       std::printf("| %s | %s | %ld | %.2f %% | %ld | %.2f %% |\n", name.c_str(), p.name.c_str(), static_cast<long>(p.P.rows()),
                   100.0 * flip / static_cast<double>(p.P.rows()), at, at ? 100.0 * at_flip / static_cast<double>(at) : 0.0);
