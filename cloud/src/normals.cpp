@@ -166,9 +166,7 @@ class OutsideGrid {
       for (long y = 0; y < dim_[1]; ++y)
         for (long z = 0; z < dim_[2]; ++z) {
           if (cells_[index(x, y, z)] != kSurface) continue;
-          for (long u = std::max(0L, x - 1); u <= std::min(dim_[0] - 1, x + 1); ++u)
-            for (long v = std::max(0L, y - 1); v <= std::min(dim_[1] - 1, y + 1); ++v)
-              for (long w = std::max(0L, z - 1); w <= std::min(dim_[2] - 1, z + 1); ++w) near[index(u, v, w)] = 1;
+          any_in_cube(x, y, z, [&](std::size_t j) { return near[j] = 1, false; });
         }
     std::vector<std::uint32_t> stack{0};  // at most kMaxCells cells
     cells_[0] = kOutside;
@@ -193,14 +191,7 @@ class OutsideGrid {
         for (long z = 0; z < dim_[2]; ++z) {
           const std::size_t i = index(x, y, z);
           if (cells_[i] != kEmpty || !near[i]) continue;
-          bool out = false;
-          for (long u = std::max(0L, x - 1); u <= std::min(dim_[0] - 1, x + 1) && !out; ++u)
-            for (long v = std::max(0L, y - 1); v <= std::min(dim_[1] - 1, y + 1) && !out; ++v)
-              for (long w = std::max(0L, z - 1); w <= std::min(dim_[2] - 1, z + 1) && !out; ++w) {
-                const std::size_t j = index(u, v, w);
-                out = cells_[j] == kOutside && !near[j];
-              }
-          if (out) band.push_back(static_cast<std::uint32_t>(i));
+          if (any_in_cube(x, y, z, [&](std::size_t j) { return cells_[j] == kOutside && !near[j]; })) band.push_back(static_cast<std::uint32_t>(i));
         }
     for (std::uint32_t i : band) cells_[i] = kOutside;
   }
@@ -220,6 +211,17 @@ class OutsideGrid {
   static constexpr double kMaxCells = 1 << 23;
 
   std::size_t index(long x, long y, long z) const { return static_cast<std::size_t>((x * dim_[1] + y) * dim_[2] + z); }
+
+  // Whether f(cell) holds for some cell of the 3 x 3 x 3 cube about (x, y, z) within the grid; stops at
+  // the first that does.
+  template <class F>
+  bool any_in_cube(long x, long y, long z, F&& f) const {
+    for (long u = std::max(0L, x - 1); u <= std::min(dim_[0] - 1, x + 1); ++u)
+      for (long v = std::max(0L, y - 1); v <= std::min(dim_[1] - 1, y + 1); ++v)
+        for (long w = std::max(0L, z - 1); w <= std::min(dim_[2] - 1, z + 1); ++w)
+          if (f(index(u, v, w))) return true;
+    return false;
+  }
 
   // The first cell off the surface along p + t d, t up to R and one cell (in steps of half a cell):
   // kOutside or kEmpty (inside); kSurface when the walk does not leave the surface by then.
