@@ -360,6 +360,7 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   };
   struct Face {
     const Patch* p;
+    bool noisy;
     Eigen::Vector3d normal;
     double normal_sd;
     std::vector<std::vector<Eigen::Vector3d>> loops;
@@ -369,7 +370,7 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
     const bool noisy = g_.normal_noise(p->part) > 0;
     double normal_sd = INFINITY;
     const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
-    faces.push_back({p, normal, normal_sd, g_.outline(p->part, p->elems, normal)});
+    faces.push_back({p, noisy, normal, normal_sd, g_.outline(p->part, p->elems, normal)});
     for (const auto& pts : faces.back().loops) circles_on(pts, {p}, normal, normal_sd, noisy, found, by_sectors);
   }
   const double rim_arc = opt_.rules.rim_arc_deg;
@@ -381,7 +382,7 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   if (std::none_of(found.begin(), found.end(), bearing_rim)) {
     std::vector<char> used(faces.size(), 0);
     for (std::size_t i = 0; i < faces.size(); ++i) {
-      if (used[i] || !(g_.normal_noise(faces[i].p->part) > 0)) continue;
+      if (used[i] || !faces[i].noisy) continue;
       std::vector<const Patch*> group{faces[i].p};
       std::vector<Eigen::Vector3d> pts;
       for (const auto& l : faces[i].loops) pts.insert(pts.end(), l.begin(), l.end());
