@@ -59,6 +59,14 @@ constexpr std::size_t kClusterSamples = 32;
 // 4.2, 4.3 and 4.5 s, and 4 to 64 times the slots none faster.
 constexpr std::size_t kNearFacesPerSlot = 16, kNearSlotsMin = std::size_t{1} << 12, kNearSlotsMax = std::size_t{1} << 18;
 constexpr double kNearCellTriangles = 4;
+// Slides: a face whose unit normal's component along the slide is larger than this is across it (the
+// surface does not run on along the slide there); the others run along it. Measured on the generated
+// mechanisms in random poses against their fitted axes: the faces along an extrusion 1e-5 at most (the
+// single-precision vertices), the others 0.1 and more.
+constexpr double kAcrossSlide = 1e-3;
+// Directions kept per part for slides (each a flag per tree node), the least recently used let go.
+constexpr std::size_t kSlideDirections = 4;
+constexpr double kSameSlide = 1e-12;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
   static constexpr int kMax = 64;
@@ -139,12 +147,25 @@ struct ContactEngine::Impl {
     struct Run {
       Eigen::Vector3d c;       // centre of the ball, in p's given frame
       double r = 0;            // its radius
-      double depth0_min = 0;   // the least depth0 in the run
+      float depth0_min = 0;    // the least depth0 in the run (rounded down)
       float dist0_min = 0;     // the least dist0 in the run
       float u = 0;             // an upper bound of every sample's signed depth at poses[pose]
       std::uint32_t pose = 0;
+      // In the pose as given: upper bounds of every sample's signed depth (u0) and of its signed depth
+      // less its depth0 (slack0).
+      float u0 = 0, slack0 = 0;
     };
     std::vector<Run> runs;
+    // For slides along the line `slide_d` (SlideFaces), each run's anchor: a travel along it where its
+    // samples' signed depths were bounded (at, rounded to a float; the pose as given at first), that
+    // bound (u) and the slack0 of it (slack), and the travel from there, up and down the line, over which
+    // q's surface round the samples' paths runs along the slide (NaN: not yet looked at; slide_free).
+    // Let go at the first motion that turns.
+    struct Anchor {
+      float at = 0, up = NAN, down = NAN, u = 0, slack = 0;
+    };
+    Eigen::Vector3d slide_d = Eigen::Vector3d::Zero();
+    std::vector<Anchor> anchors;  // one per run
     float dist0_min = INFINITY;  // over all samples
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
     double probe = 0;  // the radius its distances were looked up to
@@ -172,6 +193,161 @@ struct ContactEngine::Impl {
   }
 
   explicit Impl(const Assembly& as) : a(as) {}
+
+  // Slides (a motion by translation only): where every face of q round a sample's path runs along the
+  // slide (|n . d| at most kAcrossSlide, the largest such `eps`), q's surface there is close to an
+  // extrusion along d, and the sample's signed distance to it changes by at most fold * eps per unit of
+  // travel: its nearest point moves with it, and the distance's gradient lies in the cone of the normals
+  // of the faces at that point, which `fold` bounds (see fold_of). A run of samples whose paths no face
+  // across the slide comes near is then no deeper than it was in the pose as given, by more than that.
+  struct SlideFaces {
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();  // the slide's line, its largest component positive
+    std::vector<std::uint8_t> across;             // per tree node: a face across the slide is under it
+    double eps = 0;                               // the largest |n . d| of the faces along it
+    std::uint64_t used = 0;                       // when it was last asked for (the least recent goes)
+  };
+  struct PartSlides {
+    double fold = -1;  // not yet computed
+    std::vector<SlideFaces> dirs;
+  };
+  std::vector<PartSlides> slides;
+  std::uint64_t slide_clock = 0;
+
+  static Eigen::Vector3d unit_normal(const Part& p, Eigen::Index f) {
+    const Eigen::Vector3d a = p.V.row(p.F(f, 0)).transpose(), b = p.V.row(p.F(f, 1)).transpose(), c = p.V.row(p.F(f, 2)).transpose();
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    const double l = n.norm();
+    return l > 0 ? Eigen::Vector3d(n / l) : Eigen::Vector3d::Zero();
+  }
+
+  // 1 / cos of the widest angle between a face's normal and the mean of the normals at one of its
+  // vertices: the gradient of the distance to the surface, a unit vector in the cone of the normals of
+  // the faces at its nearest point, has at most that times the largest of their components along any
+  // direction. Infinite where some vertex's normals do not lie within 87 degrees of one direction (a
+  // sheet's edge): no slide is certified against such a part.
+  static double fold_of(const Part& p) {
+    const auto nv = static_cast<std::size_t>(p.V.rows());
+    std::vector<Eigen::Vector3f> sum(nv, Eigen::Vector3f::Zero());
+    for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
+      const Eigen::Vector3f n = unit_normal(p, f).cast<float>();
+      for (int k = 0; k < 3; ++k) sum[static_cast<std::size_t>(p.F(f, k))] += n;
+    }
+    for (auto& m : sum) {
+      const float l = m.norm();
+      m = l > 1e-6f ? Eigen::Vector3f(m / l) : Eigen::Vector3f::Zero();
+    }
+    double worst = 1;
+    for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
+      const Eigen::Vector3d n = unit_normal(p, f);
+      if (n.isZero()) continue;
+      for (int k = 0; k < 3; ++k) worst = std::min(worst, n.dot(sum[static_cast<std::size_t>(p.F(f, k))].cast<double>()));
+    }
+    // The float sums round the mean by far less than this margin.
+    worst -= 1e-4;
+    return worst > 0.05 ? 1.0 / worst : INFINITY;
+  }
+
+  // The faces of q along and across the line d (d unit, its largest component positive), made when
+  // first asked for.
+  const SlideFaces& slide_faces(int q, const Eigen::Vector3d& d) {
+    PartSlides& ps = slides[static_cast<std::size_t>(q)];
+    const Part& p = a.parts[static_cast<std::size_t>(q)];
+    if (ps.fold < 0) ps.fold = fold_of(p);
+    ++slide_clock;
+    // The same line to within rounding (a motion's direction is its translation over its length): the
+    // one kept; the caller allows for the difference.
+    for (SlideFaces& sf : ps.dirs)
+      if ((sf.d - d).norm() <= kSameSlide) {
+        sf.used = slide_clock;
+        return sf;
+      }
+    if (ps.dirs.size() >= kSlideDirections)
+      ps.dirs.erase(std::min_element(ps.dirs.begin(), ps.dirs.end(), [](const SlideFaces& x, const SlideFaces& y) { return x.used < y.used; }));
+    SlideFaces sf;
+    sf.d = d;
+    sf.used = slide_clock;
+    const ObbTree& tq = *trees[static_cast<std::size_t>(q)];
+    const auto& nodes = tq.nodes();
+    const auto& order = tq.order();
+    sf.across.assign(nodes.size(), 0);
+    for (std::size_t i = nodes.size(); i-- > 0;) {
+      const ObbNode& nd = nodes[i];
+      if (!nd.leaf()) {
+        sf.across[i] = sf.across[static_cast<std::size_t>(nd.left())] | sf.across[static_cast<std::size_t>(nd.right())];
+        continue;
+      }
+      for (std::uint32_t k = 0; k < nd.count; ++k) {
+        const double x = std::abs(unit_normal(p, order[nd.first + k]).dot(d));
+        if (x > kAcrossSlide) sf.across[i] = 1;
+        else sf.eps = std::max(sf.eps, x);
+      }
+    }
+    ps.dirs.push_back(std::move(sf));
+    return ps.dirs.back();
+  }
+
+  // The parameters of the line x + s v (v in the box's frame) within the box of half-extents e centred
+  // at the origin: false where it misses it.
+  static bool slab(const Eigen::Vector3d& x, const Eigen::Vector3d& v, const Eigen::Vector3d& e, double& s0, double& s1) {
+    s0 = -INFINITY;
+    s1 = INFINITY;
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs(v[k]) < 1e-12) {
+        if (std::abs(x[k]) > e[k]) return false;
+        continue;
+      }
+      double a0 = (-e[k] - x[k]) / v[k], a1 = (e[k] - x[k]) / v[k];
+      if (a0 > a1) std::swap(a0, a1);
+      s0 = std::max(s0, a0);
+      s1 = std::min(s1, a1);
+      if (s0 > s1) return false;
+    }
+    return true;
+  }
+
+  // How far a ball round c can slide along +d and -d, each at most `range`, with no face of q across the
+  // slide within `radius` of the line through c (conservatively: of its box grown by the radius).
+  static std::pair<double, double> slide_free(const Part& pq, const ObbTree& tq, const SlideFaces& sf, const Eigen::Vector3d& c,
+                                              double radius, double range) {
+    double up = range, down = range;
+    if (!sf.across[0]) return {up, down};
+    const auto& nodes = tq.nodes();
+    const auto& order = tq.order();
+    auto matters = [&](double s0, double s1) { return (s1 >= 0 && std::max(0.0, s0) < up) || (s0 <= 0 && std::max(0.0, -s1) < down); };
+    auto cut = [&](double s0, double s1) {
+      if (s1 >= 0) up = std::min(up, std::max(0.0, s0));
+      if (s0 <= 0) down = std::min(down, std::max(0.0, -s1));
+    };
+    std::uint32_t stack[128];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0 && (up > 0 || down > 0)) {
+      const std::uint32_t i = stack[--top];
+      if (!sf.across[i]) continue;
+      const ObbNode& nd = nodes[i];
+      const Obb b = nd.box.unpack();
+      double s0, s1;
+      if (!slab(b.R.transpose() * (c - b.c), b.R.transpose() * sf.d, Eigen::Vector3d(b.e.array() + radius), s0, s1) || !matters(s0, s1)) continue;
+      if (!nd.leaf()) {
+        if (top + 2 > 128) {  // deeper than any tree built here: the rest is taken as across
+          cut(s0, s1);
+          continue;
+        }
+        stack[top++] = static_cast<std::uint32_t>(nd.right());
+        stack[top++] = static_cast<std::uint32_t>(nd.left());
+        continue;
+      }
+      for (std::uint32_t k = 0; k < nd.count; ++k) {
+        const auto f = static_cast<Eigen::Index>(order[nd.first + k]);
+        if (std::abs(unit_normal(pq, f).dot(sf.d)) <= kAcrossSlide) continue;
+        const Eigen::Vector3d v0 = pq.V.row(pq.F(f, 0)).transpose(), v1 = pq.V.row(pq.F(f, 1)).transpose(), v2 = pq.V.row(pq.F(f, 2)).transpose();
+        const Eigen::Vector3d lo = v0.cwiseMin(v1).cwiseMin(v2), hi = v0.cwiseMax(v1).cwiseMax(v2);
+        if (slab(c - 0.5 * (lo + hi), sf.d, Eigen::Vector3d((0.5 * (hi - lo)).array() + radius), s0, s1) && matters(s0, s1)) cut(s0, s1);
+      }
+    }
+    return {up, down};
+  }
+
 
   static float round_down(double x) {
     float f = static_cast<float>(x);
@@ -241,6 +417,7 @@ struct ContactEngine::Impl {
         keyed.emplace_back(morton(((sp->at(i) - lo).array() / size.array()).matrix()), static_cast<std::uint32_t>(i));
     std::sort(keyed.begin(), keyed.end());
     Baseline b;
+    b.runs.reserve((keyed.size() + kClusterSamples - 1) / kClusterSamples);
     b.idx.reserve(keyed.size());
     b.dist0.reserve(keyed.size());
     b.last_u.reserve(keyed.size());
@@ -260,15 +437,21 @@ struct ContactEngine::Impl {
       for (std::size_t i = lo; i < hi; ++i) box.extend(x[i - lo] = sp->at(b.idx[i]));
       Baseline::Run run;
       run.c = box.center();
-      run.depth0_min = INFINITY;
       run.dist0_min = INFINITY;
       run.u = -INFINITY;
+      double depth0_min = INFINITY, u0 = -INFINITY, slack0 = -INFINITY;
       for (std::size_t i = lo; i < hi; ++i) {
         run.r = std::max(run.r, (x[i - lo] - run.c).norm());
-        run.depth0_min = std::min(run.depth0_min, b.depth0(i));
+        const double depth0 = b.depth0(i);
+        depth0_min = std::min(depth0_min, depth0);
         run.dist0_min = std::min(run.dist0_min, b.dist0[i]);
         run.u = std::max(run.u, b.last_u[i]);
+        u0 = std::max(u0, static_cast<double>(b.last_u[i]));
+        slack0 = std::max(slack0, static_cast<double>(b.last_u[i]) - depth0);
       }
+      run.depth0_min = round_down(depth0_min);
+      run.u0 = round_up(u0);
+      run.slack0 = round_up(slack0);
       run.r = std::nextafter(run.r, INFINITY);
       b.dist0_min = std::min(b.dist0_min, run.dist0_min);
       b.runs.push_back(run);
@@ -335,6 +518,35 @@ struct ContactEngine::Impl {
       return (D * c + a - bb).norm() + D.norm() * r;
     };
     if (b.dist0_min > disp) return 0.0;  // every sample is farther from q than any point of p moves
+    // A slide (no turn) against one solid: runs whose paths only faces along the slide come near are
+    // known no deeper than in the pose as given but for the drift (see SlideFaces), without a search.
+    const SlideFaces* slide = nullptr;
+    double slide_s = 0, slide_rate = 0, slide_range = 0;
+    if (R == Eigen::Matrix3d::Identity() && !t.isZero() && samples[static_cast<std::size_t>(q)]->one_solid()) {
+      Eigen::Index big = 0;
+      t.cwiseAbs().maxCoeff(&big);
+      const Eigen::Vector3d d = (t[big] < 0 ? -t : t).normalized();
+      slide_s = t[big] < 0 ? -t.norm() : t.norm();
+      if (slides.empty()) slides.resize(a.parts.size());
+      slide = &slide_faces(q, d);
+      // The motion's direction is the line's to within kSameSlide: its departure from the line, at most that
+      // of the travel, is added to the rate.
+      slide_rate = slides[static_cast<std::size_t>(q)].fold * (slide->eps + kSameSlide) + kSameSlide;
+      slide_range = b.reach;
+      if (!std::isfinite(slide_rate)) {
+        slide = nullptr;
+      } else if (b.slide_d != slide->d) {
+        b.slide_d = slide->d;
+        b.anchors.resize(nr);
+        for (std::size_t r = 0; r < nr; ++r) b.anchors[r] = {0.0f, NAN, NAN, b.runs[r].u0, b.runs[r].slack0};
+      }
+      if (slide && std::abs(slide_s) > slide_range) slide = nullptr;
+    } else if (R != Eigen::Matrix3d::Identity() && !b.anchors.empty()) {
+      b.slide_d.setZero();
+      b.anchors = {};
+    }
+    // An anchor's travel is a float: within this of the pose it was set at.
+    const double slide_rounding = 1e-7 * slide_range;
     parallel_for(chunks, [&](std::size_t k) {
       const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
@@ -348,9 +560,33 @@ struct ContactEngine::Impl {
         const auto& rl = b.poses[run.pose];
         // No sample of the run can be deeper than its bound plus how far its ball has moved since.
         const double since_last = ball_moved(R, t, rl.leftCols<3>(), rl.col(3), run.c, run.r);
-        if (static_cast<double>(run.u) + since_last <= run.depth0_min + extra()) continue;
+        if (static_cast<double>(run.u) + since_last <= static_cast<double>(run.depth0_min) + extra()) continue;
         if (static_cast<double>(run.dist0_min) > ball_moved(R, t, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), run.c, run.r))
           continue;
+        if (slide) {
+          // From the run's anchor: each sample's signed depth was at most its bound there (slide_u for them
+          // all), and changes by at most the drift since while its nearest point on q lies within `band` of
+          // it: within the tube below, where every face runs along the slide. A sample farther outside
+          // comes within the band no deeper than its edge, -band, and the drift keeps it from crossing it.
+          // Every increase (of the depth inside, never below 0) is then at most the larger of 0 and the
+          // slack plus the drift.
+          Baseline::Anchor& an = b.anchors[ri];
+          const double moved = slide_s - static_cast<double>(an.at), drift = slide_rate * (std::abs(moved) + slide_rounding);
+          const double band = std::max(0.0, static_cast<double>(an.u)) + 2 * slide_rate * slide_range + 1e-9 * (1 + run.c.norm());
+          const double slack = std::max(static_cast<double>(an.slack), -band - static_cast<double>(run.depth0_min));
+          if (slack + drift <= extra()) {
+            if (std::isnan(an.up)) {
+              const auto [up, down] = slide_free(pq, tq, *slide, run.c + static_cast<double>(an.at) * slide->d, run.r + band, slide_range);
+              an.up = round_down(up);
+              an.down = round_down(down);
+            }
+            if (moved >= 0 ? moved + slide_rounding <= an.up : slide_rounding - moved <= an.down) {
+              run.pose = cur;
+              run.u = round_up(std::max(static_cast<double>(an.u), -band) + drift);
+              continue;
+            }
+          }
+        }
         double u_run = -INFINITY;  // the run's new bound, at this pose
         const std::size_t lo = ri * kClusterSamples, hi = std::min(n, lo + kClusterSamples);
         // A run clear of q in the pose as given (its ball farther from q than its radius) is looked at as a
@@ -380,6 +616,7 @@ struct ContactEngine::Impl {
             }
             run.pose = cur;
             run.u = round_up(u_run);
+            if (slide) b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};  // here (all outside)
             continue;
           }
         }
@@ -449,7 +686,10 @@ struct ContactEngine::Impl {
             break;
           }
         }
-        if (!stop) run.pose = cur, run.u = round_up(u_run);  // (left as it was where the run was cut short)
+        if (!stop) {
+          run.pose = cur, run.u = round_up(u_run);  // (left as it was where the run was cut short)
+          if (slide) b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};  // a new anchor, here
+        }
       }
       worst_of[k] = worst;
     });

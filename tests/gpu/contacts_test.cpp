@@ -695,6 +695,50 @@ TEST(Collision, LargestIncreaseAgreesWithEverySampleOnAFineMesh) {
   EXPECT_GE(free, 4) << deeper;
 }
 
+// A slide is answered without searching the samples whose paths run along faces parallel to it (an
+// extrusion's), on the bound of how far their depth can drift: the answers agree with every sample looked
+// at, pose after pose. The carriage between its end blocks and the rod in its tube slid along their axes
+// past their stops and their contacts' ends, and along directions tilted off the axis: by 0.8 mrad, within
+// what counts as along (the faces' drift is what blocks it), and by 0.1 rad, across.
+TEST(Collision, SlideAlongAnExtrusionAgreesWithEverySample) {
+  for (const std::string kind : {"endstop", "cylindrical"}) {
+    SCOPED_TRACE(kind);
+    kx::synth::Options o;
+    o.seed = 1;
+    const auto s = kx::synth::make(kind, o);
+    const auto& j = s.truth.joints.at(0);
+    const int child = part_index(s.assembly, j.child);
+    ASSERT_GE(child, 0);
+    std::vector<int> others;
+    std::vector<kx::gpu::ObbTree> trees;
+    for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p) {
+      trees.emplace_back(s.assembly.parts[static_cast<std::size_t>(p)].V, s.assembly.parts[static_cast<std::size_t>(p)].F);
+      if (p != child) others.push_back(p);
+    }
+    const double diag = kx::bounds(s.assembly).diagonal();
+    const double tol = kx::gpu::default_tolerance(s.assembly);
+    const Eigen::Vector3d d = j.direction.normalized(), across = d.unitOrthogonal();
+    int deeper = 0, free = 0;
+    for (double tilt : {0.0, 8e-4, 0.1}) {
+      const Eigen::Vector3d v = Eigen::AngleAxisd(tilt, across).toRotationMatrix() * d;
+      kx::gpu::ContactEngine largest(s.assembly, kx::gpu::Backend::Cpu), whether(s.assembly, kx::gpu::Backend::Cpu);
+      largest.set_reach(diag);
+      whether.set_reach(diag);
+      for (int sign : {+1, -1})
+        for (int k = 1; k <= 16; ++k) {
+          const Eigen::Vector3d t = sign * 0.04 * k * diag * v;
+          const std::string what = "tilt " + std::to_string(tilt) + ", slide " + std::to_string(sign * 0.04 * k) + " of the diagonal";
+          const double want = increase_of_every_sample(s.assembly, trees, child, Eigen::Matrix3d::Identity(), t, others);
+          EXPECT_NEAR(largest.penetration_increase(child, Eigen::Matrix3d::Identity(), t, others), want, 1e-9 * diag) << what;
+          EXPECT_EQ(whether.penetrates(child, Eigen::Matrix3d::Identity(), t, others, tol), want > tol) << what;
+          (want > tol ? deeper : free) += 1;
+        }
+    }
+    EXPECT_GE(deeper, 10) << free;
+    EXPECT_GE(free, 10) << deeper;
+  }
+}
+
 TEST(Backends, SameContactSetsOnEveryGeneratedMechanism) {
   // The CPU implementation is the reference: OpenCL must find the same triangles on each side.
   try {
