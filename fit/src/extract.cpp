@@ -363,21 +363,41 @@ void Extractor::build_model(Model& m, std::vector<std::string>& warnings) {
     m.roots.push_back(names[g.root]);
     // Spanning tree over joints, breadth first from the root.
     std::set<int> seen{g.root};
-    std::vector<int> queue{g.root};
-    for (std::size_t qi = 0; qi < queue.size(); ++qi) {
-      const int here = queue[qi];
-      for (const auto& [k, r] : rs) {
-        if (k.first != here && k.second != here) continue;
-        const int other = k.first == here ? k.second : k.first;
-        const bool joint = is_joint(r.type);
-        if (!joint) continue;
-        if (seen.count(other)) continue;  // a second path to a link: reported as a loop below
-        seen.insert(other);
-        queue.push_back(other);
-        m.joints.push_back(joint_of(here, other, r, k.first == here, names));
-        const bool child_is_a = k.first == other;
-        sweeps_.push_back({m.joints.size() - 1, other, here, child_is_a ? &r.contact->a : &r.contact->b, child_is_a ? &r.contact->b : &r.contact->a});
+    auto grow = [&](int top) {
+      std::vector<int> queue{top};
+      for (std::size_t qi = 0; qi < queue.size(); ++qi) {
+        const int here = queue[qi];
+        for (const auto& [k, r] : rs) {
+          if (k.first != here && k.second != here) continue;
+          const int other = k.first == here ? k.second : k.first;
+          const bool joint = is_joint(r.type);
+          if (!joint) continue;
+          if (seen.count(other)) continue;  // a second path to a link: reported as a loop below
+          seen.insert(other);
+          queue.push_back(other);
+          m.joints.push_back(joint_of(here, other, r, k.first == here, names));
+          const bool child_is_a = k.first == other;
+          sweeps_.push_back({m.joints.size() - 1, other, here, child_is_a ? &r.contact->a : &r.contact->b, child_is_a ? &r.contact->b : &r.contact->a});
+        }
       }
+    };
+    grow(g.root);
+    // Links that no joint reaches from the root touch the tree only through stops or unreadable contacts.
+    // The joints between them are written all the same, each such part of the group from the link of it
+    // that touches the tree (the largest where several do), which is reported.
+    for (;;) {
+      int top = -1;
+      for (const auto& [k, r] : rs)
+        for (const auto& [in, out] : {std::pair{k.first, k.second}, std::pair{k.second, k.first}})
+          if (seen.count(in) && !seen.count(out)) {
+            const double v = link_volume(out);
+            if (top < 0 || v > link_volume(top) || (v == link_volume(top) && names[out] < names[top])) top = out;
+          }
+      if (top < 0) break;
+      m.unresolved.push_back({{names[top]}, "no joint reaches this link from its root; it touches its group only through stops or unreadable contacts"});
+      warnings.push_back("link " + names[top] + " is not joined to its root " + names[g.root]);
+      seen.insert(top);
+      grow(top);
     }
     // Joint edges not in the tree close loops.
     for (const auto& [k, r] : rs) {
@@ -389,11 +409,6 @@ void Extractor::build_model(Model& m, std::vector<std::string>& warnings) {
       for (const auto& j : m.joints) in_tree |= (j.parent == pa && j.child == pb) || (j.parent == pb && j.child == pa);
       if (!in_tree) m.loops.push_back({{pa, pb}, "a " + std::string(to_string(r.type)) + " contact between links already joined through others: closed loop"});
     }
-    for (int l : g.links)
-      if (!seen.count(l)) {
-        m.unresolved.push_back({{names[l]}, "no joint reaches this link from its root; it touches its group only through stops or unreadable contacts"});
-        warnings.push_back("link " + names[l] + " is not joined to its root " + names[g.root]);
-      }
   }
   for (int l : links) {
     ModelLink ml{names[l], {}};

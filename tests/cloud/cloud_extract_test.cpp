@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -128,6 +129,41 @@ TEST(CloudExtract, LinkOfSeveralBodiesFacesTheOutside) {
   o.seed = 2;
   const auto s = kx::synth::make("pocket_links", o);
   expect_the_one_joint(s, from_cloud(s, 50000, 0.005, nullptr, 2), 0.1);
+}
+
+// Where a link's only contact towards its root reads as no joint (arm_links seed 3 from clouds at 0.5 %
+// noise, sampled with seed 2: the base's contact to arm_1, whose horn ring gets too few of the base's
+// points to give a line), the joints beyond it are written all the same, from that link, which is
+// reported as not reached from the root; before, the three joints beyond were decided but none written.
+TEST(CloudExtract, JointsBeyondAnUnreadContactAreWritten) {
+  kx::synth::Options o;
+  o.seed = 3;
+  const auto s = kx::synth::make("arm_links", o);
+  const auto r = from_cloud(s, 50000, 0.005, nullptr, 2);
+  std::string cut;
+  for (const auto& u : r.model.unresolved)
+    if (u.parts.size() == 1 && u.reason.find("no joint reaches this link") != std::string::npos) cut = u.parts[0];
+  ASSERT_FALSE(cut.empty()) << "every link was reached: the case shows nothing\n" << kx::joint_table(r.model);
+  const auto c = kx::compare(s.truth, r.model, 0.5, 1e9);
+  int written = 0;
+  for (const auto& tj : s.truth.joints) {
+    if (tj.child == cut) continue;  // the contact that reads as no joint
+    SCOPED_TRACE(tj.parent + " -> " + tj.child);
+    const auto row = std::find_if(c.joints.begin(), c.joints.end(), [&](const kx::JointComparison& x) { return x.name_a == tj.name; });
+    ASSERT_NE(row, c.joints.end());
+    ASSERT_TRUE(row->matched) << kx::joint_table(r.model);
+    EXPECT_TRUE(row->types_agree);
+    ASSERT_TRUE(row->angle_deg.has_value());
+    EXPECT_LT(*row->angle_deg, 0.5);
+    const auto got = std::find_if(r.model.joints.begin(), r.model.joints.end(), [&](const kx::ModelJoint& j) { return j.name == row->name_b; });
+    ASSERT_NE(got, r.model.joints.end());
+    EXPECT_EQ(got->parent, tj.parent);  // the parent nearer the root, on both sides of the cut
+    EXPECT_EQ(got->child, tj.child);
+    ++written;
+  }
+  EXPECT_EQ(written + 1, static_cast<int>(s.truth.joints.size()));
+  EXPECT_EQ(r.model.joints.size(), s.truth.joints.size() - 1);
+  EXPECT_EQ(r.model.roots, std::vector<std::string>{"base"});
 }
 
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
