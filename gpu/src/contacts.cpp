@@ -152,7 +152,7 @@ struct ContactEngine::Impl {
       float u = 0;             // an upper bound of every sample's signed depth at poses[pose]
       std::uint32_t pose = 0;
       // In the pose as given: upper bounds of every sample's signed depth (u0) and of its signed depth
-      // less its depth0 (slack0).
+      // less its depth0 (slack0; infinite where a sample's distance is not known, see the construction).
       float u0 = 0, slack0 = 0;
     };
     std::vector<Run> runs;
@@ -440,7 +440,13 @@ struct ContactEngine::Impl {
       run.dist0_min = INFINITY;
       run.u = -INFINITY;
       double depth0_min = INFINITY, u0 = -INFINITY, slack0 = -INFINITY;
+      // A sample beyond the probe radius is taken for outside by that much, but may lie deeper inside q
+      // (an overlap of the model): its run is never certified for a slide (slack0 infinite), since the
+      // certificate takes its bound for exact.
+      const float beyond = round_down(probe);
+      bool unknown = false;
       for (std::size_t i = lo; i < hi; ++i) {
+        unknown |= b.dist0[i] >= beyond;
         run.r = std::max(run.r, (x[i - lo] - run.c).norm());
         const double depth0 = b.depth0(i);
         depth0_min = std::min(depth0_min, depth0);
@@ -451,7 +457,7 @@ struct ContactEngine::Impl {
       }
       run.depth0_min = round_down(depth0_min);
       run.u0 = round_up(u0);
-      run.slack0 = round_up(slack0);
+      run.slack0 = unknown ? INFINITY : round_up(slack0);
       run.r = std::nextafter(run.r, INFINITY);
       b.dist0_min = std::min(b.dist0_min, run.dist0_min);
       b.runs.push_back(run);
@@ -563,7 +569,7 @@ struct ContactEngine::Impl {
         if (static_cast<double>(run.u) + since_last <= static_cast<double>(run.depth0_min) + extra()) continue;
         if (static_cast<double>(run.dist0_min) > ball_moved(R, t, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), run.c, run.r))
           continue;
-        if (slide) {
+        if (slide && std::isfinite(run.slack0)) {
           // From the run's anchor: each sample's signed depth was at most its bound there (slide_u for them
           // all), and changes by at most the drift since while its nearest point on q lies within `band` of
           // it: within the tube below, where every face runs along the slide. A sample farther outside
@@ -616,7 +622,8 @@ struct ContactEngine::Impl {
             }
             run.pose = cur;
             run.u = round_up(u_run);
-            if (slide) b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};  // here (all outside)
+            if (slide && std::isfinite(run.slack0))  // a new anchor, here (every sample outside)
+              b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};
             continue;
           }
         }
@@ -688,7 +695,8 @@ struct ContactEngine::Impl {
         }
         if (!stop) {
           run.pose = cur, run.u = round_up(u_run);  // (left as it was where the run was cut short)
-          if (slide) b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};  // a new anchor, here
+          if (slide && std::isfinite(run.slack0))  // a new anchor, here
+            b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};
         }
       }
       worst_of[k] = worst;
