@@ -152,7 +152,7 @@ struct ContactEngine::Impl {
       float u = 0;             // an upper bound of every sample's signed depth at poses[pose]
       std::uint32_t pose = 0;
       // In the pose as given: upper bounds of every sample's signed depth (u0) and of its signed depth
-      // less its depth0 (slack0; infinite where a sample's distance is not known, see the construction).
+      // less its depth0 (slack0), of the samples within the probe radius (see the construction).
       float u0 = 0, slack0 = 0;
     };
     std::vector<Run> runs;
@@ -166,6 +166,9 @@ struct ContactEngine::Impl {
     };
     Eigen::Vector3d slide_d = Eigen::Vector3d::Zero();
     std::vector<Anchor> anchors;  // one per run
+    // Per run: 1 where some of its samples lie beyond the probe radius, not yet shown outside; 0 where
+    // none does or all were shown outside (see deepen); 2 where one could not be.
+    std::vector<std::uint8_t> mixed;
     float dist0_min = INFINITY;  // over all samples
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
     double probe = 0;  // the radius its distances were looked up to
@@ -221,28 +224,64 @@ struct ContactEngine::Impl {
   }
 
   // 1 / cos of the widest angle between a face's normal and the mean of the normals at one of its
-  // vertices: the gradient of the distance to the surface, a unit vector in the cone of the normals of
+  // vertices (any direction serves; the mean makes the angle small): the gradient of the distance to the surface, a unit vector in the cone of the normals of
   // the faces at its nearest point, has at most that times the largest of their components along any
   // direction. Infinite where some vertex's normals do not lie within 87 degrees of one direction (a
   // sheet's edge): no slide is certified against such a part.
   static double fold_of(const Part& p) {
     const auto nv = static_cast<std::size_t>(p.V.rows());
+    // The mean weighted by each face's angle at the vertex: a fan of many thin faces in one plane counts
+    // as much as one face of the same angle beside it.
     std::vector<Eigen::Vector3f> sum(nv, Eigen::Vector3f::Zero());
     for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
-      const Eigen::Vector3f n = unit_normal(p, f).cast<float>();
-      for (int k = 0; k < 3; ++k) sum[static_cast<std::size_t>(p.F(f, k))] += n;
+      const Eigen::Vector3d n = unit_normal(p, f);
+      if (n.isZero()) continue;
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector3d x = p.V.row(p.F(f, k)).transpose();
+        const Eigen::Vector3d e1 = Eigen::Vector3d(p.V.row(p.F(f, (k + 1) % 3)).transpose()) - x;
+        const Eigen::Vector3d e2 = Eigen::Vector3d(p.V.row(p.F(f, (k + 2) % 3)).transpose()) - x;
+        const double angle = std::atan2(e1.cross(e2).norm(), e1.dot(e2));
+        sum[static_cast<std::size_t>(p.F(f, k))] += static_cast<float>(angle) * n.cast<float>();
+      }
     }
     for (auto& m : sum) {
       const float l = m.norm();
       m = l > 1e-6f ? Eigen::Vector3f(m / l) : Eigen::Vector3f::Zero();
     }
-    double worst = 1;
+    // And halfway from it to the normal farthest from it (a plane's rim on a bore: the bore's fan of
+    // wide faces and the plane's slivers, 90 degrees apart, give a mean near the bore's normal); each
+    // vertex keeps whichever of the two leaves its normals the narrower cone.
+    std::vector<Eigen::Vector3f> half(nv, Eigen::Vector3f::Zero());
+    {
+      std::vector<float> far_dot(nv, 2.0f);
+      for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
+        const Eigen::Vector3f n = unit_normal(p, f).cast<float>();
+        if (n.isZero()) continue;
+        for (int k = 0; k < 3; ++k) {
+          const auto v = static_cast<std::size_t>(p.F(f, k));
+          const float d = n.dot(sum[v]);
+          if (d < far_dot[v]) far_dot[v] = d, half[v] = n;
+        }
+      }
+      for (std::size_t v = 0; v < nv; ++v) {
+        const Eigen::Vector3f m = sum[v] + half[v];
+        const float l = m.norm();
+        half[v] = l > 1e-3f ? Eigen::Vector3f(m / l) : sum[v];
+      }
+    }
+    std::vector<float> worst_mean(nv, 1.0f), worst_half(nv, 1.0f);
     for (Eigen::Index f = 0; f < p.F.rows(); ++f) {
       const Eigen::Vector3d n = unit_normal(p, f);
       if (n.isZero()) continue;
-      for (int k = 0; k < 3; ++k) worst = std::min(worst, n.dot(sum[static_cast<std::size_t>(p.F(f, k))].cast<double>()));
+      for (int k = 0; k < 3; ++k) {
+        const auto v = static_cast<std::size_t>(p.F(f, k));
+        worst_mean[v] = std::min(worst_mean[v], static_cast<float>(n.dot(sum[v].cast<double>())));
+        worst_half[v] = std::min(worst_half[v], static_cast<float>(n.dot(half[v].cast<double>())));
+      }
     }
-    // The float sums round the mean by far less than this margin.
+    double worst = 1;
+    for (std::size_t v = 0; v < nv; ++v) worst = std::min(worst, static_cast<double>(std::max(worst_mean[v], worst_half[v])));
+    // The float rounding of the directions and the dot products is far less than this margin.
     worst -= 1e-4;
     return worst > 0.05 ? 1.0 / worst : INFINITY;
   }
@@ -418,6 +457,7 @@ struct ContactEngine::Impl {
     std::sort(keyed.begin(), keyed.end());
     Baseline b;
     b.runs.reserve((keyed.size() + kClusterSamples - 1) / kClusterSamples);
+    b.mixed.reserve(b.runs.capacity());
     b.idx.reserve(keyed.size());
     b.dist0.reserve(keyed.size());
     b.last_u.reserve(keyed.size());
@@ -441,23 +481,26 @@ struct ContactEngine::Impl {
       run.u = -INFINITY;
       double depth0_min = INFINITY, u0 = -INFINITY, slack0 = -INFINITY;
       // A sample beyond the probe radius is taken for outside by that much, but may lie deeper inside q
-      // (an overlap of the model): its run is never certified for a slide (slack0 infinite), since the
-      // certificate takes its bound for exact.
+      // (an overlap of the model), and the slide certificate takes its bounds for exact: such samples are
+      // left out of u0 and slack0, and looked at one by one (`mixed`).
       const float beyond = round_down(probe);
       bool unknown = false;
       for (std::size_t i = lo; i < hi; ++i) {
-        unknown |= b.dist0[i] >= beyond;
+        const bool far = b.dist0[i] >= beyond;
+        unknown |= far;
         run.r = std::max(run.r, (x[i - lo] - run.c).norm());
         const double depth0 = b.depth0(i);
         depth0_min = std::min(depth0_min, depth0);
         run.dist0_min = std::min(run.dist0_min, b.dist0[i]);
         run.u = std::max(run.u, b.last_u[i]);
+        if (far) continue;
         u0 = std::max(u0, static_cast<double>(b.last_u[i]));
         slack0 = std::max(slack0, static_cast<double>(b.last_u[i]) - depth0);
       }
       run.depth0_min = round_down(depth0_min);
       run.u0 = round_up(u0);
-      run.slack0 = unknown ? INFINITY : round_up(slack0);
+      run.slack0 = round_up(slack0);  // -infinity (as u0) where none is known
+      b.mixed.push_back(unknown);
       run.r = std::nextafter(run.r, INFINITY);
       b.dist0_min = std::min(b.dist0_min, run.dist0_min);
       b.runs.push_back(run);
@@ -569,6 +612,40 @@ struct ContactEngine::Impl {
         if (static_cast<double>(run.u) + since_last <= static_cast<double>(run.depth0_min) + extra()) continue;
         if (static_cast<double>(run.dist0_min) > ball_moved(R, t, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), run.c, run.r))
           continue;
+        double known_bound = NAN;  // where the run is certified: the bound of its samples within the probe radius
+        if (slide && b.mixed[ri] == 1) {
+          // Its samples beyond the probe radius shown outside, in the pose as given, once: all of them at
+          // once where a ball free of q holds the run, else each by its nearest face within the reach.
+          // Where one cannot be, they are looked at one by one at every pose, as without a certificate.
+          Baseline::Anchor& an = b.anchors[ri];
+          double free_r = near->clearance(q, run.c);
+          if (!(free_r > run.r)) {
+            const Nearest nc = closest(pq.V, pq.F, tq, run.c, b.reach);
+            free_r = nc.found && !nc.inside ? nc.dist : 0.0;
+            if (nc.found && !nc.inside) near->put(q, run.c, round_down(nc.dist));
+          }
+          const float beyond = round_down(b.probe);
+          double far_u = -INFINITY;
+          bool outside = true;
+          for (std::size_t i = ri * kClusterSamples, e = std::min(n, (ri + 1) * kClusterSamples); i < e && outside; ++i) {
+            if (b.dist0[i] < beyond) continue;
+            const Eigen::Vector3d x = sp.at(b.idx[i]);
+            if (free_r > run.r) {
+              far_u = std::max(far_u, (x - run.c).norm() - free_r);
+              continue;
+            }
+            const Nearest nb = closest(pq.V, pq.F, tq, x, b.reach);
+            outside = nb.found && !nb.inside;
+            if (outside) far_u = std::max(far_u, -nb.dist);
+          }
+          b.mixed[ri] = outside ? 0 : 2;
+          if (outside) {  // their depth0 is 0: their slack is their bound
+            run.u0 = round_up(std::max(static_cast<double>(run.u0), far_u));
+            run.slack0 = round_up(std::max(static_cast<double>(run.slack0), far_u));
+            an.u = round_up(std::max(static_cast<double>(an.u), far_u));
+            an.slack = round_up(std::max(static_cast<double>(an.slack), far_u));
+          }
+        }
         if (slide && std::isfinite(run.slack0)) {
           // From the run's anchor: each sample's signed depth was at most its bound there (slide_u for them
           // all), and changes by at most the drift since while its nearest point on q lies within `band` of
@@ -587,9 +664,12 @@ struct ContactEngine::Impl {
               an.down = round_down(down);
             }
             if (moved >= 0 ? moved + slide_rounding <= an.up : slide_rounding - moved <= an.down) {
-              run.pose = cur;
-              run.u = round_up(std::max(static_cast<double>(an.u), -band) + drift);
-              continue;
+              known_bound = std::max(static_cast<double>(an.u), -band) + drift;
+              if (b.mixed[ri] == 0) {
+                run.pose = cur;
+                run.u = round_up(known_bound);
+                continue;
+              }
             }
           }
         }
@@ -627,7 +707,12 @@ struct ContactEngine::Impl {
             continue;
           }
         }
+        const float beyond = round_down(b.probe);
         for (std::size_t i = lo; i < hi; ++i) {
+          if (!std::isnan(known_bound) && (b.mixed[ri] == 0 || b.dist0[i] < beyond)) {  // certified above
+            u_run = std::max(u_run, known_bound);
+            continue;
+          }
           if (b.dist0[i] > disp) {  // farther from q than any point of p moves
             u_run = std::max(u_run, disp - b.dist0[i]);
             continue;
