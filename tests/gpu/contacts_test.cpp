@@ -472,25 +472,45 @@ double increase_of_every_sample(const kx::Assembly& a, const std::vector<kx::gpu
 
 }  // namespace
 
+namespace {
+
+// A generated mechanism whose first true joint's child moves: every other part, every part's tree, the
+// assembly's diagonal and default tolerance.
+struct MovingChild {
+  kx::synth::Scene s;
+  int child;
+  std::vector<int> others;
+  std::vector<kx::gpu::ObbTree> trees;  // on s's meshes: not to be copied
+  double diag, tol;
+  MovingChild(const std::string& kind, std::uint64_t seed) : s(make(kind, seed)), child(part_index(s.assembly, joint().child)) {
+    for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p) {
+      trees.emplace_back(s.assembly.parts[static_cast<std::size_t>(p)].V, s.assembly.parts[static_cast<std::size_t>(p)].F);
+      if (p != child) others.push_back(p);
+    }
+    diag = kx::bounds(s.assembly).diagonal();
+    tol = kx::gpu::default_tolerance(s.assembly);
+  }
+  MovingChild(const MovingChild&) = delete;
+  MovingChild& operator=(const MovingChild&) = delete;
+  const kx::ModelJoint& joint() const { return s.truth.joints.at(0); }
+  static kx::synth::Scene make(const std::string& kind, std::uint64_t seed) {
+    kx::synth::Options o;
+    o.seed = seed;
+    return kx::synth::make(kind, o);
+  }
+};
+
+}  // namespace
+
 // The largest increase, with the query's shortcuts (samples skipped on their bounds, a baseline built
 // again for a longer reach from what the shorter one found, the search for a larger increase than found so
 // far), equals the one from every sample looked at, pose after pose: on the lever turned towards and past
 // its stops, with the reach lengthened half-way.
 TEST(Collision, LargestIncreaseAgreesWithEverySampleLookedAt) {
-  kx::synth::Options o;
-  o.seed = 2;
-  const auto s = kx::synth::make("lever", o);
-  const auto& j = s.truth.joints.at(0);
-  const int child = part_index(s.assembly, j.child);
+  const MovingChild m("lever", 2);
+  const auto& [s, child, others, trees, diag, tol] = m;
+  const auto& j = m.joint();
   ASSERT_GE(child, 0);
-  std::vector<int> others;
-  std::vector<kx::gpu::ObbTree> trees;
-  for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p) {
-    trees.emplace_back(s.assembly.parts[static_cast<std::size_t>(p)].V, s.assembly.parts[static_cast<std::size_t>(p)].F);
-    if (p != child) others.push_back(p);
-  }
-  const double diag = kx::bounds(s.assembly).diagonal();
-  const double tol = kx::gpu::default_tolerance(s.assembly);
   kx::gpu::ContactEngine e(s.assembly, kx::gpu::Backend::Cpu);
   const Eigen::Vector3d d = j.direction.normalized();
   int deeper = 0;
@@ -703,20 +723,10 @@ TEST(Collision, LargestIncreaseAgreesWithEverySampleOnAFineMesh) {
 TEST(Collision, SlideAlongAnExtrusionAgreesWithEverySample) {
   for (const std::string kind : {"endstop", "cylindrical"}) {
     SCOPED_TRACE(kind);
-    kx::synth::Options o;
-    o.seed = 1;
-    const auto s = kx::synth::make(kind, o);
-    const auto& j = s.truth.joints.at(0);
-    const int child = part_index(s.assembly, j.child);
+    const MovingChild m(kind, 1);
+    const auto& [s, child, others, trees, diag, tol] = m;
+    const auto& j = m.joint();
     ASSERT_GE(child, 0);
-    std::vector<int> others;
-    std::vector<kx::gpu::ObbTree> trees;
-    for (int p = 0; p < static_cast<int>(s.assembly.parts.size()); ++p) {
-      trees.emplace_back(s.assembly.parts[static_cast<std::size_t>(p)].V, s.assembly.parts[static_cast<std::size_t>(p)].F);
-      if (p != child) others.push_back(p);
-    }
-    const double diag = kx::bounds(s.assembly).diagonal();
-    const double tol = kx::gpu::default_tolerance(s.assembly);
     const Eigen::Vector3d d = j.direction.normalized(), across = d.unitOrthogonal();
     int deeper = 0, free = 0;
     for (double tilt : {0.0, 8e-4, 0.1}) {
