@@ -66,6 +66,8 @@ constexpr double kNearCellTriangles = 4;
 constexpr double kAcrossSlide = 1e-3;
 // Directions kept per part for slides (each a flag per tree node), the least recently used let go.
 constexpr std::size_t kSlideDirections = 4;
+// Two lines are one slide's where their unit directions differ by at most this (a motion's direction, its
+// translation over its length, differs from pose to pose in its last bits).
 constexpr double kSameSlide = 1e-12;
 // Bounds and unit normals of one leaf's triangles, computed on the fly (no per-triangle storage).
 struct LeafCache {
