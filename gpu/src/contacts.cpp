@@ -171,6 +171,10 @@ struct ContactEngine::Impl {
     // Per run: 1 where some of its samples lie beyond the probe radius, not yet shown outside; 0 where
     // none does or all were shown outside (see deepen); 2 where one could not be.
     std::vector<std::uint8_t> mixed;
+    // The dist0 from which on a sample lay beyond the probe radius: taken for outside by that much, its
+    // distance not known.
+    float beyond = INFINITY;
+    bool unknown(std::size_t k) const { return dist0[k] >= beyond; }
     float dist0_min = INFINITY;  // over all samples
     double reach = 0;  // built for this reach: it serves every reach up to that (its samples are a superset)
     double probe = 0;  // the radius its distances were looked up to
@@ -458,6 +462,7 @@ struct ContactEngine::Impl {
         keyed.emplace_back(morton(((sp->at(i) - lo).array() / size.array()).matrix()), static_cast<std::uint32_t>(i));
     std::sort(keyed.begin(), keyed.end());
     Baseline b;
+    b.beyond = round_down(probe);
     b.runs.reserve((keyed.size() + kClusterSamples - 1) / kClusterSamples);
     b.mixed.reserve(b.runs.capacity());
     b.idx.reserve(keyed.size());
@@ -485,10 +490,9 @@ struct ContactEngine::Impl {
       // A sample beyond the probe radius is taken for outside by that much, but may lie deeper inside q
       // (an overlap of the model), and the slide certificate takes its bounds for exact: such samples are
       // left out of u0 and slack0, and looked at one by one (`mixed`).
-      const float beyond = round_down(probe);
       bool unknown = false;
       for (std::size_t i = lo; i < hi; ++i) {
-        const bool far = b.dist0[i] >= beyond;
+        const bool far = b.unknown(i);
         unknown |= far;
         run.r = std::max(run.r, (x[i - lo] - run.c).norm());
         const double depth0 = b.depth0(i);
@@ -598,6 +602,12 @@ struct ContactEngine::Impl {
     }
     // An anchor's travel is a float: within this of the pose it was set at.
     const double slide_rounding = 1e-7 * slide_range;
+    // A slide's new anchor for run ri, here, where its samples were bounded by u_run (run.u, rounded up).
+    auto anchor_here = [&](std::size_t ri, double u_run) {
+      const Baseline::Run& run = b.runs[ri];
+      if (slide && std::isfinite(run.slack0))
+        b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};
+    };
     parallel_for(chunks, [&](std::size_t k) {
       const std::size_t rlo = nr * k / chunks, rhi = nr * (k + 1) / chunks;
       double worst = 0;
@@ -626,11 +636,10 @@ struct ContactEngine::Impl {
             free_r = nc.found && !nc.inside ? nc.dist : 0.0;
             if (nc.found && !nc.inside) near->put(q, run.c, round_down(nc.dist));
           }
-          const float beyond = round_down(b.probe);
           double far_u = -INFINITY;
           bool outside = true;
           for (std::size_t i = ri * kClusterSamples, e = std::min(n, (ri + 1) * kClusterSamples); i < e && outside; ++i) {
-            if (b.dist0[i] < beyond) continue;
+            if (!b.unknown(i)) continue;
             const Eigen::Vector3d x = sp.at(b.idx[i]);
             if (free_r > run.r) {
               far_u = std::max(far_u, (x - run.c).norm() - free_r);
@@ -649,7 +658,7 @@ struct ContactEngine::Impl {
           }
         }
         if (slide && std::isfinite(run.slack0)) {
-          // From the run's anchor: each sample's signed depth was at most its bound there (slide_u for them
+          // From the run's anchor: each sample's signed depth was at most its bound there (an.u for them
           // all), and changes by at most the drift since while its nearest point on q lies within `band` of
           // it: within the tube below, where every face runs along the slide. A sample farther outside
           // comes within the band no deeper than its edge, -band, and the drift keeps it from crossing it.
@@ -704,14 +713,12 @@ struct ContactEngine::Impl {
             }
             run.pose = cur;
             run.u = round_up(u_run);
-            if (slide && std::isfinite(run.slack0))  // a new anchor, here (every sample outside)
-              b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};
+            anchor_here(ri, u_run);  // every sample outside
             continue;
           }
         }
-        const float beyond = round_down(b.probe);
         for (std::size_t i = lo; i < hi; ++i) {
-          if (!std::isnan(known_bound) && (b.mixed[ri] == 0 || b.dist0[i] < beyond)) {  // certified above
+          if (!std::isnan(known_bound) && (b.mixed[ri] == 0 || !b.unknown(i))) {  // certified above
             u_run = std::max(u_run, known_bound);
             continue;
           }
@@ -782,8 +789,7 @@ struct ContactEngine::Impl {
         }
         if (!stop) {
           run.pose = cur, run.u = round_up(u_run);  // (left as it was where the run was cut short)
-          if (slide && std::isfinite(run.slack0))  // a new anchor, here
-            b.anchors[ri] = {static_cast<float>(slide_s), NAN, NAN, run.u, round_up(u_run - static_cast<double>(run.depth0_min))};
+          anchor_here(ri, u_run);
         }
       }
       worst_of[k] = worst;
