@@ -22,6 +22,9 @@ constexpr double kFacingCos = 0.5;  // normals within 60 degrees of opposed face
 // A point is on an edge when its neighbourhood's variation exceeds kRoughFactor times the part's median (and
 // kRoughFloor): noise raises the median, an edge raises the point's own.
 constexpr double kRoughFactor = 3, kRoughFloor = 0.01;
+// The centroid of kPlane random points on a disc lies within this share of its radius of the centre (in
+// 99 % of draws); at a straight edge it lies 0.42 of it inside.
+constexpr double kCentroidScatter = 0.6;
 constexpr double kSameFaceCos = 0.8;  // neighbours within about 37 degrees of the nearest one's normal are its face
 
 using Index = flann::KDTreeSingleIndex<flann::L2_Simple<double>>;
@@ -86,6 +89,7 @@ struct Plane {
   bool ok = false;
   double d = 0;        // signed distance of the query from the local plane (positive outside)
   double lateral = 0;  // distance of the query's foot from the neighbours' centroid
+  double spread = 0;   // the farthest neighbour's distance from the query's foot, in the plane
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();
 };
 
@@ -485,6 +489,13 @@ class CloudGeometry final : public fit::Geometry {
     const Eigen::Vector3d v = x - cen;
     pl.d = v.dot(pl.normal);
     pl.lateral = (v - pl.d * pl.normal).norm();
+    for (int k = 0, seen = 0; k < got && seen < used; ++k) {
+      const Eigen::Vector3d nk = cp(part).N.row(static_cast<long>(idx[k])).transpose();
+      if (facing ? nk.dot(*facing) > -kFacingCos || rough(part, static_cast<std::int32_t>(idx[k])) : nk.dot(n0) < kSameFaceCos) continue;
+      ++seen;
+      const Eigen::Vector3d u = x - cp(part).P.row(static_cast<long>(idx[k])).transpose();
+      pl.spread = std::max(pl.spread, (u - u.dot(pl.normal) * pl.normal).norm());
+    }
     return pl;
   }
 
@@ -525,7 +536,7 @@ class CloudGeometry final : public fit::Geometry {
       if (!box.contains(x)) return;
       const Eigen::Vector3d nx = p.N.row(static_cast<long>(i)).transpose();
       const Plane pl = plane(to, x, &nx);
-      hit[i] = pl.ok && pl.d <= tol && pl.d >= -4 * tol && pl.lateral <= lat &&
+      hit[i] = pl.ok && pl.d <= tol && pl.d >= -4 * tol && pl.lateral <= std::max(lat, kCentroidScatter * pl.spread) &&
                pl.normal.dot(p.N.row(static_cast<long>(i)).transpose()) <= -kFacingCos;
     });
     std::vector<std::int32_t> out;
