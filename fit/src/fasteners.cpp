@@ -108,6 +108,13 @@ bool Extractor::named_as_fastener(const std::string& name) {
 
 Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen::Vector3d& point, const Eigen::Vector3d& d, double shaft_lo, double shaft_hi) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
+  // Measured normals scatter about the surface's by a variance v along each tangent direction (a cloud's
+  // estimated normals on a small screw by 10 degrees and more): of a true shaft's samples only the share
+  // that noise leaves within the cone (or the band) can be radial (or meridian). The shares asked for are
+  // of those.
+  const double noise_var = g_.normal_noise(p);
+  const double within_cone = noise_var > 0 ? 1 - std::exp(-std::pow(std::acos(opt_.rules.radial_cos), 2) / (2 * noise_var)) : 1.0;
+  const double within_band = noise_var > 0 ? std::erf(tangential / std::sqrt(2 * noise_var)) : 1.0;
   Coaxial out;
   const std::vector<Patch>& ps = contact_patches(c)[c.a == p ? 0 : 1];
   double total = 0;
@@ -137,13 +144,13 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
       ax += pt.samples.w[k] * pt.samples.n[k].dot(d);
       u += pt.samples.w[k] * v.dot(d);
     }
-    if (w > 0 && radial >= 0.8 * w) {
+    if (w > 0 && radial >= 0.8 * within_cone * w) {
       (sign > 0 ? out.shaft : out.bore) += pt.area;
       continue;
     }
     // A cone or a rounded face about the line (a countersunk head in its countersink, a nut's chamfer):
     // it presses along the line like a plane face across it, on the side it looks to.
-    if (w > 0 && meridian >= 0.8 * w && std::abs(ax / w) >= std::sin(20 * kRadPerDeg)) {
+    if (w > 0 && meridian >= 0.8 * within_band * w && std::abs(ax / w) >= std::sin(20 * kRadPerDeg)) {
       const bool faces_pos = ax > 0;
       u /= w;
       const bool through = faces_pos ? shaft_hi > u + 2 * tol_ : shaft_lo < u - 2 * tol_;
@@ -152,7 +159,7 @@ Extractor::Coaxial Extractor::coaxial_side(int p, const Contact& c, const Eigen:
     }
     // A surface of revolution that faces across the line on the whole (a thread's flanks tilted both
     // ways, a shank running into a fillet): a shaft or a bore still.
-    if (w > 0 && meridian >= 0.8 * w) {
+    if (w > 0 && meridian >= 0.8 * within_band * w) {
       (sign > 0 ? out.shaft : out.bore) += pt.area;
       continue;
     }
