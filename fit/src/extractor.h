@@ -239,17 +239,22 @@ class Extractor {
   // (a face group, or the cylinder patches) ends where its two sides' sliding surfaces stop overlapping;
   // the contact ends when faces holding half of the sliding area have ended (a carriage lifted off its
   // rail still grazes a tall end flange, but its walls have left the rail).
-  double contact_travel(const PatchRefs& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+  double contact_travel(const PatchRefs& counted, int la, const std::vector<int>& A, const std::vector<int>& B,
                         const Eigen::Vector3d& d, int sign);
 
   // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
   // degrees; each group with its area-weighted normal and centroid.
   std::vector<FaceGroup> face_groups(const std::vector<const Patch*>& planes, int la);
 
-  // Share of the significant patches' area whose surface slides on itself in a slide along d.
-  double keep_share_slide(const PatchRefs& all, double significant, const Eigen::Vector3d& d);
+  // The patches of a contact that count in its reading: those holding at least `significant` of its area,
+  // and for measured points (a cloud's, thinned to a contact and broken up where its points are sparse or
+  // rough) also the plane patches of one part whose plane's patches together hold that much: one face.
+  PatchRefs counted_patches(const PatchRefs& all, double significant, bool measured);
+
+  // Share of the counted patches' area whose surface slides on itself in a slide along d.
+  double keep_share_slide(const PatchRefs& counted, const Eigen::Vector3d& d);
   // The same for a turn about the line (point, d): each sample's velocity against its normal.
-  double keep_share_turn(const PatchRefs& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
+  double keep_share_turn(const PatchRefs& counted, const Eigen::Vector3d& point, const Eigen::Vector3d& d);
 
   // How much deeper link a's parts go into link b's (and b's into a's) under x -> R x + t, and into which
   // part of b the deepest went (or which part of b went deepest into a).

@@ -514,12 +514,42 @@ double Extractor::allowance(const std::vector<int>& parts) const {
   return e;
 }
 
-double Extractor::contact_travel(const PatchRefs& all, double significant, int la, const std::vector<int>& A, const std::vector<int>& B,
+PatchRefs Extractor::counted_patches(const PatchRefs& all, double significant, bool measured) {
+  PatchRefs out;
+  if (!measured) {
+    for (const Patch& p : all)
+      if (p.area >= significant) out.emplace_back(p);
+    return out;
+  }
+  // One face's patches: on one part, facing the same way within face_group_deg, their centroids within the
+  // tolerance of one plane.
+  std::vector<Eigen::Vector3d> centre(all.size(), Eigen::Vector3d::Zero());
+  for (std::size_t i = 0; i < all.size(); ++i)
+    with_samples(all[i].get(), [&](const OrientedPoints& s) {
+      double w = 0;
+      for (std::size_t k = 0; k < s.size(); ++k) centre[i] += s.w[k] * s.p[k], w += s.w[k];
+      if (w > 0) centre[i] /= w;
+    });
+  const double same_cos = std::cos(opt_.rules.face_group_deg * kRadPerDeg);
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    const Patch& p = all[i];
+    double face = p.area;
+    if (face < significant && p.gauss.kind == SurfaceKind::Plane)
+      for (std::size_t j = 0; j < all.size() && face < significant; ++j) {
+        const Patch& q = all[j];
+        if (j == i || q.part != p.part || q.gauss.kind != SurfaceKind::Plane || q.gauss.direction.dot(p.gauss.direction) < same_cos) continue;
+        if (std::abs((centre[j] - centre[i]).dot(p.gauss.direction)) <= tol_) face += q.area;
+      }
+    if (face >= significant) out.emplace_back(p);
+  }
+  return out;
+}
+
+double Extractor::contact_travel(const PatchRefs& counted, int la, const std::vector<int>& A, const std::vector<int>& B,
                       const Eigen::Vector3d& d, int sign) {
   struct Face { Eigen::Vector3d n; bool cylinder; std::vector<Eigen::Vector3d> a, b; double area = 0; };
   std::vector<Face> faces;
-  for (const Patch& p : all) {
-    if (p.area < significant) continue;
+  for (const Patch& p : counted) {
     const bool in_a = uf_.find(p.part) == la;
     const bool cyl = p.gauss.kind == SurfaceKind::Cylinder;
     if (cyl ? angle_deg(p.gauss.direction, d) > 10 : std::abs(p.gauss.direction.dot(d)) > std::sin(opt_.rules.tangential_deg * kRadPerDeg)) continue;
@@ -582,11 +612,10 @@ std::vector<FaceGroup> Extractor::face_groups(const std::vector<const Patch*>& p
   return gs;
 }
 
-double Extractor::keep_share_slide(const PatchRefs& all, double significant, const Eigen::Vector3d& d) {
+double Extractor::keep_share_slide(const PatchRefs& counted, const Eigen::Vector3d& d) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
-  for (const Patch& p : all) {
-    if (p.area < significant) continue;
+  for (const Patch& p : counted) {
     with_samples(p, [&](const OrientedPoints& s) {
       for (std::size_t k = 0; k < s.size(); ++k) {
         total += s.w[k];
@@ -597,11 +626,10 @@ double Extractor::keep_share_slide(const PatchRefs& all, double significant, con
   return total > 0 ? keep / total : 0;
 }
 
-double Extractor::keep_share_turn(const PatchRefs& all, double significant, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
+double Extractor::keep_share_turn(const PatchRefs& counted, const Eigen::Vector3d& point, const Eigen::Vector3d& d) {
   const double tangential = std::sin(opt_.rules.tangential_deg * kRadPerDeg);
   double keep = 0, total = 0;
-  for (const Patch& p : all) {
-    if (p.area < significant) continue;
+  for (const Patch& p : counted) {
     with_samples(p, [&](const OrientedPoints& s) {
       for (std::size_t k = 0; k < s.size(); ++k) {
         total += s.w[k];
@@ -763,10 +791,12 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
 
   // Surface kind of the contact: what its significant patches are.
   const double significant = opt_.rules.significant_share * r.area;
+  // Measured points (a cloud's): every cue's direction has an uncertainty to weigh it by.
+  const bool noisy = g_.normal_noise(r.part_a) > 0 || g_.normal_noise(r.part_b) > 0;
+  const PatchRefs counted = counted_patches(all, significant, noisy);
   std::set<std::string> kinds;
   std::vector<const Patch*> cyl, planes;
-  for (const Patch& p : all) {
-    if (p.area < significant) continue;
+  for (const Patch& p : counted) {
     kinds.insert(to_string(p.gauss.kind));
     if (p.gauss.kind == SurfaceKind::Cylinder) cyl.push_back(&p);
     if (p.gauss.kind == SurfaceKind::Plane) planes.push_back(&p);
@@ -792,8 +822,6 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   }
   // A flat ring is a bearing: the axis is the plane's normal through the rims' centre; a second ring
   // beside it gives the axis as the line through both centres.
-  // Measured points (a cloud's): every cue's direction has an uncertainty to weigh it by.
-  const bool noisy = g_.normal_noise(r.part_a) > 0 || g_.normal_noise(r.part_b) > 0;
   auto read_rings = [&](const std::vector<RingFit>& rs) {
     r.kind = PairReading::Ring;
     r.surface = "plane";
@@ -850,8 +878,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     for (const Patch* p : planes)
       if (angle_deg(p->gauss.direction, big->gauss.direction) < opt_.rules.face_group_deg) main_planes.push_back(p), main_area += p->area;
   }
-  for (const Patch& p : all)
-    if (p.area >= significant) all_area += p.area;
+  for (const Patch& p : counted) all_area += p.area;
   // A wall most of the way round is a bore or a shaft, which gives the axis itself (a pin with thrust
   // collars); short walls over part of the arc (bosses in non-round holes) do not.
   const bool full_wall = std::any_of(cyl.begin(), cyl.end(), [&](const Patch* p) { return p->gauss.arc_deg >= opt_.rules.rim_arc_deg; });
@@ -992,7 +1019,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     tr.blocked = pr.blocked;
     if (tr.blocked) tr.into = info_[static_cast<std::size_t>(pr.into)].name;
     if (pr.depth > 0) tr.at = pr.at;  // the deepest point, blocked or not (free ones where explain asks for depths)
-    tr.keeps = turn ? keep_share_turn(all, significant, p, d) : keep_share_slide(all, significant, d);
+    tr.keeps = turn ? keep_share_turn(counted, p, d) : keep_share_slide(counted, d);
     tr.verdict = tr.blocked ? "blocked" : (tr.keeps < opt_.rules.keep_share ? "lifts off" : "free");
     r.trials.push_back(tr);
     return r.trials.back();
@@ -1002,7 +1029,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   auto pulls_off = [&](ExtractResult::Trial& tr) {
     const TrialClock clock(*this);
     const Eigen::Vector3d d = tr.direction.normalized();
-    const double travel = contact_travel(all, significant, la, A, B, d, tr.sign);
+    const double travel = contact_travel(counted, la, A, B, d, tr.sign);
     tr.travel = travel;
     const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
     if (travel > shorter + 2 * tol_) return false;
