@@ -1066,6 +1066,101 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     r.turn_pos = try_motion(true, +1, r.point, r.direction, angle).blocked;
     r.turn_neg = try_motion(true, -1, r.point, r.direction, angle).blocked;
   };
+  // Measured points: the line along which faces meet, from their positions. Each plane patch lying along
+  // the line (its normal within 10 degrees of square to it) gives the plane of its points; the line is the
+  // direction square to all of them, each weighted by how well its points fix its tilt towards the line
+  // (their second moment along it). Estimated normals blend the faces at edges and tilt narrow strips.
+  auto measured_line = [&](const Eigen::Vector3d& d0) -> Eigen::Vector3d {
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (const Patch* p : planes) {
+      if (std::abs(p->gauss.direction.dot(d0)) > std::sin(10 * kRadPerDeg)) continue;
+      with_samples(*p, [&](const OrientedPoints& s) {
+        if (s.size() < 6) return;
+        Eigen::Vector3d c = Eigen::Vector3d::Zero();
+        for (const auto& x : s.p) c += x;
+        c /= static_cast<double>(s.size());
+        Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+        double along = 0;
+        for (const auto& x : s.p) C += (x - c) * (x - c).transpose(), along += std::pow((x - c).dot(d0), 2);
+        const Eigen::Vector3d n = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(0);
+        M += along * n * n.transpose();
+      });
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
+    if (es.info() != Eigen::Success || !(es.eigenvalues()[1] > 0)) return d0;
+    const Eigen::Vector3d d = es.eigenvectors().col(0);
+    return d.dot(d0) < 0 ? Eigen::Vector3d(-d) : d;
+  };
+  // Faces in several directions (MODEL.md): each line along which two face groups meet is a candidate
+  // slide, tried both ways. A turn about such a line moves both faces across themselves, so it can only lift
+  // off or penetrate: it is no candidate. Lines along `skip` (an axis already tried) are left out.
+  struct FaceLines {
+    std::vector<Eigen::Vector3d> lines;
+    std::vector<std::size_t> joint_lines;
+    std::vector<std::array<bool, 2>> blocked_sides;
+    bool pulled = false;
+  };
+  auto try_face_lines = [&](const std::optional<Eigen::Vector3d>& skip) {
+    FaceLines fl;
+    for (std::size_t i = 0; i < groups.size(); ++i)
+      for (std::size_t k = i + 1; k < groups.size(); ++k) {
+        const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
+        if (c.norm() < std::sin(opt_.rules.face_line_deg * kRadPerDeg)) continue;  // parallel faces meet nowhere
+        const Eigen::Vector3d d = canonical(noisy ? measured_line(c.normalized()) : Eigen::Vector3d(c.normalized()));
+        bool known = skip && angle_deg(canonical(*skip), d) < 3;
+        for (const auto& e : fl.lines) known |= angle_deg(e, d) < 3;
+        if (!known) fl.lines.push_back(d);
+      }
+    for (std::size_t li = 0; li < fl.lines.size(); ++li) {
+      bool joint = false;
+      std::array<bool, 2> bl{false, false};
+      for (int sign : {+1, -1}) {
+        ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, fl.lines[li], step);
+        bl[sign > 0 ? 0 : 1] = tr.blocked;
+        if (tr.blocked || tr.keeps < opt_.rules.keep_share) continue;
+        if (pulls_off(r.trials.back())) fl.pulled = true;
+        else joint = true;
+      }
+      fl.blocked_sides.push_back(bl);
+      if (joint) fl.joint_lines.push_back(li);
+    }
+    return fl;
+  };
+  // The one free line of faces in several directions as the joint: a prismatic joint along it.
+  auto faces_prismatic = [&](const FaceLines& fl, std::ostringstream& why) {
+    const std::size_t li = fl.joint_lines.front();
+    r.direction = fl.lines[li];
+    r.slide_pos = fl.blocked_sides[li][0];
+    r.slide_neg = fl.blocked_sides[li][1];
+    r.turn_pos = r.turn_neg = true;  // faces across the line hold the turn
+    r.type = Outcome::Prismatic;
+    why << "; the slide along their common line is " << side_word(r.slide_pos, r.slide_neg) << " and keeps the contact";
+  };
+  auto faces_word = [&](const FaceLines& fl, std::ostringstream& why) {
+    why << "faces in " << groups.size() << " directions; " << fl.lines.size() << " candidate line" << (fl.lines.size() == 1 ? "" : "s");
+  };
+  // Besides a cylinder or ring axis whose motions are all blocked, faces in several directions leave their
+  // common lines as candidates (MODEL.md); one free line makes the joint prismatic along it.
+  auto faces_besides = [&] {
+    if (groups.size() < 2) return;
+    const FaceLines fl = try_face_lines(r.kind == PairReading::Axis ? std::optional<Eigen::Vector3d>(r.direction) : std::nullopt);
+    if (fl.joint_lines.size() != 1) return;
+    std::ostringstream why;
+    why << r.reason << "; ";
+    faces_word(fl, why);
+    faces_prismatic(fl, why);
+    r.reason = why.str();
+    r.rigid_kind.clear();
+    r.kind = PairReading::Faces;
+    r.surface = "plane";
+    r.cue = "planes";
+    r.point = r.centroid;
+    r.radius.reset();
+    r.rms = 0;
+    r.sigma_deg.reset();
+    r.cue_agreement_deg.reset();
+    r.needs_check = false;
+  };
   switch (r.kind) {
     case PairReading::Axis: {
       // A slide that only pulls the part off its shaft or out of its bore is no joint motion.
@@ -1090,6 +1185,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
                      "rigid (needs check: screws and press fits are seldom modelled)";
         } else {
           r.reason = "cylinder axis; every slide and turn blocked (" + deepest(r.trials) + ")";
+          faces_besides();
         }
       }
       break;
@@ -1103,39 +1199,15 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       if (r.type == Outcome::Fixed) {
         r.rigid_kind = "blocked";
         r.reason += " (" + deepest(r.trials) + ")";
+        faces_besides();
       }
       break;
     }
     case PairReading::Faces: {
-      // Faces in several directions (MODEL.md): each line along which two face groups meet is a candidate
-      // slide, tried both ways. A turn about such a line moves both faces across themselves, so it can
-      // only lift off or penetrate: it is no candidate.
-      std::vector<Eigen::Vector3d> lines;
-      for (std::size_t i = 0; i < groups.size(); ++i)
-        for (std::size_t k = i + 1; k < groups.size(); ++k) {
-          const Eigen::Vector3d c = groups[i].normal.cross(groups[k].normal);
-          if (c.norm() < std::sin(opt_.rules.face_line_deg * kRadPerDeg)) continue;  // parallel faces meet nowhere
-          const Eigen::Vector3d d = canonical(c.normalized());
-          bool known = false;
-          for (const auto& e : lines) known |= angle_deg(e, d) < 3;
-          if (!known) lines.push_back(d);
-        }
-      std::vector<std::size_t> joint_lines;
-      std::vector<std::array<bool, 2>> blocked_sides;
-      bool pulled = false;
-      for (std::size_t li = 0; li < lines.size(); ++li) {
-        bool joint = false;
-        std::array<bool, 2> bl{false, false};
-        for (int sign : {+1, -1}) {
-          ExtractResult::Trial& tr = try_motion(false, sign, r.centroid, lines[li], step);
-          bl[sign > 0 ? 0 : 1] = tr.blocked;
-          if (tr.blocked || tr.keeps < opt_.rules.keep_share) continue;
-          if (pulls_off(r.trials.back())) pulled = true;
-          else joint = true;
-        }
-        blocked_sides.push_back(bl);
-        if (joint) joint_lines.push_back(li);
-      }
+      const FaceLines fl = try_face_lines(std::nullopt);
+      const auto& lines = fl.lines;
+      const auto& joint_lines = fl.joint_lines;
+      const bool pulled = fl.pulled;
       std::ostringstream why;
       // The other directions' patches may all be slivers (read_pair's one_plane counts patches, these groups
       // their areas): then one face is left, and no line.
@@ -1143,15 +1215,9 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         why << "one face (the patches facing other ways are slivers, each direction under " << 100 * opt_.rules.min_face_share
             << " % of the plane area); no candidate line";
       else
-        why << "faces in " << groups.size() << " directions; " << lines.size() << " candidate line" << (lines.size() == 1 ? "" : "s");
+        faces_word(fl, why);
       if (joint_lines.size() == 1) {
-        const std::size_t li = joint_lines.front();
-        r.direction = lines[li];
-        r.slide_pos = blocked_sides[li][0];
-        r.slide_neg = blocked_sides[li][1];
-        r.turn_pos = r.turn_neg = true;  // faces across the line hold the turn
-        r.type = Outcome::Prismatic;
-        why << "; the slide along their common line is " << side_word(r.slide_pos, r.slide_neg) << " and keeps the contact";
+        faces_prismatic(fl, why);
       } else if (joint_lines.size() > 1) {
         r.type = Outcome::Unresolved;
         why << ": slides along " << joint_lines.size() << " lines keep the contact (a planar joint?)";
