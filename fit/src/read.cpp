@@ -371,11 +371,40 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
     double normal_sd = INFINITY;
     const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
     faces.push_back({p, noisy, normal, normal_sd, g_.outline(p->part, p->elems, normal)});
-    for (const auto& pts : faces.back().loops) circles_on(pts, {p}, normal, normal_sd, noisy, found, by_sectors);
   }
+  // The face a patch is part of: itself; for measured points, the patches of its plane on its part (points
+  // thinned to a contact break a face up, and a piece round a screw hole would bear like a washer).
+  auto one_plane_with = [&](std::size_t i) {
+    std::vector<const Patch*> group{faces[i].p};
+    if (!faces[i].noisy || faces[i].p->samples.p.empty()) return group;
+    const Eigen::Vector3d n = faces[i].normal, o = faces[i].p->samples.p.front();
+    for (std::size_t j = 0; j < faces.size(); ++j) {
+      const Face& f = faces[j];
+      if (j == i || f.p->part != faces[i].p->part || f.normal.dot(n) < std::cos(2 * std::numbers::pi / 180) || f.p->samples.p.empty()) continue;
+      if (std::abs((f.p->samples.p.front() - o).dot(n)) <= 2 * tol_) group.push_back(f.p);
+    }
+    return group;
+  };
+  std::vector<std::vector<const Patch*>> face_of(faces.size());
+  for (std::size_t i = 0; i < faces.size(); ++i) face_of[i] = one_plane_with(i);
+  // A measured face's plane from all its patches' points.
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    if (face_of[i].size() < 2) continue;
+    Patch whole;
+    whole.part = faces[i].p->part;
+    whole.gauss = faces[i].p->gauss;
+    whole.gauss.direction = faces[i].normal;
+    for (const Patch* q : face_of[i]) append(whole.samples, q->samples);
+    faces[i].normal = flat_normal(whole, &faces[i].normal_sd);
+  }
+  for (std::size_t i = 0; i < faces.size(); ++i)
+    for (const auto& pts : faces[i].loops) circles_on(pts, face_of[i], faces[i].normal, faces[i].normal_sd, faces[i].noisy, found, by_sectors);
   const double rim_arc = opt_.rules.rim_arc_deg;
   auto bearing_rim = [&](const RingFit& f) { return f.arc_deg >= rim_arc && f.outer; };
+  // Where some loop gives one, those that are bearing rims themselves still compete (a measured loop that
+  // runs on into a hole's rim leaves the outer rim under its share there, most of the way round).
   if (std::none_of(found.begin(), found.end(), bearing_rim)) found.insert(found.end(), by_sectors.begin(), by_sectors.end());
+  else std::copy_if(by_sectors.begin(), by_sectors.end(), std::back_inserter(found), bearing_rim);
   // Measured points thinned to a contact may break one flat face into several patches of one plane (a
   // horn's ring in two halves, each a half circle of its rim): where no patch alone gives a bearing rim,
   // the boundary points of the patches of one plane on one part are read together, as one face's.
