@@ -219,6 +219,7 @@ class CloudGeometry final : public fit::Geometry {
 
   Eigen::Vector3d normal(int part, std::int32_t e) const override { return cp(part).N.row(e).transpose(); }
   double normal_noise(int part) const override { return pd(part).normal_noise; }
+  double edge_reach(int part) const override { return 2 * pd(part).spacing; }
 
   std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const override {
     const CloudPart& p = cp(part);

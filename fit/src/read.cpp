@@ -1078,7 +1078,12 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     g_.set_reach(travel + 4 * step);
     const detail::SweepSide side = detail::sweep(g_, A, B, mo, tr.sign, so, names);
     g_.set_reach(4 * step);
-    const bool stop_first = side.limit && side.reason != "contact ends" && *side.limit < travel - 2 * tol_;
+    // A stop counts where it comes before the contact ends by more than the tolerance on both sides and
+    // how near an edge the geometry's answers are uncertain (a cloud's).
+    double edge = 0;
+    for (const std::vector<int>* side_parts : {&A, &B})
+      for (int q : *side_parts) edge = std::max(edge, g_.edge_reach(q));
+    const bool stop_first = side.limit && side.reason != "contact ends" && *side.limit < travel - 2 * tol_ - edge;
     if (stop_first) return false;
     tr.verdict = "pulls off";
     return true;

@@ -74,6 +74,13 @@ class Geometry {
     (void)part;
     return 0;
   }
+  /// How near a surface's edge its answers are uncertain (model units): 0 for a mesh, whose edges are exact;
+  /// a cloud's local planes reach over a neighbourhood, about two point spacings, so a trial motion that
+  /// carries one surface off another's edge reads penetration up to that far before the edge.
+  virtual double edge_reach(int part) const {
+    (void)part;
+    return 0;
+  }
   /// For each of `elems`, the positions in `elems` of its neighbours among them (triangles sharing a
   /// vertex; points among each other's nearest neighbours).
   virtual std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const = 0;
