@@ -3,6 +3,7 @@
 #include "kx/cloud/cloud.h"
 #include "kx/cloud/geometry.h"
 #include "kx/model/compare.h"
+#include "kx/model/model.h"
 #include "kx/fit/extract.h"
 #include "kx/synth/synth.h"
 #include "testutil.h"
@@ -11,27 +12,46 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 namespace {
 
-// Samples a mechanism at `points` a part with noise `rel` times its joint radius, estimates the normals
-// again (a scan has none) and extracts.
-kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double rel, kx::cloud::CloudStats* stats,
-                                  std::uint64_t sample_seed = 7) {
-  double radius = 5;
-  for (const auto& j : s.truth.joints)
-    if (j.radius) radius = *j.radius;
+// Samples a mechanism at `points` a part with Gaussian noise `sigma`, estimates the normals again (a scan
+// has none) and extracts.
+kx::fit::ExtractResult from_cloud_at(const kx::synth::Scene& s, long points, double sigma, kx::cloud::CloudStats* stats,
+                                     std::uint64_t sample_seed) {
   kx::cloud::SampleOptions so;
   so.points = points;
-  so.noise = rel * radius;
+  so.noise = sigma;
   so.seed = sample_seed;
   kx::cloud::CloudAssembly c = kx::cloud::sample(s.assembly, so);
   for (auto& p : c.parts) kx::cloud::estimate_normals(p);
   const auto g = kx::cloud::cloud_geometry(c, stats);
   return kx::fit::extract(*g, {});
+}
+
+// The same with noise `rel` times the mechanism's (last) joint radius.
+kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double rel, kx::cloud::CloudStats* stats,
+                                  std::uint64_t sample_seed = 7) {
+  double radius = 5;
+  for (const auto& j : s.truth.joints)
+    if (j.radius) radius = *j.radius;
+  return from_cloud_at(s, points, rel * radius, stats, sample_seed);
+}
+
+// As `bench/cloud_kinds.sh` samples a kind: 50 000 points a part, noise 0.5 % of the smallest true joint
+// radius (5.5 where none has one), the generator's seed for the sampler too.
+kx::fit::ExtractResult as_cloud_kinds(const std::string& kind, std::uint64_t seed, kx::synth::Scene* scene) {
+  kx::synth::Options o;
+  o.seed = seed;
+  *scene = kx::synth::make(kind, o);
+  double radius = INFINITY;
+  for (const auto& j : scene->truth.joints)
+    if (j.radius) radius = std::min(radius, *j.radius);
+  return from_cloud_at(*scene, 50000, 0.005 * (std::isfinite(radius) ? radius : 5.5), nullptr, seed);
 }
 
 // The one true joint read with its type, the axis within deg.
@@ -164,6 +184,101 @@ TEST(CloudExtract, JointsBeyondAnUnreadContactAreWritten) {
   EXPECT_EQ(written + 1, static_cast<int>(s.truth.joints.size()));
   EXPECT_EQ(r.model.joints.size(), s.truth.joints.size() - 1);
   EXPECT_EQ(r.model.roots, std::vector<std::string>{"base"});
+}
+
+// Faces in several directions from measured points: the line they meet along is the direction square to
+// the planes of their points (weighed by how well each patch's points fix its tilt towards the line), not
+// the cross product of the face groups' mean estimated normals, which blend the faces at the edges and tilt
+// narrow walls. The channel's slider, seeds 1 to 3 as `bench/cloud_kinds.sh` samples them: 0.0014, 0.0009
+// and 0.0022 degrees off; from the mean normals (the rest of the code as it is) 0.044, 0.035 and 0.043.
+TEST(CloudExtract, FacesLineFromTheirPointsPositions) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE("channel seed " + std::to_string(seed));
+    kx::synth::Scene s;
+    const auto r = as_cloud_kinds("channel", seed, &s);
+    expect_the_one_joint(s, r, 0.01);
+  }
+}
+
+// A screw into the case beside a servo horn (synth kind `horn`, seed 1): its shank's estimated normals
+// scatter by 9 degrees (noise 0.03 mm against a 1 mm radius), and only 69 % of them lie within the 20
+// degrees that make a sample radial, where a shaft needs 80 %. The shares asked for are now of those that
+// such noise leaves there (90 % at this scatter): both screws hold the case as the mesh's do, and the one
+// joint left is the arm's. Before, each screw read as a revolute joint in its hole.
+TEST(CloudExtract, ScrewsHoldDespiteTheirNormalsScatter) {
+  kx::synth::Scene s;
+  const auto r = as_cloud_kinds("horn", 1, &s);
+  expect_the_one_joint(s, r, 0.1);
+  for (const char* screw : {"fixing_1", "fixing_2"}) {
+    const auto it = std::find_if(r.model.links.begin(), r.model.links.end(), [&](const kx::ModelLink& l) {
+      return std::find(l.parts.begin(), l.parts.end(), screw) != l.parts.end();
+    });
+    ASSERT_NE(it, r.model.links.end()) << screw;
+    EXPECT_TRUE(std::find(it->parts.begin(), it->parts.end(), "case") != it->parts.end()) << screw << " is not in the case's link";
+  }
+}
+
+// A flat ring's outer rim read from a loop that runs on into a hole's rim (synth kind `chain`, seed 2: the
+// hand's ring, radius 9.6): the rim's circle holds 30 % of the loop's points less one, so it is admitted by
+// its sectors only, and those counted only where no loop gave a rim by its share; a smaller ring 37 mm
+// along the axis (radius 5.1) did, and its axis was taken, 0.56 mm off the true one. Rims that bear by their
+// sectors now compete with the rest: 0.098 mm.
+// Through the command line as `bench/cloud_kinds.sh` runs it (the clouds written to PCD files in single
+// precision and read back).
+TEST(CloudExtract, RimBySectorsCompetesWithRimsByShare) {
+  kxt::TempDir tmp;
+  ASSERT_EQ(kxt::run_kinex({"synth", "chain", "--seed", "2", "-o", tmp.file("mesh")}).code, 0);
+  const kx::Model truth = kx::model_from_json(kxt::read_text(tmp.file("mesh/truth.json")), "truth.json");
+  double radius = INFINITY;
+  for (const auto& j : truth.joints)
+    if (j.radius) radius = std::min(radius, *j.radius);
+  char sigma[32];
+  std::snprintf(sigma, sizeof sigma, "%.6g", 0.005 * radius);
+  ASSERT_EQ(kxt::run_kinex({"sample", tmp.file("mesh"), "-o", tmp.file("cloud"), "--noise", sigma, "--seed", "2"}).code, 0);
+  const auto ex = kxt::run_kinex({"extract", tmp.file("cloud"), "-o", tmp.file("cloud.json")});
+  ASSERT_EQ(ex.code, 0) << ex.err;
+  const kx::Model got = kx::model_from_json(kxt::read_text(tmp.file("cloud.json")), "cloud.json");
+  const auto c = kx::compare(truth, got, 0.1, 1e9);
+  const auto row = std::find_if(c.joints.begin(), c.joints.end(), [](const kx::JointComparison& x) { return x.name_a == "arm3__hand"; });
+  ASSERT_NE(row, c.joints.end());
+  ASSERT_TRUE(row->matched) << kx::joint_table(got);
+  EXPECT_TRUE(row->types_agree);
+  ASSERT_TRUE(row->angle_deg && row->offset);
+  EXPECT_LT(*row->angle_deg, 0.1);
+  EXPECT_LT(*row->offset, 0.2);
+}
+
+// Real assemblies sampled to clouds as bench/README.md's table does (50 000 points a part, noise 0.5 % of
+// the smallest joint radius the mesh reads, seed 1, normals estimated on reading): every joint the mesh
+// reads is read from the clouds with its type, within 0.2 degrees and twice the larger tolerance
+// (`kinex compare` exit 0). The Koch arm's five horn rings (before: two of them on a screw hole's rim, 6.1
+// and 0.54 mm off the axis), and the MGN12 carriage at `--tolerance 0.25` (before: the rail's sides, sparse
+// strips of points, fell out of the reading, and a mounting hole's rim read as a flat ring whose turns are
+// blocked, so the carriage came out rigid).
+TEST(CloudExtractReal, ArmAndRailCloudsMatchTheirMeshes) {
+  const std::string shared = kxt::shared_dir();
+  if (shared.empty()) GTEST_SKIP() << "../shared absent";
+  struct Case {
+    const char* dir;
+    const char* noise;
+    std::vector<std::string> options;
+  };
+  for (const Case& k : {Case{"koch_low_cost_arm/urdf_assembled_zero_pose", "0.0303", {}},
+                        Case{"nop_mgn12_rail_carriage", "0.0275", {"--tolerance", "0.25"}}}) {
+    SCOPED_TRACE(k.dir);
+    kxt::TempDir tmp;
+    const std::string in = shared + "/data/real/" + k.dir;
+    auto with = [&](std::vector<std::string> a) {
+      a.insert(a.end(), k.options.begin(), k.options.end());
+      return a;
+    };
+    ASSERT_EQ(kxt::run_kinex(with({"extract", in, "-o", tmp.file("mesh.json")})).code, 0);
+    ASSERT_EQ(kxt::run_kinex({"sample", in, "-o", tmp.file("clouds"), "--noise", k.noise, "--seed", "1"}).code, 0);
+    const auto ex = kxt::run_kinex(with({"extract", tmp.file("clouds"), "-o", tmp.file("cloud.json")}));
+    ASSERT_EQ(ex.code, 0) << ex.err;
+    const auto cmp = kxt::run_kinex({"compare", tmp.file("mesh.json"), tmp.file("cloud.json"), "--deg", "0.2"});
+    EXPECT_EQ(cmp.code, 0) << cmp.out;
+  }
 }
 
 // The measured noise comes back close to the sampler's (sigma per coordinate; the estimate is of the
