@@ -476,9 +476,11 @@ class CloudGeometry final : public fit::Geometry {
     const Eigen::Vector3d n0 = cp(part).N.row(static_cast<long>(idx[0])).transpose();
     Eigen::Vector3d cen = Eigen::Vector3d::Zero(), nrm = Eigen::Vector3d::Zero();
     int used = 0;
+    std::size_t taken[kPlane];
     for (int k = 0; k < got && used < kPlane; ++k) {
       const Eigen::Vector3d nk = cp(part).N.row(static_cast<long>(idx[k])).transpose();
       if (facing ? nk.dot(*facing) > -kFacingCos || rough(part, static_cast<std::int32_t>(idx[k])) : nk.dot(n0) < kSameFaceCos) continue;
+      taken[used] = idx[k];
       cen += cp(part).P.row(static_cast<long>(idx[k])).transpose();
       nrm += nk;
       ++used;
@@ -490,11 +492,8 @@ class CloudGeometry final : public fit::Geometry {
     const Eigen::Vector3d v = x - cen;
     pl.d = v.dot(pl.normal);
     pl.lateral = (v - pl.d * pl.normal).norm();
-    for (int k = 0, seen = 0; k < got && seen < used; ++k) {
-      const Eigen::Vector3d nk = cp(part).N.row(static_cast<long>(idx[k])).transpose();
-      if (facing ? nk.dot(*facing) > -kFacingCos || rough(part, static_cast<std::int32_t>(idx[k])) : nk.dot(n0) < kSameFaceCos) continue;
-      ++seen;
-      const Eigen::Vector3d u = x - cp(part).P.row(static_cast<long>(idx[k])).transpose();
+    for (int k = 0; k < used; ++k) {
+      const Eigen::Vector3d u = x - cp(part).P.row(static_cast<long>(taken[k])).transpose();
       pl.spread = std::max(pl.spread, (u - u.dot(pl.normal) * pl.normal).norm());
     }
     return pl;

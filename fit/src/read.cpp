@@ -374,15 +374,19 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
   }
   // The face a patch is part of: itself; for measured points, the patches of its plane on its part (points
   // thinned to a contact break a face up, and a piece round a screw hole would bear like a washer).
+  // Whether face j lies in face i's plane: the same part, normals within 2 degrees, j's first point within
+  // twice the tolerance of i's plane (as the faces' normals stand when asked).
+  auto same_plane = [&](std::size_t i, std::size_t j) {
+    const Face& f = faces[j];
+    const Eigen::Vector3d n = faces[i].normal, o = faces[i].p->samples.p.empty() ? Eigen::Vector3d::Zero() : faces[i].p->samples.p.front();
+    return f.p->part == faces[i].p->part && f.normal.dot(n) >= std::cos(2 * std::numbers::pi / 180) && !f.p->samples.p.empty() &&
+           std::abs((f.p->samples.p.front() - o).dot(n)) <= 2 * tol_;
+  };
   auto one_plane_with = [&](std::size_t i) {
     std::vector<const Patch*> group{faces[i].p};
     if (!faces[i].noisy || faces[i].p->samples.p.empty()) return group;
-    const Eigen::Vector3d n = faces[i].normal, o = faces[i].p->samples.p.front();
-    for (std::size_t j = 0; j < faces.size(); ++j) {
-      const Face& f = faces[j];
-      if (j == i || f.p->part != faces[i].p->part || f.normal.dot(n) < std::cos(2 * std::numbers::pi / 180) || f.p->samples.p.empty()) continue;
-      if (std::abs((f.p->samples.p.front() - o).dot(n)) <= 2 * tol_) group.push_back(f.p);
-    }
+    for (std::size_t j = 0; j < faces.size(); ++j)
+      if (j != i && same_plane(i, j)) group.push_back(faces[j].p);
     return group;
   };
   std::vector<std::vector<const Patch*>> face_of(faces.size());
@@ -415,18 +419,15 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
       std::vector<const Patch*> group{faces[i].p};
       std::vector<Eigen::Vector3d> pts;
       for (const auto& l : faces[i].loops) pts.insert(pts.end(), l.begin(), l.end());
-      const Eigen::Vector3d n = faces[i].normal, o = faces[i].p->samples.p.empty() ? Eigen::Vector3d::Zero() : faces[i].p->samples.p.front();
       for (std::size_t j = i + 1; j < faces.size(); ++j) {
-        const Face& f = faces[j];
-        if (used[j] || f.p->part != faces[i].p->part || f.normal.dot(n) < std::cos(2 * std::numbers::pi / 180) || f.p->samples.p.empty()) continue;
-        if (std::abs((f.p->samples.p.front() - o).dot(n)) > 2 * tol_) continue;
+        if (used[j] || !same_plane(i, j)) continue;
         used[j] = 1;
-        group.push_back(f.p);
-        for (const auto& l : f.loops) pts.insert(pts.end(), l.begin(), l.end());
+        group.push_back(faces[j].p);
+        for (const auto& l : faces[j].loops) pts.insert(pts.end(), l.begin(), l.end());
       }
       if (group.size() < 2) continue;
       std::vector<RingFit> share, sectors;
-      circles_on(pts, group, n, faces[i].normal_sd, true, share, sectors);
+      circles_on(pts, group, faces[i].normal, faces[i].normal_sd, true, share, sectors);
       found.insert(found.end(), share.begin(), share.end());
       found.insert(found.end(), sectors.begin(), sectors.end());
     }
