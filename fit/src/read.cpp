@@ -372,8 +372,6 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
     const Eigen::Vector3d normal = flat_normal(*p, &normal_sd);
     faces.push_back({p, noisy, normal, normal_sd, g_.outline(p->part, p->elems, normal)});
   }
-  // The face a patch is part of: itself; for measured points, the patches of its plane on its part (points
-  // thinned to a contact break a face up, and a piece round a screw hole would bear like a washer).
   // Whether face j lies in face i's plane: the same part, normals within 2 degrees, j's first point within
   // twice the tolerance of i's plane (as the faces' normals stand when asked).
   auto same_plane = [&](std::size_t i, std::size_t j) {
@@ -382,6 +380,8 @@ std::vector<Extractor::RingFit> Extractor::rings(const std::vector<const Patch*>
     return f.p->part == faces[i].p->part && f.normal.dot(n) >= std::cos(2 * std::numbers::pi / 180) && !f.p->samples.p.empty() &&
            std::abs((f.p->samples.p.front() - o).dot(n)) <= 2 * tol_;
   };
+  // The face a patch is part of: itself; for measured points, the patches of its plane on its part (points
+  // thinned to a contact break a face up, and a piece round a screw hole would bear like a washer).
   auto one_plane_with = [&](std::size_t i) {
     std::vector<const Patch*> group{faces[i].p};
     if (!faces[i].noisy || faces[i].p->samples.p.empty()) return group;
@@ -1105,21 +1105,34 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   // the line (its normal within 10 degrees of square to it) gives the plane of its points; the line is the
   // direction square to all of them, each weighted by how well its points fix its tilt towards the line
   // (their second moment along it). Estimated normals blend the faces at edges and tilt narrow strips.
+  // Each plane patch's scatter matrix of its points (about their centroid) and its plane's normal, made
+  // once: a contact's face groups may meet along several lines.
+  struct PointPlane {
+    const Patch* patch;
+    Eigen::Matrix3d scatter;
+    Eigen::Vector3d normal;
+  };
+  std::vector<PointPlane> point_planes;
+  bool point_planes_made = false;
   auto measured_line = [&](const Eigen::Vector3d& d0) -> Eigen::Vector3d {
+    if (!point_planes_made) {
+      point_planes_made = true;
+      for (const Patch* p : planes)
+        with_samples(*p, [&](const OrientedPoints& s) {
+          if (s.size() < 6) return;
+          Eigen::Vector3d c = Eigen::Vector3d::Zero();
+          for (const auto& x : s.p) c += x;
+          c /= static_cast<double>(s.size());
+          Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+          for (const auto& x : s.p) C += (x - c) * (x - c).transpose();
+          point_planes.push_back({p, C, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(0)});
+        });
+    }
     Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-    for (const Patch* p : planes) {
-      if (std::abs(p->gauss.direction.dot(d0)) > std::sin(10 * kRadPerDeg)) continue;
-      with_samples(*p, [&](const OrientedPoints& s) {
-        if (s.size() < 6) return;
-        Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (const auto& x : s.p) c += x;
-        c /= static_cast<double>(s.size());
-        Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-        double along = 0;
-        for (const auto& x : s.p) C += (x - c) * (x - c).transpose(), along += std::pow((x - c).dot(d0), 2);
-        const Eigen::Vector3d n = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(0);
-        M += along * n * n.transpose();
-      });
+    for (const PointPlane& pp : point_planes) {
+      if (std::abs(pp.patch->gauss.direction.dot(d0)) > std::sin(10 * kRadPerDeg)) continue;
+      const double along = d0.dot(pp.scatter * d0);  // the points' second moment along the line
+      M += along * pp.normal * pp.normal.transpose();
     }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
     if (es.info() != Eigen::Success || !(es.eigenvalues()[1] > 0)) return d0;

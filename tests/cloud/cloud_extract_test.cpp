@@ -42,16 +42,22 @@ kx::fit::ExtractResult from_cloud(const kx::synth::Scene& s, long points, double
   return from_cloud_at(s, points, rel * radius, stats, sample_seed);
 }
 
-// As `bench/cloud_kinds.sh` samples a kind: 50 000 points a part, noise 0.5 % of the smallest true joint
-// radius (5.5 where none has one), the generator's seed for the sampler too.
+// The noise `bench/cloud_kinds.sh` samples a mechanism at: 0.5 % of its smallest true joint radius (5.5
+// where none has one).
+double cloud_kinds_sigma(const kx::Model& truth) {
+  double radius = INFINITY;
+  for (const auto& j : truth.joints)
+    if (j.radius) radius = std::min(radius, *j.radius);
+  return 0.005 * (std::isfinite(radius) ? radius : 5.5);
+}
+
+// As `bench/cloud_kinds.sh` samples a kind: 50 000 points a part, that noise, the generator's seed for the
+// sampler too.
 kx::fit::ExtractResult as_cloud_kinds(const std::string& kind, std::uint64_t seed, kx::synth::Scene* scene) {
   kx::synth::Options o;
   o.seed = seed;
   *scene = kx::synth::make(kind, o);
-  double radius = INFINITY;
-  for (const auto& j : scene->truth.joints)
-    if (j.radius) radius = std::min(radius, *j.radius);
-  return from_cloud_at(*scene, 50000, 0.005 * (std::isfinite(radius) ? radius : 5.5), nullptr, seed);
+  return from_cloud_at(*scene, 50000, cloud_kinds_sigma(scene->truth), nullptr, seed);
 }
 
 // The one true joint read with its type, the axis within deg.
@@ -229,11 +235,8 @@ TEST(CloudExtract, RimBySectorsCompetesWithRimsByShare) {
   kxt::TempDir tmp;
   ASSERT_EQ(kxt::run_kinex({"synth", "chain", "--seed", "2", "-o", tmp.file("mesh")}).code, 0);
   const kx::Model truth = kx::model_from_json(kxt::read_text(tmp.file("mesh/truth.json")), "truth.json");
-  double radius = INFINITY;
-  for (const auto& j : truth.joints)
-    if (j.radius) radius = std::min(radius, *j.radius);
   char sigma[32];
-  std::snprintf(sigma, sizeof sigma, "%.6g", 0.005 * radius);
+  std::snprintf(sigma, sizeof sigma, "%.6g", cloud_kinds_sigma(truth));
   ASSERT_EQ(kxt::run_kinex({"sample", tmp.file("mesh"), "-o", tmp.file("cloud"), "--noise", sigma, "--seed", "2"}).code, 0);
   const auto ex = kxt::run_kinex({"extract", tmp.file("cloud"), "-o", tmp.file("cloud.json")});
   ASSERT_EQ(ex.code, 0) << ex.err;
