@@ -930,6 +930,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     // The largest cylinder patch sets the axis; coaxial patches on each side are fitted together.
     const Patch* ref = wall;
     std::optional<CylinderFit> best;
+    std::vector<CylinderFit> side_fits;
     for (int side = 0; side < 2; ++side) {
       // The side's coaxial patches' samples: the one patch's own where there is one, otherwise together
       // in a copy (the contact's largest allocations are these and the patches' samples).
@@ -977,6 +978,7 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       }
       // Of the two sides' fits, the closer; for measured points, the more certain.
       if (f.ok && (!best || (noisy ? f.direction_sigma_deg < best->direction_sigma_deg : f.rms < best->rms))) best = f;
+      if (f.ok) side_fits.push_back(f);
     }
     if (best) {
       r.kind = PairReading::Axis;
@@ -987,6 +989,27 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.rms = best->rms;
       r.gap = surface_gap(cs);
       if (std::isfinite(best->direction_sigma_deg)) r.sigma_deg = best->direction_sigma_deg;
+      // Measured points: the two sides' fits are two measurements of one axis, from points with noise of
+      // their own. Where they agree (directions within three of their joint sigmas, lines within the
+      // larger residual of each other), each counts by its inverse variance.
+      if (noisy && side_fits.size() == 2 && r.sigma_deg) {
+        const CylinderFit& f0 = side_fits[0];
+        const CylinderFit& f1 = side_fits[1];
+        const double s0 = f0.direction_sigma_deg * kRadPerDeg, s1 = f1.direction_sigma_deg * kRadPerDeg;
+        if (s0 > 0 && s1 > 0 && std::isfinite(s0) && std::isfinite(s1)) {
+          const Eigen::Vector3d d0 = canonical(f0.direction), d1 = canonical(f1.direction);
+          const Eigen::Vector3d p0 = f0.point + (r.centroid - f0.point).dot(d0) * d0, p1 = f1.point + (r.centroid - f1.point).dot(d1) * d1;
+          const Eigen::Vector3d apart = (p1 - p0) - (p1 - p0).dot(r.direction) * r.direction;
+          if (angle_deg(d0, d1) * kRadPerDeg <= 3 * std::hypot(s0, s1) && apart.norm() <= std::max(f0.rms, f1.rms)) {
+            const double w0 = 1 / (s0 * s0), w1 = 1 / (s1 * s1);
+            r.direction = canonical((w0 * d0 + w1 * d1).normalized());
+            const Eigen::Vector3d c = (w0 * p0 + w1 * p1) / (w0 + w1);
+            r.point = c + (r.centroid - c).dot(r.direction) * r.direction;
+            r.sigma_deg = kDegPerRad / std::sqrt(w0 + w1);
+            r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(d0, d1));
+          }
+        }
+      }
     }
   }
   if (before_wall) {
@@ -1111,10 +1134,12 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
     const Patch* patch;
     Eigen::Matrix3d scatter;
     Eigen::Vector3d normal;
+    double residual;  // the points' sum of squared distances from their plane
+    std::size_t count;
   };
   std::vector<PointPlane> point_planes;
   bool point_planes_made = false;
-  auto measured_line = [&](const Eigen::Vector3d& d0) -> Eigen::Vector3d {
+  auto measured_line = [&](const Eigen::Vector3d& d0, double prior_sigma = 0) -> Eigen::Vector3d {
     if (!point_planes_made) {
       point_planes_made = true;
       for (const Patch* p : planes)
@@ -1125,14 +1150,26 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
           c /= static_cast<double>(s.size());
           Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
           for (const auto& x : s.p) C += (x - c) * (x - c).transpose();
-          point_planes.push_back({p, C, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(0)});
+          const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pe(C);
+          point_planes.push_back({p, C, pe.eigenvectors().col(0), std::max(0.0, pe.eigenvalues()[0]), s.size()});
         });
     }
     Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    double residual = 0, dof = 0;
     for (const PointPlane& pp : point_planes) {
       if (std::abs(pp.patch->gauss.direction.dot(d0)) > std::sin(10 * kRadPerDeg)) continue;
       const double along = d0.dot(pp.scatter * d0);  // the points' second moment along the line
       M += along * pp.normal * pp.normal.transpose();
+      residual += pp.residual;
+      dof += static_cast<double>(pp.count) - 3;
+    }
+    // A prior direction d0 known to sigma (radians, each way square to it: a cylinder's fit) counts with
+    // the planes by their inverse variances: a plane's tilt towards the line is known to the variance of
+    // its points about it (pooled over the planes) over their second moment along the line.
+    if (prior_sigma > 0 && std::isfinite(prior_sigma)) {
+      if (!(residual > 0) || !(dof > 0)) return d0;
+      M /= residual / dof;
+      M += (Eigen::Matrix3d::Identity() - d0 * d0.transpose()) / (prior_sigma * prior_sigma);
     }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(M);
     if (es.info() != Eigen::Success || !(es.eigenvalues()[1] > 0)) return d0;
@@ -1226,6 +1263,17 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
       r.type = slide ? (turn ? Outcome::Fixed : Outcome::Revolute) : (turn ? Outcome::Prismatic : Outcome::Cylindrical);
       r.reason = std::string("cylinder axis; slide ") + (pulled && !slide_joint ? "only pulls it off" : side_word(r.slide_pos, r.slide_neg)) +
                  ", turn " + side_word(r.turn_pos, r.turn_neg);
+      // A free slide keeps every face of the contact running along it: for measured points the planes among
+      // them (a D-shaft's flat) fix the slide's line too, with the cylinder's fit by their uncertainties.
+      if (noisy && r.type == Outcome::Prismatic && r.sigma_deg) {
+        const Eigen::Vector3d d = canonical(measured_line(r.direction, *r.sigma_deg * kRadPerDeg));
+        if (angle_deg(d, r.direction) < 3 * *r.sigma_deg) {
+          r.cue_agreement_deg = std::max(r.cue_agreement_deg.value_or(0.0), angle_deg(d, r.direction));
+          r.direction = d;
+          r.point = r.point + (r.centroid - r.point).dot(r.direction) * r.direction;
+          r.reason += "; its line with the faces along it";
+        }
+      }
       if (r.type == Outcome::Fixed) {
         r.rigid_kind = pulled ? "seated" : "blocked";
         if (pulled) {

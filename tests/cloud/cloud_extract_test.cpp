@@ -224,6 +224,25 @@ TEST(CloudExtract, ScrewsHoldDespiteTheirNormalsScatter) {
   }
 }
 
+// A cylinder contact's two sides are two measurements of one axis, from points with noise of their own;
+// where they agree each counts by its inverse variance, and a prismatic joint's line also counts the planes
+// along it (a D-shaft's flat). Sampled as `bench/cloud_kinds.sh` does (0.5 % noise), seeds 1 to 5, the D-shaft's
+// mean axis error, measured: 0.0054 degrees (0.0072 with the more certain side's fit alone and no flat; by
+// seed 0.0058, 0.0040, 0.0040, 0.0044, 0.0088 against 0.0057, 0.0040, 0.0057, 0.0073, 0.0133).
+TEST(CloudExtract, AxisFromBothSidesAndTheFlatAlongIt) {
+  double sum = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    SCOPED_TRACE("dshaft seed " + std::to_string(seed));
+    kx::synth::Scene s;
+    const auto r = as_cloud_kinds("dshaft", seed, &s);
+    expect_the_one_joint(s, r, 0.02);
+    const auto c = kx::compare(s.truth, r.model, 0.1, 1e9);
+    ASSERT_TRUE(c.joints.size() == 1 && c.joints[0].angle_deg.has_value());
+    sum += *c.joints[0].angle_deg;
+  }
+  EXPECT_LT(sum / 5, 0.0063);
+}
+
 // A flat ring's outer rim read from a loop that runs on into a hole's rim (synth kind `chain`, seed 2: the
 // hand's ring, radius 9.6): the rim's circle holds 30 % of the loop's points less one, so it is admitted by
 // its sectors only, and those counted only where no loop gave a rim by its share; a smaller ring 37 mm
