@@ -439,6 +439,13 @@ class CloudGeometry final : public fit::Geometry {
     const double d = pl.lateral <= 2 * pd(part).spacing ? std::abs(pl.d) : std::hypot(pl.d, pl.lateral);
     return std::min(d, cap);
   }
+  // Inside where the query lies behind the local plane (its normal points outward).
+  double signed_distance(int part, const Eigen::Vector3d& x, double cap) const override {
+    const Plane pl = plane(part, x);
+    if (!pl.ok) return cap;
+    const double d = std::min(pl.lateral <= 2 * pd(part).spacing ? std::abs(pl.d) : std::hypot(pl.d, pl.lateral), cap);
+    return pl.d < 0 ? -d : d;
+  }
 
  private:
   struct PartData {

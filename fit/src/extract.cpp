@@ -199,11 +199,12 @@ bool Extractor::merge_pins(Model& m) {
     bool ring = false;
     for (const auto& [other, r] : nb) ring |= r->kind == PairReading::Ring;
     if (ring && !revolved_about(body, first->point, first->direction).ok) continue;
-    // Into the link it fits tightest (smallest surface gap), else the larger (nearer the root). Gaps
-    // within half again of the smallest (plus 2 % of the tolerance) are a tie.
+    // Into the link it fits tightest (smallest surface gap: negative where the pin interferes), else the
+    // larger (nearer the root). Gaps within half the smallest's size of it (plus 2 % of the tolerance)
+    // are a tie.
     double min_gap = nb.front().second->gap;
     for (const auto& e : nb) min_gap = std::min(min_gap, e.second->gap);
-    const auto tight = [&](const PairReading* r) { return r->gap <= 1.5 * min_gap + 0.02 * tol_; };
+    const auto tight = [&](const PairReading* r) { return r->gap <= min_gap + 0.5 * std::abs(min_gap) + 0.02 * tol_; };
     const std::pair<int, const PairReading*>* best = nullptr;
     for (const auto& e : nb)
       if (tight(e.second) && (!best || larger_link(e.first, best->first)))

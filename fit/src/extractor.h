@@ -91,7 +91,7 @@ struct PairReading {
   Eigen::Vector3d point = Eigen::Vector3d::Zero(), direction = Eigen::Vector3d::UnitZ();
   std::optional<double> radius;
   double rms = 0;
-  double gap = 0;  // how closely the sides sit: median distance of contact vertices from the other surface
+  double gap = 0;  // how closely the sides sit: median signed distance of contact samples from the other surface (negative: interfering)
   std::optional<double> sigma_deg;
   std::optional<double> cue_agreement_deg;
   bool needs_check = false;

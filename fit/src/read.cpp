@@ -193,9 +193,10 @@ std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>&
 }
 
 double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
-  // The median of every on-surface sample's distance to the other side, each counted as often as it is a
-  // sample. A vertex is a sample of every triangle round it: within a block of elements its distance is
-  // looked up once and kept with how often it counts, so that no copy of all the samples is held.
+  // The median of every on-surface sample's signed distance to the other side (negative inside it: an
+  // interference), each counted as often as it is a sample. A vertex is a sample of every triangle round
+  // it: within a block of elements its distance is looked up once and kept with how often it counts, so
+  // that no copy of all the samples is held.
   std::vector<std::pair<double, std::size_t>> d;  // (distance, how many samples lie there)
   std::size_t total = 0;
   std::vector<Eigen::Vector3d> at;
@@ -221,7 +222,7 @@ double Extractor::surface_gap(const std::vector<const Contact*>& cs) {
         }
         dist.resize(distinct);
         parallel_ranges(distinct, [&](std::size_t lo, std::size_t hi) {
-          for (std::size_t k = lo; k < hi; ++k) dist[k] = g_.distance(to, at[k], 2 * tol_);
+          for (std::size_t k = lo; k < hi; ++k) dist[k] = g_.signed_distance(to, at[k], 2 * tol_);
         }, distinct < 4096 ? 1 : 0);
         for (std::size_t k = 0; k < distinct; ++k) d.emplace_back(dist[k], count[k]);
         total += at.size();

@@ -981,6 +981,12 @@ double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius
   return n.found ? n.dist : radius;
 }
 
+double ContactEngine::signed_distance(int part, const Eigen::Vector3d& p, double radius) const {
+  const Part& q = impl_->a.parts.at(static_cast<std::size_t>(part));
+  const Nearest n = closest(q.V, q.F, *impl_->trees[static_cast<std::size_t>(part)], p, radius);
+  return !n.found ? radius : n.inside ? -n.dist : n.dist;
+}
+
 double ContactEngine::Impl::increase(int moving, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                                      const std::vector<int>& obstacles, double stop_above, bool only_whether,
                                      Eigen::Vector3d* where) {

@@ -189,6 +189,7 @@ class MeshGeometry final : public Geometry {
     return engine_.penetrates(moving, R, t, obstacles, depth);
   }
   double distance(int part, const Eigen::Vector3d& p, double cap) const override { return engine_.distance(part, p, cap); }
+  double signed_distance(int part, const Eigen::Vector3d& p, double cap) const override { return engine_.signed_distance(part, p, cap); }
   double inside_share(int i, int j, double min_depth) const override {
     const Part& p = at(i);
     std::vector<std::int32_t> all(static_cast<std::size_t>(p.F.rows()));

@@ -272,6 +272,31 @@ TEST(Extract, RealCadKindsMatchTheirTruth) {
               worst_deg, worst_offset, worst_slide, worst_turn * 180 / std::numbers::pi);
 }
 
+// A pin pressed into one part and fitting another with no clearance (synth kind `loosepin`: pressed 0.1 mm
+// into the bracket, the link's bore its own radius), read at a tolerance above the press (0.15 mm), where
+// the press rule does not see it and the pin rule decides: the pin fits tightest where it interferes, by
+// the signed surface gap (-0.1), and goes into the bracket's link as in the truth. By the unsigned gap the
+// link's fit (about 0) looked tighter than the press (0.1), the pin went into the link, and the link's
+// slide off the pin became a joint motion: cylindrical, on all three seeds. (At 1 % noise a cloud's
+// tolerance passes the press as well: the same case, loosepin seed 1 through bench/cloud_kinds.sh -n 0.01.)
+TEST(Extract, PinGoesWhereItInterferes) {
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE("loosepin seed " + std::to_string(seed));
+    kx::synth::Options o;
+    o.seed = seed;
+    const auto s = kx::synth::make("loosepin", o);
+    kx::fit::ExtractOptions opt;
+    opt.tolerance = 0.15;
+    const auto r = kx::gpu::extract(s.assembly, opt, kx::gpu::Backend::Cpu);
+    ASSERT_EQ(r.model.joints.size(), 1u) << kx::joint_table(r.model);
+    EXPECT_EQ(r.model.joints[0].type, kx::JointType::Revolute) << r.model.joints[0].reason;
+    ASSERT_EQ(r.model.merged.size(), 1u);
+    EXPECT_EQ(r.model.merged[0].part, "pin");
+    EXPECT_EQ(r.model.merged[0].into, "bracket") << r.model.merged[0].reason;
+    EXPECT_NE(r.model.merged[0].reason.find("gap -0.09"), std::string::npos) << r.model.merged[0].reason;
+  }
+}
+
 // The rules' thresholds are options: with no circle long enough to be a rim, the servo's flat horn ring
 // gives no ring cue.
 TEST(Extract, ReadingRulesAreOptions) {

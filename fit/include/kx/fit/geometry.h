@@ -117,6 +117,9 @@ class Geometry {
   /// Distance from p to the part's surface, or `cap` where none of it is nearer. Called from several
   /// threads at once.
   virtual double distance(int part, const Eigen::Vector3d& p, double cap) const = 0;
+  /// The same, negative where p lies inside the part (as far as the geometry tells its sides), within
+  /// -cap..cap. Called from several threads at once.
+  virtual double signed_distance(int part, const Eigen::Vector3d& p, double cap) const { return distance(part, p, cap); }
   /// The part's B-rep faces, where it has them.
   virtual BrepView brep(int part) const {
     (void)part;

@@ -116,6 +116,8 @@ class ContactEngine {
 
   /// Distance from p to part `part`'s surface, or `radius` where none of it is nearer.
   double distance(int part, const Eigen::Vector3d& p, double radius) const;
+  /// The same, negative inside the part (within -radius..radius).
+  double signed_distance(int part, const Eigen::Vector3d& p, double radius) const;
 
   /// How far from another part samples are tracked (model units). Baselines built for at least this
   /// reach are kept (they track more samples than needed, never fewer); smaller ones are built again.
