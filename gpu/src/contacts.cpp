@@ -440,12 +440,16 @@ struct ContactEngine::Impl {
     // Nor is a sample within reach of q whose distance from q's bounding box, the oriented one, is more.
     const Obb ob = tq.root();
     parallel_ranges(ns, [&](std::size_t lo, std::size_t hi) {
+      // Consecutive samples are mostly neighbours (a part's samples go face by face): the face the last one
+      // found bounds the next one's search from the start.
+      Hint hint;
       for (std::size_t i = lo; i < hi; ++i) {
         if (state[i] != kAway) continue;
         const Eigen::Vector3d x = sp->at(i);
         if (!box.contains(x)) continue;
         if (((ob.R.transpose() * (x - ob.c)).cwiseAbs() - ob.e).cwiseMax(0.0).squaredNorm() > reach * reach) continue;
-        const Nearest n = closest(pq.V, pq.F, tq, x, probe);
+        const Nearest n = closest(pq.V, pq.F, tq, x, probe, -1.0, hint);
+        if (n.found) hint = {n.face, n.leaf};
         state[i] = n.found ? (n.inside ? kInside : kOutside) : (probe < reach ? kBeyondProbe : kAway);
         dist[i] = n.found ? n.dist : probe;
       }
