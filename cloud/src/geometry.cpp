@@ -433,12 +433,7 @@ class CloudGeometry final : public fit::Geometry {
     return total > 0 ? in / total : 0;
   }
 
-  double distance(int part, const Eigen::Vector3d& x, double cap) const override {
-    const Plane pl = plane(part, x);
-    if (!pl.ok) return cap;
-    const double d = pl.lateral <= 2 * pd(part).spacing ? std::abs(pl.d) : std::hypot(pl.d, pl.lateral);
-    return std::min(d, cap);
-  }
+  double distance(int part, const Eigen::Vector3d& x, double cap) const override { return std::abs(signed_distance(part, x, cap)); }
   // Inside where the query lies behind the local plane (its normal points outward).
   double signed_distance(int part, const Eigen::Vector3d& x, double cap) const override {
     const Plane pl = plane(part, x);

@@ -980,9 +980,7 @@ std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth,
 }
 
 double ContactEngine::distance(int part, const Eigen::Vector3d& p, double radius) const {
-  const Part& q = impl_->a.parts.at(static_cast<std::size_t>(part));
-  const Nearest n = closest(q.V, q.F, *impl_->trees[static_cast<std::size_t>(part)], p, radius);
-  return n.found ? n.dist : radius;
+  return std::abs(signed_distance(part, p, radius));
 }
 
 double ContactEngine::signed_distance(int part, const Eigen::Vector3d& p, double radius) const {
