@@ -998,7 +998,8 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
         const CylinderFit& f1 = side_fits[1];
         const double s0 = f0.direction_sigma_deg * kRadPerDeg, s1 = f1.direction_sigma_deg * kRadPerDeg;
         if (s0 > 0 && s1 > 0 && std::isfinite(s0) && std::isfinite(s1)) {
-          const Eigen::Vector3d d0 = canonical(f0.direction), d1 = canonical(f1.direction);
+          // The same sense for both (canonical alone may turn two nearly equal directions opposite ways).
+          const Eigen::Vector3d d0 = canonical(f0.direction), d1 = f1.direction.dot(d0) < 0 ? Eigen::Vector3d(-f1.direction) : f1.direction;
           const Eigen::Vector3d p0 = f0.point + (r.centroid - f0.point).dot(d0) * d0, p1 = f1.point + (r.centroid - f1.point).dot(d1) * d1;
           const Eigen::Vector3d apart = (p1 - p0) - (p1 - p0).dot(r.direction) * r.direction;
           if (angle_deg(d0, d1) * kRadPerDeg <= 3 * std::hypot(s0, s1) && apart.norm() <= std::max(f0.rms, f1.rms)) {
