@@ -100,16 +100,25 @@ class MeshGeometry final : public Geometry {
   std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& tris) const override {
     // Triangles sharing a vertex.
     const Part& p = at(part);
-    std::map<std::int32_t, std::vector<std::size_t>> at_vertex;
+    // (vertex, triangle) sorted by vertex: the triangles round a vertex are one run of it.
+    std::vector<std::pair<std::int32_t, std::uint32_t>> at_vertex;
+    at_vertex.reserve(3 * tris.size());
     for (std::size_t i = 0; i < tris.size(); ++i)
-      for (int k = 0; k < 3; ++k) at_vertex[p.F(tris[i], k)].push_back(i);
+      for (int k = 0; k < 3; ++k) at_vertex.emplace_back(p.F(tris[i], k), static_cast<std::uint32_t>(i));
+    std::sort(at_vertex.begin(), at_vertex.end());
     std::vector<std::vector<std::size_t>> nb(tris.size());
+    std::vector<std::size_t> round;
     for (std::size_t i = 0; i < tris.size(); ++i) {
-      for (int k = 0; k < 3; ++k)
-        for (std::size_t j : at_vertex[p.F(tris[i], k)])
-          if (j != i) nb[i].push_back(j);
-      std::sort(nb[i].begin(), nb[i].end());
-      nb[i].erase(std::unique(nb[i].begin(), nb[i].end()), nb[i].end());
+      round.clear();
+      for (int k = 0; k < 3; ++k) {
+        const std::int32_t v = p.F(tris[i], k);
+        auto it = std::lower_bound(at_vertex.begin(), at_vertex.end(), std::pair<std::int32_t, std::uint32_t>{v, 0});
+        for (; it != at_vertex.end() && it->first == v; ++it)
+          if (it->second != i) round.push_back(it->second);
+      }
+      std::sort(round.begin(), round.end());
+      round.erase(std::unique(round.begin(), round.end()), round.end());
+      nb[i].assign(round.begin(), round.end());
     }
     return nb;
   }
@@ -127,6 +136,10 @@ class MeshGeometry final : public Geometry {
   OrientedPoints samples(int part, const std::vector<std::int32_t>& tris) const override {
     const Part& p = at(part);
     return samples_from_triangles(p.V, p.F, tris);
+  }
+  void samples_into(int part, const std::vector<std::int32_t>& tris, OrientedPoints& out) const override {
+    const Part& p = at(part);
+    samples_from_triangles(p.V, p.F, tris, out);
   }
 
   // The boundary loops of the patch, as their vertices (which lie on the CAD curve; chord midpoints do
