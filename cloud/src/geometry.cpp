@@ -256,6 +256,14 @@ class CloudGeometry final : public fit::Geometry {
 
   fit::OrientedPoints samples(int part, const std::vector<std::int32_t>& elems) const override {
     fit::OrientedPoints s;
+    samples_into(part, elems, s);
+    return s;
+  }
+  void samples_into(int part, const std::vector<std::int32_t>& elems, fit::OrientedPoints& s) const override {
+    s.p.clear();
+    s.n.clear();
+    s.w.clear();
+    s.on_surface.clear();
     // Normals from the file are measurements in their own right: fit_cylinder fits them with the positions.
     // Estimated ones are not (they come from the same positions: fitted as if independent, the generator's
     // round joints at 0.5 % noise came out 6 % worse on average over 9 cases, 27 % on the worst one).
@@ -266,7 +274,6 @@ class CloudGeometry final : public fit::Geometry {
       s.n.push_back(p.N.row(e).transpose());
       s.w.push_back(pd(part).area[static_cast<std::size_t>(e)]);
     }
-    return s;
   }
 
   // Boundary points of the patch: those whose in-plane neighbours leave an angular gap wider than a

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "kx/core/angles.h"
+#include "kx/core/parallel.h"
 #include "kx/core/union_find.h"
 #include "kx/fit/axis.h"
 #include "kx/fit/extract.h"
@@ -164,7 +165,9 @@ class Extractor {
   std::string signature(int la, int lb);
 
   // ---- reading one link pair ---------------------------------------------------------------------
-  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& elems);
+  // With `sagitta`: the largest chord_sagitta of the patches is kept there and each patch's samples are
+  // let go as soon as it is made (contact_patches makes them again), so that one patch's are held at a time.
+  std::vector<Patch> patches(int part, const std::vector<std::int32_t>& elems, double* sagitta = nullptr);
 
   // How closely the two sides of a contact sit: the median distance of each side's contact vertices from
   // the other part's surface (faceting and clearance both show in it).
@@ -221,9 +224,11 @@ class Extractor {
   void sample_blocks(int part, const std::vector<std::int32_t>& elems, F&& f) const {
     constexpr std::size_t kBlock = 4096;
     std::vector<std::int32_t> block;
+    OrientedPoints s;  // one buffer for every block
     for (std::size_t lo = 0; lo < elems.size(); lo += kBlock) {
       block.assign(elems.begin() + static_cast<std::ptrdiff_t>(lo), elems.begin() + static_cast<std::ptrdiff_t>(std::min(elems.size(), lo + kBlock)));
-      f(g_.samples(part, block));
+      g_.samples_into(part, block, s);
+      f(static_cast<const OrientedPoints&>(s));
     }
   }
 
@@ -239,8 +244,14 @@ class Extractor {
   // (a face group, or the cylinder patches) ends where its two sides' sliding surfaces stop overlapping;
   // the contact ends when faces holding half of the sliding area have ended (a carriage lifted off its
   // rail still grazes a tall end flange, but its walls have left the rail).
-  double contact_travel(const PatchRefs& counted, int la, const std::vector<int>& A, const std::vector<int>& B,
-                        const Eigen::Vector3d& d, int sign);
+  struct SlidingFace {
+    double alo, ahi, blo, bhi;  // how far each side's sliding surface reaches along d
+    double area;
+  };
+  // Each such face's extents (the same for either sense along d).
+  std::vector<SlidingFace> sliding_faces(const PatchRefs& counted, int la, const std::vector<int>& A, const std::vector<int>& B,
+                                         const Eigen::Vector3d& d);
+  static double contact_travel(const std::vector<SlidingFace>& faces, int sign);
 
   // Plane patches grouped by the way they face, seen from link la (b's normals turned round), within 10
   // degrees; each group with its area-weighted normal and centroid.
@@ -292,6 +303,8 @@ class Extractor {
   };
   /// The lines about which the part is a body of revolution, most nearly first (empty: none).
   const std::vector<Revolved>& revolved(int part);
+  // The same, worked out (revolved() keeps it); reads nothing it writes, so parts may be done at once.
+  std::vector<Revolved> revolved_of(int part);
 
   // The same test about a given line (a ring on a shaft: a nut's faces may hold a third of its area each
   // way, which leaves its own axis undetermined): its surface centroid on the line, and 90 % of its
@@ -376,12 +389,41 @@ class Extractor {
     const PartInfo& pi = info_[static_cast<std::size_t>(part)];
     const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
     std::vector<std::int32_t> elems;
+    OrientedPoints s;  // one buffer for every block
     for (long lo = 0; lo < n; lo += kBlock) {
       elems.resize(static_cast<std::size_t>(std::min(n, lo + kBlock) - lo));
       std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(lo));
-      const OrientedPoints s = g_.samples(part, elems);
-      for (std::size_t k = 0; k < s.size(); ++k) fn(s, k);
+      g_.samples_into(part, elems, s);
+      const OrientedPoints& cs = s;
+      for (std::size_t k = 0; k < cs.size(); ++k) fn(cs, k);
     }
+  }
+
+  // The same pass over the cores, for a reduction whose answer does not depend on the order (a minimum, a
+  // maximum): each of a few runs of blocks folds its samples into its own copy of `init` with fn(state,
+  // block, k), and the copies are merged in run order with merge(into, from).
+  template <class State, class Fn, class Merge>
+  State reduce_samples(int part, const State& init, Fn&& fn, Merge&& merge) {
+    constexpr long kBlock = 4096;  // elements a block
+    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
+    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
+    const std::size_t blocks = static_cast<std::size_t>((n + kBlock - 1) / kBlock);
+    std::vector<State> runs(std::min(blocks, hardware_threads()), init);
+    parallel_for(runs.size(), [&](std::size_t r) {
+      std::vector<std::int32_t> elems;
+      OrientedPoints s;
+      for (std::size_t b = blocks * r / runs.size(); b < blocks * (r + 1) / runs.size(); ++b) {
+        const long first = static_cast<long>(b) * kBlock;
+        elems.resize(static_cast<std::size_t>(std::min(n, first + kBlock) - first));
+        std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(first));
+        g_.samples_into(part, elems, s);
+        const OrientedPoints& cs = s;
+        for (std::size_t k = 0; k < cs.size(); ++k) fn(runs[r], cs, k);
+      }
+    }, runs.size());
+    State out = init;
+    for (const State& st : runs) merge(out, st);
+    return out;
   }
 
   // How far along d the surface that slides on the contact reaches on one side: the samples of the side's

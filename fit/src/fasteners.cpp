@@ -2,11 +2,17 @@
 // with what they clamp.
 #include "extractor.h"
 
+#include "kx/core/parallel.h"
+
 namespace kx::fit::detail {
 
 const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
   auto it = revolved_.find(part);
   if (it != revolved_.end()) return it->second;
+  return revolved_.emplace(part, revolved_of(part)).first->second;
+}
+
+std::vector<Extractor::Revolved> Extractor::revolved_of(int part) {
   std::vector<Revolved> rv;
   double W = 0;
   std::size_t count = 0;
@@ -39,7 +45,7 @@ const std::vector<Extractor::Revolved>& Extractor::revolved(int part) {
     }
     std::stable_sort(rv.begin(), rv.end(), [](const Revolved& a, const Revolved& b) { return a.share > b.share; });
   }
-  return revolved_.emplace(part, rv).first->second;
+  return rv;
 }
 
 Extractor::Revolved Extractor::revolved_about(int part, const Eigen::Vector3d& point, const Eigen::Vector3d& dir) {
@@ -173,6 +179,13 @@ void Extractor::fasten_stacks() {
   std::map<int, std::vector<const Contact*>> of_part;
   for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
   std::set<int> used;
+  // Every candidate's bodies of revolution first, a part a task.
+  std::vector<int> candidates;
+  for (int s = 0; s < n; ++s)
+    if (!base_.count(s) && !revolved_.count(s)) candidates.push_back(s);
+  std::vector<std::vector<Revolved>> rv(candidates.size());
+  parallel_for(candidates.size(), [&](std::size_t i) { rv[i] = revolved_of(candidates[i]); });
+  for (std::size_t i = 0; i < candidates.size(); ++i) revolved_.emplace(candidates[i], std::move(rv[i]));
   for (int s = 0; s < n; ++s) {
     // The samples of the patches the last candidate looked at are made again where needed.
     release_patch_samples();

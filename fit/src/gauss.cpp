@@ -27,6 +27,16 @@ void check_sizes(const OrientedPoints& s, const char* what) {
 
 OrientedPoints samples_from_triangles(const Vertices& V, const Faces& F, const std::vector<std::int32_t>& tris) {
   OrientedPoints s;
+  samples_from_triangles(V, F, tris, s);
+  return s;
+}
+
+void samples_from_triangles(const Vertices& V, const Faces& F, const std::vector<std::int32_t>& tris, OrientedPoints& s) {
+  s.p.clear();
+  s.n.clear();
+  s.w.clear();
+  s.on_surface.clear();
+  s.fit_normals = false;
   s.p.reserve(4 * tris.size());
   s.n.reserve(4 * tris.size());
   s.w.reserve(4 * tris.size());
@@ -61,7 +71,6 @@ OrientedPoints samples_from_triangles(const Vertices& V, const Faces& F, const s
       s.on_surface.push_back(1);
     }
   }
-  return s;
 }
 
 void append(OrientedPoints& dst, const OrientedPoints& src) {

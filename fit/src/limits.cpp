@@ -21,31 +21,35 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
   };
   // The cells within one of a contact point's (across the motion): a sample is near the contact where its
   // own cell is one of them.
-  std::unordered_set<std::array<long, 3>, CellHash> near_cells;
-  for (const auto& x : contact) {
-    const std::array<long, 3> k = key(across(x));
+  std::unordered_set<std::array<long, 3>, CellHash> own_cells, near_cells;
+  for (const auto& x : contact) own_cells.insert(key(across(x)));
+  for (const auto& k : own_cells)
     for (long dx = -1; dx <= 1; ++dx)
       for (long dy = -1; dy <= 1; ++dy)
         for (long dz = -1; dz <= 1; ++dz) near_cells.insert({k[0] + dx, k[1] + dy, k[2] + dz});
-  }
-  double lo = INFINITY, hi = -INFINITY;
-  for (const auto& x : contact) lo = std::min(lo, x.dot(d)), hi = std::max(hi, x.dot(d));
+  using Range = std::pair<double, double>;
+  Range r{INFINITY, -INFINITY};
+  for (const auto& x : contact) r.first = std::min(r.first, x.dot(d)), r.second = std::max(r.second, x.dot(d));
   for (int p : parts)
-    each_sample(p, [&](const OrientedPoints& s, std::size_t i) {
-      if (std::abs(s.n[i].dot(d)) > 0.1) return;
-      if (facing && s.n[i].dot(*facing) < cos_facing) return;
-      if (!near_cells.count(key(across(s.p[i])))) return;
-      lo = std::min(lo, s.p[i].dot(d));
-      hi = std::max(hi, s.p[i].dot(d));
-    });
-  return {lo, hi};
+    r = reduce_samples(
+        p, r,
+        [&](Range& q, const OrientedPoints& s, std::size_t i) {
+          if (std::abs(s.n[i].dot(d)) > 0.1) return;
+          if (facing && s.n[i].dot(*facing) < cos_facing) return;
+          if (!near_cells.count(key(across(s.p[i])))) return;
+          q.first = std::min(q.first, s.p[i].dot(d));
+          q.second = std::max(q.second, s.p[i].dot(d));
+        },
+        [](Range& into, const Range& from) { into.first = std::min(into.first, from.first), into.second = std::max(into.second, from.second); });
+  return r;
 }
 
 const Eigen::AlignedBox3d& Extractor::part_box(int part) {
   auto it = part_box_.find(part);
   if (it != part_box_.end()) return it->second;
-  Eigen::AlignedBox3d b;
-  each_sample(part, [&](const OrientedPoints& s, std::size_t k) { b.extend(s.p[k]); });
+  const Eigen::AlignedBox3d b = reduce_samples(
+      part, Eigen::AlignedBox3d(), [](Eigen::AlignedBox3d& q, const OrientedPoints& s, std::size_t k) { q.extend(s.p[k]); },
+      [](Eigen::AlignedBox3d& into, const Eigen::AlignedBox3d& from) { into.extend(from); });
   return part_box_.emplace(part, b).first->second;
 }
 
@@ -113,12 +117,18 @@ void Extractor::sweep_limits(Model& m) {
     // The farthest moving point from the axis, and the moving points' span along it.
     const Eigen::Vector3d d = j.direction.normalized();
     double u_lo = INFINITY, u_hi = -INFINITY;
-    for (int p : pl.moving)
-      each_sample(p, [&](const OrientedPoints& s, std::size_t k) {
-        pl.rmax = std::max(pl.rmax, line_distance(j.point, j.direction, s.p[k]));
-        u_lo = std::min(u_lo, (s.p[k] - j.point).dot(d));
-        u_hi = std::max(u_hi, (s.p[k] - j.point).dot(d));
-      });
+    using Reach = std::array<double, 3>;  // rmax, u_lo, u_hi
+    for (int p : pl.moving) {
+      const Reach r = reduce_samples(
+          p, Reach{pl.rmax, u_lo, u_hi},
+          [&](Reach& q, const OrientedPoints& s, std::size_t k) {
+            q[0] = std::max(q[0], line_distance(j.point, j.direction, s.p[k]));
+            q[1] = std::min(q[1], (s.p[k] - j.point).dot(d));
+            q[2] = std::max(q[2], (s.p[k] - j.point).dot(d));
+          },
+          [](Reach& into, const Reach& from) { into = {std::max(into[0], from[0]), std::min(into[1], from[1]), std::max(into[2], from[2])}; });
+      pl.rmax = r[0], u_lo = r[1], u_hi = r[2];
+    }
     // The farthest any moving point goes: round a full turn, or along the slide to its contact's end.
     double travel = 0;
     if (j.type != JointType::Prismatic) travel = 2 * pl.rmax;

@@ -128,7 +128,7 @@ std::vector<std::vector<std::size_t>> split_by_gauss_map(const std::vector<std::
 
 }  // namespace
 
-std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>& elems) {
+std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>& elems, double* sagitta) {
   // Region growing over neighbouring elements, while their normals stay within patch_angle.
   const double cos_limit = std::cos(opt_.patch_angle_deg * kRadPerDeg);
   const auto nb = g_.adjacency(part, elems);
@@ -165,6 +165,14 @@ std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>&
     return pt;
   };
   std::vector<Patch> out;
+  auto keep = [&](Patch&& pt) {
+    if (sagitta) {
+      *sagitta = std::max(*sagitta, chord_sagitta(pt));
+      pt.samples = OrientedPoints{};
+      pt.sampled = false;
+    }
+    out.push_back(std::move(pt));
+  };
   std::vector<double> w;
   std::vector<std::uint8_t> mark;
   for (const auto& region : regions) {
@@ -174,7 +182,7 @@ std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>&
     // channel's floor and walls): their normals lie on a great circle too, as peaks of it.
     const bool one = pt.gauss.kind == SurfaceKind::Plane || pt.gauss.kind == SurfaceKind::Sphere;
     if (one || go.normal_noise <= 0 || region.size() < 40) {
-      out.push_back(std::move(pt));
+      keep(std::move(pt));
       continue;
     }
     if (w.empty()) {
@@ -184,10 +192,10 @@ std::vector<Patch> Extractor::patches(int part, const std::vector<std::int32_t>&
     }
     const auto pieces = split_by_gauss_map(region, nrm, w, nb, go.normal_noise, mark);
     if (pieces.size() <= 1) {
-      out.push_back(std::move(pt));
+      keep(std::move(pt));
       continue;
     }
-    for (const auto& piece : pieces) out.push_back(make(piece));
+    for (const auto& piece : pieces) keep(make(piece));
   }
   return out;
 }
@@ -576,8 +584,8 @@ PatchRefs Extractor::counted_patches(const PatchRefs& all, double significant, b
   return out;
 }
 
-double Extractor::contact_travel(const PatchRefs& counted, int la, const std::vector<int>& A, const std::vector<int>& B,
-                      const Eigen::Vector3d& d, int sign) {
+std::vector<Extractor::SlidingFace> Extractor::sliding_faces(const PatchRefs& counted, int la, const std::vector<int>& A,
+                                                            const std::vector<int>& B, const Eigen::Vector3d& d) {
   struct Face { Eigen::Vector3d n; bool cylinder; std::vector<Eigen::Vector3d> a, b; double area = 0; };
   std::vector<Face> faces;
   for (const Patch& p : counted) {
@@ -593,14 +601,22 @@ double Extractor::contact_travel(const PatchRefs& counted, int la, const std::ve
     with_samples(p, [&](const OrientedPoints& s) { to.insert(to.end(), s.p.begin(), s.p.end()); });
     faces[f].area += p.area;
   }
-  std::vector<std::pair<double, double>> ends;  // (travel, area)
-  double total = 0;
+  std::vector<SlidingFace> out;
   for (const Face& f : faces) {
     if (f.a.empty() || f.b.empty()) continue;
     const Eigen::Vector3d na = f.n, nb = -f.n;  // a plane group faces along n from a's side
     const auto [alo, ahi] = sliding_extent(A, f.a, d, f.cylinder ? nullptr : &na);
     const auto [blo, bhi] = sliding_extent(B, f.b, d, f.cylinder ? nullptr : &nb);
-    ends.push_back({std::max(0.0, sign > 0 ? bhi - alo : ahi - blo), f.area});
+    out.push_back({alo, ahi, blo, bhi, f.area});
+  }
+  return out;
+}
+
+double Extractor::contact_travel(const std::vector<SlidingFace>& faces, int sign) {
+  std::vector<std::pair<double, double>> ends;  // (travel, area)
+  double total = 0;
+  for (const SlidingFace& f : faces) {
+    ends.push_back({std::max(0.0, sign > 0 ? f.bhi - f.alo : f.ahi - f.blo), f.area});
     total += f.area;
   }
   if (ends.empty()) return 0;
@@ -698,12 +714,14 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
 }
 
 std::pair<double, double> Extractor::part_range(int part, const Eigen::Vector3d& d) {
-  double lo = INFINITY, hi = -INFINITY;
-  each_sample(part, [&](const OrientedPoints& s, std::size_t k) {
-    lo = std::min(lo, s.p[k].dot(d));
-    hi = std::max(hi, s.p[k].dot(d));
-  });
-  return {lo, hi};
+  using Range = std::pair<double, double>;
+  return reduce_samples(
+      part, Range{INFINITY, -INFINITY},
+      [&](Range& q, const OrientedPoints& s, std::size_t k) {
+        q.first = std::min(q.first, s.p[k].dot(d));
+        q.second = std::max(q.second, s.p[k].dot(d));
+      },
+      [](Range& into, const Range& from) { into.first = std::min(into.first, from.first), into.second = std::max(into.second, from.second); });
 }
 
 double Extractor::part_extent(int part, const Eigen::Vector3d& d) {
@@ -1081,10 +1099,13 @@ PairReading Extractor::read_pair(int la, int lb, const std::vector<const Contact
   };
   // A free slide that keeps the contact: does it only pull a off or out of b (MODEL.md, "Pulling off is no
   // joint motion")? Its contact ends within the shorter part's extent along it and no stop comes first.
+  std::vector<std::pair<Eigen::Vector3d, std::vector<SlidingFace>>> sliding;  // by direction: both senses read them
   auto pulls_off = [&](ExtractResult::Trial& tr) {
     const TrialClock clock(*this);
     const Eigen::Vector3d d = tr.direction.normalized();
-    const double travel = contact_travel(counted, la, A, B, d, tr.sign);
+    auto known = std::find_if(sliding.begin(), sliding.end(), [&](const auto& e) { return e.first == d; });
+    if (known == sliding.end()) known = sliding.insert(sliding.end(), {d, sliding_faces(counted, la, A, B, d)});
+    const double travel = contact_travel(known->second, tr.sign);
     tr.travel = travel;
     const double shorter = std::min(part_extent(r.part_a, d), part_extent(r.part_b, d));
     if (travel > shorter + 2 * tol_) return false;

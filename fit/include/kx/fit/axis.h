@@ -39,6 +39,9 @@ struct OrientedPoints {
 /// whose normal is undefined (|cross| <= 1e-12 of the longest edge squared) are skipped. Throws
 /// kx::UsageError for an index out of range.
 OrientedPoints samples_from_triangles(const Vertices& V, const Faces& F, const std::vector<std::int32_t>& tris);
+/// The same into `out`, whose arrays are cleared first and keep their capacity (a buffer reused block
+/// after block).
+void samples_from_triangles(const Vertices& V, const Faces& F, const std::vector<std::int32_t>& tris, OrientedPoints& out);
 
 /// Appends src to dst, every array, keeping on_surface consistent: when either side has flags the result
 /// has them, a side without flags counting as all on the surface. Concatenating p, n and w by hand drops

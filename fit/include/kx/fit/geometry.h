@@ -88,6 +88,10 @@ class Geometry {
   virtual double area(int part, const std::vector<std::int32_t>& elems) const = 0;
   /// Oriented, area-weighted samples of the elements (see OrientedPoints).
   virtual OrientedPoints samples(int part, const std::vector<std::int32_t>& elems) const = 0;
+  /// The same samples into `out` (a buffer reused from call to call: a geometry may keep its capacity).
+  virtual void samples_into(int part, const std::vector<std::int32_t>& elems, OrientedPoints& out) const {
+    out = samples(part, elems);
+  }
   /// The outline of a flat patch of elements with plane normal `normal`: its boundary loops (outer rim and
   /// holes), each as points on the boundary. Points need not be ordered.
   virtual std::vector<std::vector<Eigen::Vector3d>> outline(int part, const std::vector<std::int32_t>& elems,
