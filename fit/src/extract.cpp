@@ -1,6 +1,9 @@
 // Extraction: the run, links and the readings between them, pins, links held by a face, the model.
 #include "extractor.h"
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 namespace kx::fit::detail {
 
@@ -77,6 +80,11 @@ ExtractResult Extractor::run() {
     // The sweeps read no patches, and their penetration baselines are the largest allocation that follows:
     // the contacts' patches are let go here (a pair read again after a merge below reads them again).
     patch_cache_.clear();
+#ifdef __GLIBC__
+    // What the phases before let go goes back to the system before the sweeps' baselines are built (the
+    // 2 M scene's peak 6 MB lower).
+    malloc_trim(0);
+#endif
     sweep_limits(m);
     // A joint the sweeps find turning only a few degrees is play or a held part: the model again
     // without it (sweeps whose parts and obstacles did not change are not swept again).

@@ -965,17 +965,27 @@ std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth,
   const ObbTree& tj = *impl_->trees[static_cast<std::size_t>(j)];
   const Eigen::AlignedBox3d& box = impl_->boxes[static_cast<std::size_t>(j)];
   const double cos_facing = std::cos(facing_angle_deg * std::numbers::pi / 180.0);
+  // Chunks of faces over the cores, each chunk's faces in order, the chunks joined in order.
+  const std::size_t nf_all = static_cast<std::size_t>(pi.F.rows());
+  const std::size_t chunks = nf_all < kParallelSamples ? 1 : 64;
+  std::vector<std::vector<std::int32_t>> found(std::min(chunks, std::max<std::size_t>(nf_all, 1)));
+  parallel_for(found.size(), [&](std::size_t k) {
+    Hint hint;  // neighbouring faces mostly have neighbouring nearest faces
+    for (std::size_t f = nf_all * k / found.size(); f < nf_all * (k + 1) / found.size(); ++f) {
+      const Eigen::Index r = static_cast<Eigen::Index>(f);
+      const Eigen::Vector3d a = pi.V.row(pi.F(r, 0)), b = pi.V.row(pi.F(r, 1)), c = pi.V.row(pi.F(r, 2));
+      const Eigen::Vector3d centroid = (a + b + c) / 3.0;
+      if (!box.contains(centroid)) continue;  // inside j means inside its box
+      const Nearest near = closest(pj.V, pj.F, tj, centroid, max_depth, -1.0, hint);
+      if (near.found) hint = {near.face, near.leaf};
+      if (!near.found || !near.inside || near.dist <= min_depth) continue;
+      const Eigen::Vector3d nf = (b - a).cross(c - a);
+      if (nf.norm() == 0 || nf.normalized().dot(near.normal) > -cos_facing) continue;
+      found[k].push_back(static_cast<std::int32_t>(f));
+    }
+  });
   std::vector<std::int32_t> out;
-  for (Eigen::Index f = 0; f < pi.F.rows(); ++f) {
-    const Eigen::Vector3d a = pi.V.row(pi.F(f, 0)), b = pi.V.row(pi.F(f, 1)), c = pi.V.row(pi.F(f, 2));
-    const Eigen::Vector3d centroid = (a + b + c) / 3.0;
-    if (!box.contains(centroid)) continue;  // inside j means inside its box
-    const Nearest near = closest(pj.V, pj.F, tj, centroid, max_depth);
-    if (!near.found || !near.inside || near.dist <= min_depth) continue;
-    const Eigen::Vector3d nf = (b - a).cross(c - a);
-    if (nf.norm() == 0 || nf.normalized().dot(near.normal) > -cos_facing) continue;
-    out.push_back(static_cast<std::int32_t>(f));
-  }
+  for (const auto& v : found) out.insert(out.end(), v.begin(), v.end());
   return out;
 }
 
