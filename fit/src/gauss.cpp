@@ -32,15 +32,13 @@ OrientedPoints samples_from_triangles(const Vertices& V, const Faces& F, const s
 }
 
 void samples_from_triangles(const Vertices& V, const Faces& F, const std::vector<std::int32_t>& tris, OrientedPoints& s) {
-  s.p.clear();
-  s.n.clear();
-  s.w.clear();
-  s.on_surface.clear();
   s.fit_normals = false;
-  s.p.reserve(4 * tris.size());
-  s.n.reserve(4 * tris.size());
-  s.w.reserve(4 * tris.size());
-  s.on_surface.reserve(4 * tris.size());
+  // Sized for every triangle, written in place, cut to the triangles kept.
+  s.p.resize(4 * tris.size());
+  s.n.resize(4 * tris.size());
+  s.w.resize(4 * tris.size());
+  s.on_surface.resize(4 * tris.size());
+  std::size_t m = 0;
   for (std::int32_t t : tris) {
     if (t < 0 || t >= F.rows())
       throw UsageError("samples_from_triangles: triangle " + std::to_string(t) + " out of range (mesh has " +
@@ -60,17 +58,22 @@ void samples_from_triangles(const Vertices& V, const Faces& F, const std::vector
     if (!(len > 1e-12 * edge2) || !std::isfinite(len)) continue;
     const Eigen::Vector3d n = cr / len;
     const double area = 0.5 * len;
-    s.p.push_back((c[0] + c[1] + c[2]) / 3.0);
-    s.n.push_back(n);
-    s.w.push_back(area);
-    s.on_surface.push_back(0);
-    for (int k = 0; k < 3; ++k) {
-      s.p.push_back(c[k]);
-      s.n.push_back(n);
-      s.w.push_back(area / 3.0);
-      s.on_surface.push_back(1);
+    s.p[m] = (c[0] + c[1] + c[2]) / 3.0;
+    s.n[m] = n;
+    s.w[m] = area;
+    s.on_surface[m] = 0;
+    ++m;
+    for (int k = 0; k < 3; ++k, ++m) {
+      s.p[m] = c[k];
+      s.n[m] = n;
+      s.w[m] = area / 3.0;
+      s.on_surface[m] = 1;
     }
   }
+  s.p.resize(m);
+  s.n.resize(m);
+  s.w.resize(m);
+  s.on_surface.resize(m);
 }
 
 void append(OrientedPoints& dst, const OrientedPoints& src) {
