@@ -179,13 +179,23 @@ void Extractor::fasten_stacks() {
   std::map<int, std::vector<const Contact*>> of_part;
   for (const auto& [k, c] : contacts_) of_part[k.first].push_back(&c), of_part[k.second].push_back(&c);
   std::set<int> used;
-  // Every candidate's bodies of revolution first, a part a task.
+  // Every candidate's bodies of revolution first, a part a task, and each part's thickness with them (the
+  // trial motions' and the sweeps' steps), which no task writes either.
   std::vector<int> candidates;
   for (int s = 0; s < n; ++s)
     if (!base_.count(s) && !revolved_.count(s)) candidates.push_back(s);
   std::vector<std::vector<Revolved>> rv(candidates.size());
-  parallel_for(candidates.size(), [&](std::size_t i) { rv[i] = revolved_of(candidates[i]); });
+  std::vector<double> thick(static_cast<std::size_t>(n), 0.0);
+  parallel_for(candidates.size() + static_cast<std::size_t>(n), [&](std::size_t i) {
+    if (i < candidates.size()) {
+      rv[i] = revolved_of(candidates[i]);
+    } else if (const int p = static_cast<int>(i - candidates.size()); !thickness_.count(p)) {
+      const PrincipalBox b = principal_box(p);
+      thick[static_cast<std::size_t>(p)] = b.valid ? b.extent.minCoeff() : 0.0;
+    }
+  });
   for (std::size_t i = 0; i < candidates.size(); ++i) revolved_.emplace(candidates[i], std::move(rv[i]));
+  for (int p = 0; p < n; ++p) thickness_.emplace(p, thick[static_cast<std::size_t>(p)]);
   for (int s = 0; s < n; ++s) {
     // The samples of the patches the last candidate looked at are made again where needed.
     release_patch_samples();
