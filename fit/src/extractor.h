@@ -385,18 +385,7 @@ class Extractor {
   // the largest allocation of the run on a large assembly: four points, normals and weights a triangle).
   template <class Fn>
   void each_sample(int part, Fn&& fn) {
-    constexpr long kBlock = 4096;  // elements a block
-    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
-    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
-    std::vector<std::int32_t> elems;
-    OrientedPoints s;  // one buffer for every block
-    for (long lo = 0; lo < n; lo += kBlock) {
-      elems.resize(static_cast<std::size_t>(std::min(n, lo + kBlock) - lo));
-      std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(lo));
-      g_.samples_into(part, elems, s);
-      const OrientedPoints& cs = s;
-      for (std::size_t k = 0; k < cs.size(); ++k) fn(cs, k);
-    }
+    each_sample_in(part, 0, sample_block_count(part), fn);
   }
 
   // The same pass over the cores, for a reduction whose answer does not depend on the order (a minimum, a
@@ -404,26 +393,38 @@ class Extractor {
   // block, k), and the copies are merged in run order with merge(into, from).
   template <class State, class Fn, class Merge>
   State reduce_samples(int part, const State& init, Fn&& fn, Merge&& merge) {
-    constexpr long kBlock = 4096;  // elements a block
-    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
-    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
-    const std::size_t blocks = static_cast<std::size_t>((n + kBlock - 1) / kBlock);
+    const std::size_t blocks = sample_block_count(part);
     std::vector<State> runs(std::min(blocks, hardware_threads()), init);
     parallel_for(runs.size(), [&](std::size_t r) {
-      std::vector<std::int32_t> elems;
-      OrientedPoints s;
-      for (std::size_t b = blocks * r / runs.size(); b < blocks * (r + 1) / runs.size(); ++b) {
-        const long first = static_cast<long>(b) * kBlock;
-        elems.resize(static_cast<std::size_t>(std::min(n, first + kBlock) - first));
-        std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(first));
-        g_.samples_into(part, elems, s);
-        const OrientedPoints& cs = s;
-        for (std::size_t k = 0; k < cs.size(); ++k) fn(runs[r], cs, k);
-      }
+      each_sample_in(part, blocks * r / runs.size(), blocks * (r + 1) / runs.size(),
+                     [&](const OrientedPoints& s, std::size_t k) { fn(runs[r], s, k); });
     }, runs.size());
     State out = init;
     for (const State& st : runs) merge(out, st);
     return out;
+  }
+
+  static constexpr long kSampleBlock = 4096;  // elements a block of each_sample's
+  std::size_t sample_block_count(int part) const {
+    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
+    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
+    return static_cast<std::size_t>((n + kSampleBlock - 1) / kSampleBlock);
+  }
+  // fn(block, k) for the samples of the part's blocks [first, last), made into one buffer.
+  template <class Fn>
+  void each_sample_in(int part, std::size_t first, std::size_t last, Fn&& fn) const {
+    const PartInfo& pi = info_[static_cast<std::size_t>(part)];
+    const long n = pi.triangles >= 0 ? pi.triangles : pi.points;
+    std::vector<std::int32_t> elems;
+    OrientedPoints s;
+    for (std::size_t b = first; b < last; ++b) {
+      const long lo = static_cast<long>(b) * kSampleBlock;
+      elems.resize(static_cast<std::size_t>(std::min(n, lo + kSampleBlock) - lo));
+      std::iota(elems.begin(), elems.end(), static_cast<std::int32_t>(lo));
+      g_.samples_into(part, elems, s);
+      const OrientedPoints& cs = s;
+      for (std::size_t k = 0; k < cs.size(); ++k) fn(cs, k);
+    }
   }
 
   // How far along d the surface that slides on the contact reaches on one side: the samples of the side's
