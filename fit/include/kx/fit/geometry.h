@@ -86,7 +86,8 @@ class Geometry {
   virtual std::vector<std::vector<std::size_t>> adjacency(int part, const std::vector<std::int32_t>& elems) const = 0;
   /// Surface area the elements cover (model units squared).
   virtual double area(int part, const std::vector<std::int32_t>& elems) const = 0;
-  /// Oriented, area-weighted samples of the elements (see OrientedPoints).
+  /// Oriented, area-weighted samples of the elements (see OrientedPoints). It and samples_into are called
+  /// from several threads at once (the extractor's passes over a whole part).
   virtual OrientedPoints samples(int part, const std::vector<std::int32_t>& elems) const = 0;
   /// The same samples into `out` (a buffer reused from call to call: a geometry may keep its capacity).
   virtual void samples_into(int part, const std::vector<std::int32_t>& elems, OrientedPoints& out) const {
