@@ -388,6 +388,13 @@ class Extractor {
     each_sample_in(part, 0, sample_block_count(part), fn);
   }
 
+  // A span along a line (lowest, highest), and widening one by another: reduce_samples' merge for spans.
+  using Range = std::pair<double, double>;
+  static void widen(Range& into, const Range& from) {
+    into.first = std::min(into.first, from.first);
+    into.second = std::max(into.second, from.second);
+  }
+
   // The same pass over the cores, for a reduction whose answer does not depend on the order (a minimum, a
   // maximum): each of a few runs of blocks folds its samples into its own copy of `init` with fn(state,
   // block, k), and the copies are merged in run order with merge(into, from).
@@ -449,6 +456,7 @@ class Extractor {
 
   // The smallest extent of a part's principal box: how thin a wall of it can be at most.
   double thickness(int part);
+  double thickness_of(int part);  // the same, worked out (thickness() keeps it); writes nothing
 
   // Every joint's motion swept both ways (MODEL.md "limits"): the child link and everything beyond it move,
   // every other part is an obstacle.

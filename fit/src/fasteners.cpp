@@ -190,8 +190,7 @@ void Extractor::fasten_stacks() {
     if (i < candidates.size()) {
       rv[i] = revolved_of(candidates[i]);
     } else if (const int p = static_cast<int>(i - candidates.size()); !thickness_.count(p)) {
-      const PrincipalBox b = principal_box(p);
-      thick[static_cast<std::size_t>(p)] = b.valid ? b.extent.minCoeff() : 0.0;
+      thick[static_cast<std::size_t>(p)] = thickness_of(p);
     }
   });
   for (std::size_t i = 0; i < candidates.size(); ++i) revolved_.emplace(candidates[i], std::move(rv[i]));

@@ -27,7 +27,6 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
     for (long dx = -1; dx <= 1; ++dx)
       for (long dy = -1; dy <= 1; ++dy)
         for (long dz = -1; dz <= 1; ++dz) near_cells.insert({k[0] + dx, k[1] + dy, k[2] + dz});
-  using Range = std::pair<double, double>;
   Range r{INFINITY, -INFINITY};
   for (const auto& x : contact) r.first = std::min(r.first, x.dot(d)), r.second = std::max(r.second, x.dot(d));
   for (int p : parts)
@@ -40,7 +39,7 @@ std::pair<double, double> Extractor::sliding_extent(const std::vector<int>& part
           q.first = std::min(q.first, s.p[i].dot(d));
           q.second = std::max(q.second, s.p[i].dot(d));
         },
-        [](Range& into, const Range& from) { into.first = std::min(into.first, from.first), into.second = std::max(into.second, from.second); });
+        widen);
   return r;
 }
 
@@ -83,8 +82,12 @@ Extractor::PrincipalBox Extractor::principal_box(int part) {
 double Extractor::thickness(int part) {
   auto it = thickness_.find(part);
   if (it != thickness_.end()) return it->second;
+  return thickness_.emplace(part, thickness_of(part)).first->second;
+}
+
+double Extractor::thickness_of(int part) {
   const PrincipalBox b = principal_box(part);
-  return thickness_.emplace(part, b.valid ? b.extent.minCoeff() : 0.0).first->second;
+  return b.valid ? b.extent.minCoeff() : 0.0;
 }
 
 void Extractor::sweep_limits(Model& m) {

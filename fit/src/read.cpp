@@ -714,14 +714,13 @@ Extractor::Probe Extractor::probe(const std::vector<int>& moving, const std::vec
 }
 
 std::pair<double, double> Extractor::part_range(int part, const Eigen::Vector3d& d) {
-  using Range = std::pair<double, double>;
   return reduce_samples(
       part, Range{INFINITY, -INFINITY},
       [&](Range& q, const OrientedPoints& s, std::size_t k) {
         q.first = std::min(q.first, s.p[k].dot(d));
         q.second = std::max(q.second, s.p[k].dot(d));
       },
-      [](Range& into, const Range& from) { into.first = std::min(into.first, from.first), into.second = std::max(into.second, from.second); });
+      widen);
 }
 
 double Extractor::part_extent(int part, const Eigen::Vector3d& d) {

@@ -967,7 +967,7 @@ std::vector<std::int32_t> ContactEngine::overlap(int i, int j, double min_depth,
   const double cos_facing = std::cos(facing_angle_deg * std::numbers::pi / 180.0);
   // Chunks of faces over the cores, each chunk's faces in order, the chunks joined in order.
   const std::size_t nf_all = static_cast<std::size_t>(pi.F.rows());
-  const std::size_t chunks = nf_all < kParallelSamples ? 1 : 64;
+  const std::size_t chunks = nf_all < kParallelSamples ? 1 : kSampleChunks;
   std::vector<std::vector<std::int32_t>> found(std::min(chunks, std::max<std::size_t>(nf_all, 1)));
   parallel_for(found.size(), [&](std::size_t k) {
     Hint hint;  // neighbouring faces mostly have neighbouring nearest faces
